@@ -1,0 +1,262 @@
+"""Acquisition: from candidate segments and ensemble returns to queries and pseudo-labels.
+
+Two families share one output, :class:`Selection`:
+
+* :class:`DefenderChallengerAcquisition` (SeqRank family): candidates are compared with a
+  defender; a confidence filter may decide some pairs on its own (pseudo-labels, with
+  dethroning when a challenger provably wins) and a selector picks the challenger to ask
+  about. Hybrid = UCB/LCB filter + Active Dethroning; SeqRank = no filter + random
+  challenger; ablations swap either part.
+* :class:`PairAcquisition` (PEBBLE family): free pairs, uniform or ranked by ensemble
+  disagreement or entropy after oversampling.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDict
+
+from .challengers import ActiveDethroning
+from .confidence import CHALLENGER_WINS, DEFENDER_WINS, ThresholdFilter, UCBLCBFilter
+
+__all__ = ["Selection", "DefenderChallengerAcquisition", "PairAcquisition"]
+
+
+def _pairs(seg_0: list[int], seg_1: list[int], label: list[float] | None = None) -> TensorDict:
+    data = {"seg_0": torch.tensor(seg_0, dtype=torch.long), "seg_1": torch.tensor(seg_1, dtype=torch.long)}
+    if label is not None:
+        data["label"] = torch.tensor(label, dtype=torch.float32)
+    return TensorDict(data, batch_size=[len(seg_0)])
+
+
+@dataclass
+class Selection:
+    """One query round's decisions.
+
+    Attributes:
+        queries: pairs to ask the teacher, ``[Q]`` with ``seg_0``, ``seg_1`` (for the
+            defender family, ``seg_0`` is the defender and ``seg_1`` the challenger, so
+            the teacher's label is P(challenger wins)).
+        auto: pseudo-labelled pairs ``[A]`` with ``seg_0``, ``seg_1``, ``label``.
+        defender: the defender after the round's dethronings (``None`` for free pairs).
+        info: counters (uncertain candidates, epsilon bypass, ...).
+    """
+
+    queries: TensorDict
+    auto: TensorDict
+    defender: int | None = None
+    info: dict = field(default_factory=dict)
+
+
+class DefenderChallengerAcquisition:
+    """Defender/challenger acquisition: filter, then select (thesis Algorithm 3, steps 2-3).
+
+    Candidates are visited in order. Each is compared with the current defender by the
+    ``confidence_filter``: a decided pair becomes a pseudo-label, and a challenger that
+    provably wins dethrones the defender for the candidates after it. Among the
+    undecided candidates the ``selector`` picks one challenger to ask about, compared
+    with the final defender. With probability ``epsilon`` the filter is bypassed and a
+    uniformly random candidate is asked about (section 3.5.1).
+
+    Args:
+        confidence_filter: :class:`UCBLCBFilter`, :class:`ThresholdFilter` or ``None``
+            (no pseudo-labels: the "no UCB/LCB" ablation and SeqRank).
+        selector: :class:`ActiveDethroning` (default), :class:`RandomChallenger` or
+            :class:`ProximityChallenger`.
+        epsilon (float): probability of the random bypass, in [0, 1].
+        seed (int | None): seed of the acquisition's randomness.
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.acquisition import DefenderChallengerAcquisition, UCBLCBFilter
+        >>> acq = DefenderChallengerAcquisition(UCBLCBFilter(beta=3.0), epsilon=0.0, seed=0)
+        >>> defender = torch.tensor([10.0, 10.5, 9.5])
+        >>> cands = torch.tensor([[0.0, 9.0, 11.0], [0.5, 12.0, 10.0], [-0.5, 8.0, 12.0]])
+        >>> sel = acq.select(7, defender, torch.tensor([1, 2, 3]), cands)
+        >>> sel.auto["seg_1"].tolist(), sel.auto["label"].tolist()   # 7 beats 1
+        ([1], [0.0])
+        >>> sel.queries["seg_0"].tolist(), sel.queries["seg_1"].tolist()
+        ([7], [2])
+    """
+
+    def __init__(self, confidence_filter: UCBLCBFilter | ThresholdFilter | None = None, selector=None,
+                 epsilon: float = 0.1, seed: int | None = None) -> None:
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+        self.confidence_filter = confidence_filter
+        self.selector = selector if selector is not None else ActiveDethroning()
+        self.epsilon = float(epsilon)
+        self.generator = torch.Generator()
+        self.generator.manual_seed(0 if seed is None else int(seed))
+
+    def select(
+        self,
+        defender_id: int | None,
+        defender_returns: torch.Tensor | None,
+        candidate_ids: torch.Tensor,
+        candidate_returns: torch.Tensor,
+        *,
+        candidate_features: torch.Tensor | None = None,
+        defender_features: torch.Tensor | None = None,
+        allow_auto: bool = True,
+    ) -> Selection:
+        """Runs one round.
+
+        Args:
+            defender_id: the current defender, or ``None`` to draw one at random from the
+                candidates (thesis: "select initial defender randomly").
+            defender_returns: its per-member returns ``[K]`` (ignored when ``defender_id`` is None).
+            candidate_ids: ``[M]`` segment ids; candidate_returns: ``[K, M]``.
+            candidate_features / defender_features: segment features, for proximity.
+            allow_auto: ``False`` disables pseudo-labels this round (e.g. before the
+                ensemble has been trained on any label).
+        """
+        ids = candidate_ids.long().reshape(-1)
+        returns = candidate_returns
+        if returns.ndim != 2 or returns.shape[1] != ids.shape[0]:
+            raise ValueError(
+                f"candidate_returns must be [K, M] with M={ids.shape[0]} candidates, got {tuple(returns.shape)}"
+            )
+        feats = candidate_features
+        info = {"n_candidates": int(ids.shape[0]), "bypass": False, "n_uncertain": 0, "dethroned": 0}
+        if defender_id is None:
+            first = int(torch.randint(0, ids.shape[0], (1,), generator=self.generator))
+            defender_id, defender_returns = int(ids[first]), returns[:, first]
+            defender_features = None if feats is None else feats[first]
+            info["initial_defender"] = defender_id
+        keep = ids != int(defender_id)
+        ids, returns = ids[keep], returns[:, keep]
+        feats = None if feats is None else feats[keep]
+        empty_auto = _pairs([], [], [])
+        if ids.numel() == 0:
+            return Selection(_pairs([], []), empty_auto, int(defender_id), info)
+
+        if torch.rand((), generator=self.generator).item() < self.epsilon:
+            info["bypass"] = True
+            j = int(torch.randint(0, ids.shape[0], (1,), generator=self.generator))
+            return Selection(_pairs([int(defender_id)], [int(ids[j])]), empty_auto, int(defender_id), info)
+
+        auto_0, auto_1, auto_label = [], [], []
+        uncertain = torch.ones(ids.shape[0], dtype=torch.bool)
+        d_id, d_ret = int(defender_id), defender_returns
+        d_feat = defender_features
+        if self.confidence_filter is not None and allow_auto:
+            start = 0
+            while start < ids.shape[0]:
+                decision = self.confidence_filter.decide(d_ret, returns[:, start:])
+                wins = (decision == CHALLENGER_WINS).nonzero()
+                stop = ids.shape[0] - start if wins.numel() == 0 else int(wins[0]) + 1
+                for offset in range(stop):
+                    j = start + offset
+                    if decision[offset] == DEFENDER_WINS:
+                        auto_0.append(d_id), auto_1.append(int(ids[j])), auto_label.append(0.0)
+                        uncertain[j] = False
+                    elif decision[offset] == CHALLENGER_WINS:
+                        auto_0.append(d_id), auto_1.append(int(ids[j])), auto_label.append(1.0)
+                        uncertain[j] = False
+                        d_id, d_ret = int(ids[j]), returns[:, j]
+                        d_feat = None if feats is None else feats[j]
+                        info["dethroned"] += 1
+                start += stop
+        info["n_uncertain"] = int(uncertain.sum())
+        queries = _pairs([], [])
+        if uncertain.any():
+            pool = uncertain.nonzero().squeeze(-1)
+            j = self.selector.select(
+                d_ret, returns[:, pool], self.generator,
+                candidate_features=None if feats is None else feats[pool], defender_features=d_feat,
+            )
+            queries = _pairs([d_id], [int(ids[pool[j]])])
+        return Selection(queries, _pairs(auto_0, auto_1, auto_label), d_id, info)
+
+    def state_dict(self) -> dict:
+        return {"generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+
+
+class PairAcquisition:
+    """PEBBLE's query selection over free pairs (B-Pref ``feed_type`` 0, 1, 2).
+
+    ``uniform`` draws ``num_queries`` random pairs. ``disagreement`` and ``entropy`` draw
+    ``num_queries * oversample`` pairs (B-Pref's ``large_batch``) and keep the
+    ``num_queries`` with the largest std over members of ``P_k(seg_1 > seg_0)``, or the
+    largest mean over members of the entropy of ``P_k``. B-Pref's first query batch is
+    uniform whatever the mode (``uniform_first``).
+
+    Args:
+        mode (str): ``"uniform"``, ``"disagreement"`` or ``"entropy"``.
+        num_queries (int): pairs per round (B-Pref's ``reward_batch``).
+        oversample (int): candidate pairs per kept pair for the ranked modes (B-Pref: 10).
+        uniform_first (bool): make the first round uniform.
+        seed (int | None): seed.
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.acquisition import PairAcquisition
+        >>> acq = PairAcquisition("disagreement", num_queries=2, oversample=5, uniform_first=False, seed=0)
+        >>> sel = acq.select(torch.arange(10), torch.randn(3, 10))
+        >>> sel.queries.batch_size
+        torch.Size([2])
+    """
+
+    MODES = ("uniform", "disagreement", "entropy")
+
+    def __init__(self, mode: str = "uniform", num_queries: int = 1, oversample: int = 10,
+                 uniform_first: bool = True, seed: int | None = None) -> None:
+        if mode not in self.MODES:
+            raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
+        if num_queries < 1:
+            raise ValueError(f"num_queries must be >= 1, got {num_queries}")
+        if oversample < 1:
+            raise ValueError(f"oversample must be >= 1, got {oversample}")
+        self.mode, self.num_queries, self.oversample = mode, int(num_queries), int(oversample)
+        self.uniform_first = bool(uniform_first)
+        self.rounds = 0
+        self.generator = torch.Generator()
+        self.generator.manual_seed(0 if seed is None else int(seed))
+
+    def _random_pairs(self, m: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        i = torch.randint(0, m, (n,), generator=self.generator)
+        j = (i + torch.randint(1, m, (n,), generator=self.generator)) % m  # j != i
+        return i, j
+
+    @staticmethod
+    def scores(mode: str, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
+        """Per-pair score from per-member returns ``[K, N]`` (higher = more informative)."""
+        p = torch.sigmoid(returns_1 - returns_0)  # [K, N]
+        if mode == "disagreement":
+            return p.std(0, correction=1)
+        if mode == "entropy":
+            eps = 1e-12
+            ent = -(p * (p + eps).log() + (1 - p) * (1 - p + eps).log())
+            return ent.mean(0)
+        raise ValueError(f"no score for mode {mode!r}")
+
+    def select(self, candidate_ids: torch.Tensor, candidate_returns: torch.Tensor | None = None) -> Selection:
+        ids = candidate_ids.long().reshape(-1)
+        m = ids.shape[0]
+        if m < 2:
+            raise ValueError(f"need at least 2 candidate segments to form a pair, got {m}")
+        uniform = self.mode == "uniform" or (self.uniform_first and self.rounds == 0)
+        self.rounds += 1
+        info = {"n_candidates": m, "mode": "uniform" if uniform else self.mode}
+        if uniform:
+            i, j = self._random_pairs(m, self.num_queries)
+        else:
+            if candidate_returns is None or candidate_returns.shape[-1] != m:
+                raise ValueError(f"mode {self.mode!r} needs candidate_returns [K, {m}]")
+            i, j = self._random_pairs(m, self.num_queries * self.oversample)
+            score = self.scores(self.mode, candidate_returns[:, i], candidate_returns[:, j])
+            top = torch.topk(score, k=min(self.num_queries, score.numel())).indices
+            i, j = i[top], j[top]
+        return Selection(_pairs(ids[i].tolist(), ids[j].tolist()), _pairs([], [], []), None, info)
+
+    def state_dict(self) -> dict:
+        return {"generator": self.generator.get_state(), "rounds": self.rounds}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+        self.rounds = state["rounds"]

@@ -1,0 +1,68 @@
+"""The main job until the SAC trainer lands: learn a reward from scripted preferences.
+
+Runs one method of the reward-only loop on the built-in 2-D navigation pool (true reward
+``-||s - goal||``) with a scripted teacher, and prints Spearman rho of the learned reward
+against the true one on a held-out, return-stratified set after each ensemble update.
+
+    pref-torchrl-demo --method hybrid --budget 40 --seed 0
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+import torch
+
+from .envs import make_navigation_pool
+from .reward import EnsembleTrainer, RewardEnsemble
+from .teachers import TEACHER_PRESETS, ScriptedTeacher
+from .trainers import METHODS, make_method, run_reward_learning
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pref-torchrl-demo", description=__doc__.splitlines()[0])
+    p.add_argument("--method", default="hybrid", choices=METHODS)
+    p.add_argument("--teacher", default="oracle", choices=sorted(TEACHER_PRESETS))
+    p.add_argument("--budget", type=int, default=40, help="teacher queries")
+    p.add_argument("--members", type=int, default=5, help="ensemble size K")
+    p.add_argument("--beta", type=float, default=3.0)
+    p.add_argument("--candidates", type=int, default=50, help="M, candidates per round")
+    p.add_argument("--update-every", type=int, default=5, help="queries between ensemble updates")
+    p.add_argument("--segments", type=int, default=400)
+    p.add_argument("--horizon", type=int, default=20)
+    p.add_argument("--max-steps", type=int, default=300, help="gradient steps cap per update")
+    p.add_argument("--seed", type=int, default=0)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    torch.manual_seed(args.seed)
+    pool = make_navigation_pool(num_segments=args.segments, horizon=args.horizon, seed=args.seed)
+    ensemble = RewardEnsemble(observation_dim=2, action_dim=2, num_members=args.members, seed=args.seed)
+    trainer = EnsembleTrainer(ensemble, max_steps=args.max_steps, seed=args.seed)
+    teacher = ScriptedTeacher(args.teacher, seed=args.seed)
+    method = make_method(args.method, beta=args.beta, queries_per_round=args.update_every, seed=args.seed)
+    print(f"pref_torchrl demo: method={args.method} teacher={args.teacher} budget={args.budget} "
+          f"K={args.members} M={args.candidates} pool={args.segments}x{args.horizon} (2-D navigation)")
+    print(f"{'queries':>7} {'rho':>6} {'human':>5} {'auto':>5} {'trans':>6} {'R_aug':>6} {'auto_prec':>9}")
+    start = time.perf_counter()
+
+    def show(log):
+        print(f"{log.queries:7d} {log.rho:6.3f} {log.human:5d} {log.auto:5d} {log.transitive:6d} "
+              f"{log.r_aug:6.2f} {log.auto_precision:9.3f}", flush=True)
+
+    logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=args.budget,
+                               num_candidates=args.candidates, update_every=args.update_every,
+                               seed=args.seed, callback=show)
+    final = logs[-1]
+    print(f"final: rho={final.rho:.3f} after {final.queries} queries "
+          f"(R_aug {final.r_aug:.2f}, {time.perf_counter() - start:.1f}s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""Metrics of reward learning: correlation, augmentation, pseudo-label precision, calibration.
+
+Plain functions on array-likes (numpy, lists or CPU tensors); no torch-heavy imports.
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy import stats
+
+__all__ = [
+    "spearman_rho",
+    "pearson_r",
+    "augmentation_ratio",
+    "auto_label_precision",
+    "expected_calibration_error",
+    "queries_to_threshold",
+]
+
+
+def _flat(x, name: str) -> np.ndarray:
+    arr = np.asarray(x.detach().cpu() if hasattr(x, "detach") else x, dtype=np.float64).reshape(-1)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} holds NaN or inf")
+    return arr
+
+
+def _pair(pred, true) -> tuple[np.ndarray, np.ndarray]:
+    p, t = _flat(pred, "predicted"), _flat(true, "true")
+    if p.shape != t.shape:
+        raise ValueError(f"predicted and true values differ in length: {p.size} vs {t.size}")
+    if p.size < 2:
+        raise ValueError("a correlation needs at least 2 values")
+    return p, t
+
+
+def spearman_rho(predicted, true) -> float:
+    """Spearman rank correlation of predicted vs true segment returns (NaN if one is constant).
+
+    Examples:
+        >>> from pref_torchrl.metrics import spearman_rho
+        >>> spearman_rho([1.0, 2.0, 3.0], [10.0, 20.0, 25.0])
+        1.0
+    """
+    p, t = _pair(predicted, true)
+    if np.ptp(p) == 0 or np.ptp(t) == 0:
+        return float("nan")
+    return float(stats.spearmanr(p, t).statistic)
+
+
+def pearson_r(x, y) -> float:
+    """Pearson correlation (NaN if one side is constant).
+
+    Examples:
+        >>> from pref_torchrl.metrics import pearson_r
+        >>> round(pearson_r([1.0, 2.0, 3.0], [2.0, 4.0, 6.5]), 3)
+        0.998
+    """
+    p, t = _pair(x, y)
+    if np.ptp(p) == 0 or np.ptp(t) == 0:
+        return float("nan")
+    return float(stats.pearsonr(p, t).statistic)
+
+
+def augmentation_ratio(counts: Mapping[str, int]) -> tuple[float, dict[str, float]]:
+    """R_aug = (human + auto + transitive) / human, with the per-source ratios.
+
+    Args:
+        counts: label counts by source (``human``, ``auto``, ``transitive``), e.g.
+            ``PreferenceGraph.counts()``; ``human`` may be the number of queries asked.
+
+    Returns:
+        ``(ratio, {"human": 1.0, "auto": auto/human, "transitive": transitive/human})``;
+        ratio is NaN before the first human label.
+
+    Examples:
+        >>> from pref_torchrl.metrics import augmentation_ratio
+        >>> augmentation_ratio({"human": 10, "auto": 5, "transitive": 17})
+        (3.2, {'human': 1.0, 'auto': 0.5, 'transitive': 1.7})
+    """
+    human = int(counts.get("human", 0))
+    parts = {src: int(counts.get(src, 0)) for src in ("human", "auto", "transitive")}
+    if any(v < 0 for v in parts.values()):
+        raise ValueError(f"label counts must be >= 0, got {parts}")
+    if human == 0:
+        return float("nan"), {src: float("nan") for src in parts}
+    return sum(parts.values()) / human, {src: v / human for src, v in parts.items()}
+
+
+def auto_label_precision(predicted_labels, true_labels) -> tuple[float, int]:
+    """Share of pseudo-labels that match the truth, and how many there were.
+
+    Labels are P(seg_1 > seg_0) in {0, 1}; NaN precision when there are none.
+
+    Examples:
+        >>> from pref_torchrl.metrics import auto_label_precision
+        >>> auto_label_precision([0, 1, 1, 0], [0, 1, 0, 0])
+        (0.75, 4)
+    """
+    p = np.asarray(predicted_labels, dtype=np.float64).reshape(-1)
+    t = np.asarray(true_labels, dtype=np.float64).reshape(-1)
+    if p.shape != t.shape:
+        raise ValueError(f"predicted and true labels differ in length: {p.size} vs {t.size}")
+    if p.size == 0:
+        return float("nan"), 0
+    return float(np.mean(p == t)), int(p.size)
+
+
+def expected_calibration_error(probabilities, outcomes, n_bins: int = 10) -> float:
+    """ECE of binary predictions (thesis eq. 3.19).
+
+    Args:
+        probabilities: predicted P(seg_1 > seg_0) per pair.
+        outcomes: the true label per pair (0 or 1).
+        n_bins: equal-width confidence bins over [0.5, 1].
+
+    Examples:
+        >>> from pref_torchrl.metrics import expected_calibration_error
+        >>> expected_calibration_error([0.9, 0.9, 0.1, 0.1], [1, 1, 0, 0])  # right, but under-confident
+        0.1
+    """
+    if n_bins < 1:
+        raise ValueError(f"n_bins must be >= 1, got {n_bins}")
+    p = _flat(probabilities, "probabilities")
+    y = _flat(outcomes, "outcomes")
+    if p.shape != y.shape:
+        raise ValueError(f"probabilities and outcomes differ in length: {p.size} vs {y.size}")
+    if p.size == 0:
+        return float("nan")
+    if ((p < 0) | (p > 1)).any():
+        raise ValueError("probabilities must lie in [0, 1]")
+    confidence = np.maximum(p, 1 - p)
+    correct = ((p >= 0.5) == (y >= 0.5)).astype(np.float64)
+    edges = np.linspace(0.5, 1.0, n_bins + 1)
+    bins = np.clip(np.digitize(confidence, edges[1:-1], right=True), 0, n_bins - 1)
+    ece = 0.0
+    for b in range(n_bins):
+        mask = bins == b
+        if mask.any():
+            ece += mask.mean() * abs(correct[mask].mean() - confidence[mask].mean())
+    return round(float(ece), 12)
+
+
+def queries_to_threshold(queries: Sequence[float], values: Sequence[float], threshold: float) -> float:
+    """Queries at the first point where the curve exceeds ``threshold`` (inf if never).
+
+    Examples:
+        >>> from pref_torchrl.metrics import queries_to_threshold
+        >>> queries_to_threshold([10, 20, 30], [0.5, 0.92, 0.95], 0.9)
+        20.0
+    """
+    q = np.asarray(queries, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if q.shape != v.shape:
+        raise ValueError(f"queries and values differ in length: {q.size} vs {v.size}")
+    above = np.flatnonzero(np.nan_to_num(v, nan=-np.inf) > threshold)
+    return float(q[above[0]]) if above.size else float("inf")

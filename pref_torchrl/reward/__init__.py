@@ -1,0 +1,9 @@
+"""Reward learning: the deep ensemble, the Bradley-Terry loss and its trainer."""
+from __future__ import annotations
+
+from .ensemble import RewardEnsemble
+from .loss import bradley_terry_loss, check_preferences, preference_accuracy
+from .trainer import EnsembleTrainer, TrainResult
+
+__all__ = ["RewardEnsemble", "EnsembleTrainer", "TrainResult", "bradley_terry_loss",
+           "preference_accuracy", "check_preferences"]

@@ -1,0 +1,207 @@
+"""Trains a RewardEnsemble on a preference batch, PEBBLE style, with unique-segment batching."""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+
+from ..graph.segment_store import segment_ids_of
+from .ensemble import RewardEnsemble
+from .loss import bradley_terry_loss, check_preferences, preference_accuracy
+
+__all__ = ["EnsembleTrainer", "TrainResult"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainResult:
+    steps: int
+    epochs: int
+    loss: float
+    accuracy: float  # mean over members of the last epoch's train accuracy
+    stopped_early: bool
+
+
+class EnsembleTrainer:
+    """Fits every member of a :class:`RewardEnsemble` to a preference batch.
+
+    Each member walks its own shuffle of the edges (or, with ``bootstrap=True``, its own
+    resample with replacement). Every step forwards each *unique* segment of a member's
+    batch once, for all members in one vectorized pass over a ``[K, U, H, D]`` tensor,
+    and scores the member's pairs from those sums: graphs reuse segments heavily, so U is
+    much smaller than 2 x batch. Memory is bounded by ``K * U * H`` rows per step, never by
+    edges x H.
+
+    Training stops after the epoch at which the mean train accuracy exceeds
+    ``target_accuracy`` (PEBBLE: 0.97) or when ``max_steps`` gradient steps were taken.
+
+    Args:
+        ensemble (RewardEnsemble): the model to train.
+        lr (float): Adam learning rate (PEBBLE: 3e-4).
+        batch_size (int): pairs per member per step.
+        max_steps (int): cap on gradient steps per :meth:`train` call.
+        target_accuracy (float | None): early-stop threshold on train accuracy; ``None``
+            trains for ``max_steps``.
+        bootstrap (bool): per-member resampling with replacement instead of shuffles.
+        weight_decay (float): Adam weight decay.
+        seed (int | None): seed of the shuffles.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.reward import RewardEnsemble, EnsembleTrainer
+        >>> obs = torch.randn(20, 5, 2)
+        >>> segs = TensorDict({"observation": obs, "action": torch.zeros(20, 5, 1),
+        ...                    "segment_id": torch.arange(20)[:, None].expand(20, 5)}, [20, 5])
+        >>> true = obs[..., 0].sum(-1)
+        >>> i, j = torch.randint(0, 20, (2, 200))
+        >>> keep = i != j
+        >>> prefs = TensorDict({"seg_0": i[keep], "seg_1": j[keep],
+        ...                     "label": (true[j[keep]] > true[i[keep]]).float()}, [int(keep.sum())])
+        >>> ens = RewardEnsemble(2, 1, num_members=3, num_cells=[32], seed=0)
+        >>> result = EnsembleTrainer(ens, lr=1e-2, max_steps=300, seed=0).train(prefs, segs)
+        >>> result.accuracy > 0.9
+        True
+    """
+
+    def __init__(
+        self,
+        ensemble: RewardEnsemble,
+        *,
+        lr: float = 3e-4,
+        batch_size: int = 128,
+        max_steps: int = 1000,
+        target_accuracy: float | None = 0.97,
+        bootstrap: bool = False,
+        weight_decay: float = 0.0,
+        seed: int | None = None,
+    ) -> None:
+        if not lr > 0:
+            raise ValueError(f"lr must be > 0, got {lr}")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        if target_accuracy is not None and not 0.0 < target_accuracy <= 1.0:
+            raise ValueError(f"target_accuracy must be in (0, 1] or None, got {target_accuracy}")
+        self.ensemble = ensemble
+        self.batch_size = int(batch_size)
+        self.max_steps = int(max_steps)
+        self.target_accuracy = target_accuracy
+        self.bootstrap = bool(bootstrap)
+        self.optimizer = torch.optim.Adam(ensemble.member_parameters(), lr=lr, weight_decay=weight_decay)
+        self.generator = torch.Generator()
+        self.generator.manual_seed(0 if seed is None else int(seed))
+        self.total_steps = 0
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _rows_of(ids: torch.Tensor, segment_ids: torch.Tensor) -> torch.Tensor:
+        order = torch.argsort(segment_ids)
+        sorted_ids = segment_ids[order]
+        pos = torch.searchsorted(sorted_ids, ids).clamp_max(len(sorted_ids) - 1)
+        found = sorted_ids[pos] == ids
+        if not found.all():
+            raise KeyError(f"preferences name segment ids that are not in segments: {ids[~found][:10].tolist()}")
+        return order[pos]
+
+    def _epoch_order(self, n: int) -> torch.Tensor:
+        k = self.ensemble.num_members
+        if self.bootstrap:
+            return torch.randint(0, n, (k, n), generator=self.generator)
+        return torch.argsort(torch.rand(k, n, generator=self.generator), dim=1)
+
+    def _member_returns(self, features: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """Returns ``[K, 2b]`` for per-member row indices ``rows [K, 2b]``.
+
+        Each member's unique rows are gathered once into a padded ``[K, U, H, D]`` tensor
+        (vectorized: rows are offset by member so one ``torch.unique`` serves all).
+        """
+        k, _ = rows.shape
+        n = features.shape[0]
+        keys = rows + n * torch.arange(k).unsqueeze(1)
+        uniq, inverse = torch.unique(keys, return_inverse=True)
+        member = uniq // n
+        counts = torch.bincount(member, minlength=k)
+        starts = torch.cumsum(counts, 0) - counts
+        slot = torch.arange(len(uniq)) - starts[member]
+        gather = torch.zeros(k, int(counts.max()), dtype=torch.long)
+        gather[member, slot] = uniq % n
+        returns = self.ensemble.member_rewards_from_features(features[gather], per_member=True).sum(-1)
+        return returns.gather(1, slot[inverse])
+
+    # ------------------------------------------------------------------ train
+    def train(self, preferences: TensorDictBase, segments: TensorDictBase) -> TrainResult:
+        """Trains on ``preferences [B]`` whose ``seg_0``/``seg_1`` ids index ``segments [N, H]``.
+
+        Raises:
+            ValueError: on an empty or malformed preference batch (see
+                :func:`~pref_torchrl.reward.loss.check_preferences`), or a diverging loss.
+        """
+        if preferences.batch_size[0] == 0:
+            raise ValueError("cannot train the reward ensemble on an empty preference batch")
+        check_preferences(preferences)
+        features = self.ensemble._features_of(segments)  # [N, H, D], computed once per call
+        if not torch.isfinite(features).all():
+            raise ValueError("segments hold NaN or inf in the observation or action entries")
+        ids = segment_ids_of(segments)
+        rows_0 = self._rows_of(preferences.get("seg_0").long(), ids)
+        rows_1 = self._rows_of(preferences.get("seg_1").long(), ids)
+        label = preferences.get("label").float()
+        weight = preferences.get("weight").float() if "weight" in preferences.keys() else torch.ones_like(label)
+
+        n = label.shape[0]
+        b = min(self.batch_size, n)
+        steps = epochs = 0
+        stopped_early = False
+        loss_value, accuracy = float("nan"), 0.0
+        self.ensemble.train()
+        while steps < self.max_steps:
+            order = self._epoch_order(n)
+            correct = torch.zeros(self.ensemble.num_members)
+            seen = torch.zeros(self.ensemble.num_members)
+            epoch_loss, epoch_steps = 0.0, 0
+            for start in range(0, n, b):
+                idx = order[:, start : start + b]  # [K, b]
+                r = self._member_returns(features, torch.cat([rows_0[idx], rows_1[idx]], dim=1))
+                r0, r1 = r[:, : idx.shape[1]], r[:, idx.shape[1] :]
+                loss = bradley_terry_loss(r0, r1, label[idx], weight[idx])
+                if not torch.isfinite(loss):
+                    raise ValueError(
+                        f"reward ensemble loss diverged (loss={loss.item()}) at step {self.total_steps}; "
+                        "lower the learning rate or check the segments"
+                    )
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.optimizer.step()
+                with torch.no_grad():
+                    strict = (label[idx] != 0.5).float()
+                    correct += preference_accuracy(r0, r1, label[idx]) * strict.sum(-1)
+                    seen += strict.sum(-1)
+                epoch_loss += loss.item()
+                epoch_steps += 1
+                steps += 1
+                self.total_steps += 1
+                if steps >= self.max_steps:
+                    break
+            epochs += 1
+            loss_value = epoch_loss / epoch_steps
+            accuracy = float((correct / seen.clamp_min(1)).mean())
+            if self.target_accuracy is not None and accuracy > self.target_accuracy:
+                stopped_early = True
+                break
+        self.ensemble.eval()
+        logger.debug("ensemble trained: %d steps, %d epochs, acc %.3f", steps, epochs, accuracy)
+        return TrainResult(steps=steps, epochs=epochs, loss=loss_value, accuracy=accuracy, stopped_early=stopped_early)
+
+    def state_dict(self) -> dict:
+        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(),
+                "total_steps": self.total_steps}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.generator.set_state(state["generator"])
+        self.total_steps = state["total_steps"]

@@ -1,0 +1,6 @@
+"""Teachers answer preference queries; all share the :class:`Teacher` protocol."""
+from __future__ import annotations
+
+from .scripted import TEACHER_PRESETS, ScriptedTeacher, Teacher, TeacherConfig
+
+__all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS"]
