@@ -18,7 +18,7 @@ import torch
 from .envs import make_navigation_pool
 from .reward import EnsembleTrainer, RewardEnsemble
 from .teachers import TEACHER_PRESETS, ScriptedTeacher
-from .trainers import METHODS, make_method, run_reward_learning
+from .trainers import CALIBRATIONS, METHODS, make_method, run_reward_learning
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--segments", type=int, default=400)
     p.add_argument("--horizon", type=int, default=20)
     p.add_argument("--max-steps", type=int, default=300, help="gradient steps cap per update")
+    p.add_argument("--calibration", default="none", choices=CALIBRATIONS,
+                   help="thesis 3.5.3 mitigations (UCB/LCB methods only)")
+    p.add_argument("--eval-size", type=int, default=100, help="held-out segments (stratified by true return)")
     p.add_argument("--seed", type=int, default=0)
     return p
 
@@ -57,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
 
     logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=args.budget,
                                num_candidates=args.candidates, update_every=args.update_every,
-                               seed=args.seed, callback=show)
+                               eval_size=args.eval_size, calibration=args.calibration, seed=args.seed,
+                               callback=show)
     final = logs[-1]
     print(f"final: rho={final.rho:.3f} after {final.queries} queries "
           f"(R_aug {final.r_aug:.2f}, {time.perf_counter() - start:.1f}s)")

@@ -4,11 +4,11 @@ from __future__ import annotations
 from .calibration import AdaptiveBeta, TemperatureScaling
 from .challengers import ActiveDethroning, ProximityChallenger, RandomChallenger, segment_features
 from .confidence import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ThresholdFilter, UCBLCBFilter,
-                         win_probability)
+                         delta_stats, win_probability)
 from .selection import DefenderChallengerAcquisition, PairAcquisition, Selection
 
 __all__ = [
-    "UCBLCBFilter", "ThresholdFilter", "win_probability", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN",
+    "UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN",
     "ActiveDethroning", "RandomChallenger", "ProximityChallenger", "segment_features",
     "DefenderChallengerAcquisition", "PairAcquisition", "Selection",
     "TemperatureScaling", "AdaptiveBeta",

@@ -10,7 +10,7 @@ import math
 
 import torch
 
-__all__ = ["UCBLCBFilter", "ThresholdFilter", "win_probability", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN"]
+__all__ = ["UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN"]
 
 DEFENDER_WINS, CHALLENGER_WINS, UNCERTAIN = 1, -1, 0
 _RULES = ("thesis", "paired")
@@ -28,15 +28,32 @@ def _check_returns(defender: torch.Tensor, challengers: torch.Tensor) -> None:
         raise ValueError("ensemble returns hold NaN or inf: the reward model has diverged")
 
 
-def _delta_stats(defender: torch.Tensor, challengers: torch.Tensor, rule: str) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean and std of Delta = R(challenger) - R(defender), per challenger."""
-    if rule == "thesis":  # eq. 3.13-3.14: independent intervals
-        mu_delta = challengers.mean(0) - defender.mean()
-        s_delta = torch.sqrt(challengers.var(0, correction=1) + defender.var(correction=1))
-    else:  # paired: member offsets cancel in d_k
-        d = challengers - defender.unsqueeze(1)
+def delta_stats(defender: torch.Tensor, challengers: torch.Tensor, rule: str = "thesis") -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and std of Delta = R(challenger) - R(defender), per challenger.
+
+    Args:
+        defender: per-member returns ``[K]`` (one defender) or ``[K, M]`` (aligned pairs).
+        challengers: ``[K, M]``.
+        rule: ``"thesis"`` (eq. 3.13-3.14: s_Delta = sqrt(s_c^2 + s_d^2)) or ``"paired"``
+            (mean and std over members of d_k = R_k(chal) - R_k(def)).
+    """
+    if rule not in _RULES:
+        raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
+    d_ret = defender.unsqueeze(1) if defender.ndim == 1 else defender
+    if rule == "thesis":
+        mu_delta = challengers.mean(0) - d_ret.mean(0)
+        s_delta = torch.sqrt(challengers.var(0, correction=1) + d_ret.var(0, correction=1))
+    else:
+        d = challengers - d_ret
         mu_delta, s_delta = d.mean(0), d.std(0, correction=1)
     return mu_delta, s_delta
+
+
+def _decisions(wins_0: torch.Tensor, wins_1: torch.Tensor) -> torch.Tensor:
+    out = torch.zeros(wins_0.shape, dtype=torch.long)
+    out[wins_0] = DEFENDER_WINS
+    out[wins_1] = CHALLENGER_WINS
+    return out
 
 
 def win_probability(defender: torch.Tensor, challengers: torch.Tensor, rule: str = "thesis",
@@ -58,9 +75,7 @@ def win_probability(defender: torch.Tensor, challengers: torch.Tensor, rule: str
         [0.977, 0.023]
     """
     _check_returns(defender, challengers)
-    if rule not in _RULES:
-        raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
-    mu_delta, s_delta = _delta_stats(defender, challengers, rule)
+    mu_delta, s_delta = delta_stats(defender, challengers, rule)
     z = mu_delta / (std_scale * s_delta).clamp_min(1e-12)
     return 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
 
@@ -98,22 +113,27 @@ class UCBLCBFilter:
         self.beta, self.rule, self.std_scale = float(beta), rule, float(std_scale)
 
     def decide(self, defender: torch.Tensor, challengers: torch.Tensor) -> torch.Tensor:
+        """One defender ``[K]`` against challengers ``[K, M]``: decisions ``[M]``."""
         _check_returns(defender, challengers)
+        return self.decide_pairs(defender.unsqueeze(1).expand_as(challengers), challengers)
+
+    def decide_pairs(self, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
+        """Aligned pairs ``[K, P]`` each: ``+1`` seg_0 wins, ``-1`` seg_1 wins, ``0`` uncertain."""
+        if returns_0.shape != returns_1.shape or returns_0.ndim != 2:
+            raise ValueError(f"expected two [K, P] tensors, got {tuple(returns_0.shape)} and {tuple(returns_1.shape)}")
+        _check_returns(returns_0[:, 0], returns_1)
         b = self.beta * self.std_scale
         if self.rule == "thesis":
-            mu_d, s_d = defender.mean(), defender.std(correction=1)
-            mu_c, s_c = challengers.mean(0), challengers.std(0, correction=1)
-            def_wins = (mu_d - b * s_d) > (mu_c + b * s_c)
-            chal_wins = (mu_c - b * s_c) > (mu_d + b * s_d)
+            mu_0, s_0 = returns_0.mean(0), returns_0.std(0, correction=1)
+            mu_1, s_1 = returns_1.mean(0), returns_1.std(0, correction=1)
+            wins_0 = (mu_0 - b * s_0) > (mu_1 + b * s_1)
+            wins_1 = (mu_1 - b * s_1) > (mu_0 + b * s_0)
         else:
-            d = defender.unsqueeze(1) - challengers
+            d = returns_0 - returns_1
             mean, std = d.mean(0), d.std(0, correction=1)
-            def_wins = (mean - b * std) > 0
-            chal_wins = (mean + b * std) < 0
-        out = torch.zeros(challengers.shape[1], dtype=torch.long)
-        out[def_wins] = DEFENDER_WINS
-        out[chal_wins] = CHALLENGER_WINS
-        return out
+            wins_0 = (mean - b * std) > 0
+            wins_1 = (mean + b * std) < 0
+        return _decisions(wins_0, wins_1)
 
 
 class ThresholdFilter:
@@ -138,9 +158,13 @@ class ThresholdFilter:
         self.gamma = float(gamma)
 
     def decide(self, defender: torch.Tensor, challengers: torch.Tensor) -> torch.Tensor:
+        """One defender ``[K]`` against challengers ``[K, M]``: decisions ``[M]``."""
         _check_returns(defender, challengers)
-        margin = defender.mean() - challengers.mean(0)
-        out = torch.zeros(challengers.shape[1], dtype=torch.long)
-        out[margin > self.gamma] = DEFENDER_WINS
-        out[margin < -self.gamma] = CHALLENGER_WINS
-        return out
+        return self.decide_pairs(defender.unsqueeze(1).expand_as(challengers), challengers)
+
+    def decide_pairs(self, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
+        """Aligned pairs ``[K, P]`` each: ``+1`` seg_0 wins, ``-1`` seg_1 wins, ``0`` uncertain."""
+        if returns_0.shape != returns_1.shape or returns_0.ndim != 2:
+            raise ValueError(f"expected two [K, P] tensors, got {tuple(returns_0.shape)} and {tuple(returns_1.shape)}")
+        margin = returns_0.mean(0) - returns_1.mean(0)
+        return _decisions(margin > self.gamma, margin < -self.gamma)

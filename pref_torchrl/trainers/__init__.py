@@ -2,6 +2,6 @@
 from __future__ import annotations
 
 from .methods import METHODS, Method, make_method
-from .reward_only import RoundLog, run_reward_learning
+from .reward_only import CALIBRATIONS, RoundLog, run_reward_learning
 
-__all__ = ["METHODS", "Method", "make_method", "RoundLog", "run_reward_learning"]
+__all__ = ["METHODS", "CALIBRATIONS", "Method", "make_method", "RoundLog", "run_reward_learning"]

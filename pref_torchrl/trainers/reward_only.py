@@ -12,15 +12,19 @@ from typing import Callable
 import torch
 from tensordict import TensorDictBase
 
-from ..acquisition import DefenderChallengerAcquisition, segment_features
+from ..acquisition import (AdaptiveBeta, DefenderChallengerAcquisition, TemperatureScaling, UCBLCBFilter,
+                           delta_stats, segment_features)
 from ..envs.pools import stratified_split, true_returns
 from ..graph import PreferenceGraph
-from ..metrics import augmentation_ratio, auto_label_precision, pearson_r, spearman_rho
+from ..metrics import augmentation_ratio, auto_label_precision, expected_calibration_error, pearson_r, spearman_rho
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
 from .methods import Method
 
-__all__ = ["RoundLog", "run_reward_learning"]
+__all__ = ["RoundLog", "run_reward_learning", "CALIBRATIONS"]
+
+#: the thesis's calibration mitigations (section 3.5.3) the loop can apply
+CALIBRATIONS = ("none", "temperature", "adaptive_beta")
 
 logger = logging.getLogger(__name__)
 
@@ -43,6 +47,10 @@ class RoundLog:
     n_auto_checked: int
     train_accuracy: float
     train_steps: int
+    stale_defenders: int = 0
+    beta: float = float("nan")  # the UCB/LCB filter's beta after this update
+    std_scale: float = 1.0  # the temperature applied to ensemble stds
+    ece: float = float("nan")  # ECE of P(win) on labels the ensemble had not seen yet
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -60,6 +68,8 @@ def run_reward_learning(
     update_every: int = 5,
     eval_size: int = 100,
     eval_bins: int = 10,
+    min_labels_for_auto: int = 10,
+    calibration: str = "none",
     seed: int = 0,
     callback: Callable[[RoundLog], None] | None = None,
 ) -> list[RoundLog]:
@@ -75,6 +85,14 @@ def run_reward_learning(
         update_every: queries between ensemble updates (and evaluations).
         eval_size / eval_bins: the held-out set, stratified by true return; it never
             reaches the teacher.
+        min_labels_for_auto: human labels the graph must hold before pseudo-labels are
+            allowed (an ensemble fitted on a handful of labels is confidently wrong: its
+            members share the same few data, so their spread says little).
+        calibration: ``"none"``, ``"temperature"`` (fit a temperature on the std of the
+            ensemble's predictive P(win) and apply it to the UCB/LCB intervals and to
+            dethroning) or ``"adaptive_beta"`` (anneal beta 4 -> 2 as ECE improves). Both are
+            fitted *prequentially*: on each window's human labels as predicted by the
+            ensemble before it trains on them, so the fit is not on memorised labels.
         seed: seed of the candidate draws and the split.
         callback: called with each :class:`RoundLog`.
 
@@ -87,6 +105,11 @@ def run_reward_learning(
         raise ValueError(f"num_candidates (M) must be >= 2, got {num_candidates}")
     if update_every < 1:
         raise ValueError(f"update_every must be >= 1, got {update_every}")
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration must be one of {CALIBRATIONS}, got {calibration!r}")
+    acq_filter = getattr(method.acquisition, "confidence_filter", None)
+    if calibration != "none" and not isinstance(acq_filter, UCBLCBFilter):
+        raise ValueError(f"calibration={calibration!r} needs a UCB/LCB method; {method.name!r} has none")
     returns_true = true_returns(pool)
     train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
     if num_candidates > train_idx.numel():
@@ -96,10 +119,18 @@ def run_reward_learning(
     gen = torch.Generator().manual_seed(seed)
     graph = PreferenceGraph()
     acq, defender = method.acquisition, method.defender
-    queries = skipped = since_update = 0
+    queries = skipped = since_update = stale_defenders = 0
     auto_pred: list[float] = []
     auto_true: list[float] = []
     logs: list[RoundLog] = []
+    window: list[tuple[int, int, float]] = []  # human labels since the last update
+    calib_mu: list[torch.Tensor] = []
+    calib_s: list[torch.Tensor] = []
+    calib_y: list[torch.Tensor] = []
+    schedule = AdaptiveBeta() if calibration == "adaptive_beta" else None
+    if schedule is not None:
+        acq_filter.beta = schedule.beta
+    ece = float("nan")
     max_rounds = 20 * budget  # rounds can be all pseudo-labels; never loop forever
 
     for _ in range(max_rounds):
@@ -111,9 +142,12 @@ def run_reward_learning(
             # a pair the graph already orders (directly or by closure) would waste a query
             ids = pool.get("segment_id")[cand, 0].tolist()
             fresh = [j for j, c in enumerate(ids) if not (graph.prefers(d_id, c) or graph.prefers(c, d_id))]
-            if len(fresh) < 2:
-                continue
-            cand = cand[torch.tensor(fresh)]
+            if len(fresh) >= 2:
+                cand = cand[torch.tensor(fresh)]
+            else:  # the graph already ranks the defender against the whole draw: start a new chain
+                defender.set_defender(None)
+                d_id = None
+                stale_defenders += 1
         candidates = pool[cand]
         ids = candidates.get("segment_id")[:, 0]
         with torch.no_grad():
@@ -126,7 +160,7 @@ def run_reward_learning(
                     feats = segment_features(candidates.get("observation"))
                     d_feat = segment_features(d_seg.get("observation"))[0] if d_seg is not None else None
                 sel = acq.select(d_id, d_returns, ids, cand_returns, candidate_features=feats,
-                                 defender_features=d_feat, allow_auto=trainer.total_steps > 0)
+                                 defender_features=d_feat, allow_auto=trainer.total_steps > 0 and graph.counts()['human'] >= min_labels_for_auto)
             else:
                 sel = acq.select(ids, cand_returns)
         used = set(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist()
@@ -153,6 +187,8 @@ def run_reward_learning(
                     skipped += 1
                     continue
                 graph.add_preference(s0, s1, lab, source="human")
+                if lab != 0.5:
+                    window.append((s0, s1, lab))
                 if defender is not None:
                     defender.observe(graph, s0, s1, lab)
 
@@ -161,6 +197,10 @@ def run_reward_learning(
             edges = graph.training_edges(include_transitive=method.include_transitive)
             if edges.batch_size[0] == 0:
                 continue
+            if window and trainer.total_steps > 0:
+                ece = _calibrate(ensemble, graph, window, method, acq_filter, calibration, schedule,
+                                 calib_mu, calib_s, calib_y)
+            window = []
             result = trainer.train(edges, graph.store.data)
             with torch.no_grad():
                 mu, _ = ensemble.segment_stats(eval_pool)
@@ -174,7 +214,9 @@ def run_reward_learning(
                 human=counts["human"], auto=counts["auto"], transitive=counts["transitive"],
                 equal=counts["equal"], skipped=skipped, contradictions=counts["contradictions"],
                 r_aug=r_aug, auto_precision=precision, n_auto_checked=n_checked,
-                train_accuracy=result.accuracy, train_steps=result.steps,
+                train_accuracy=result.accuracy, train_steps=result.steps, stale_defenders=stale_defenders,
+                beta=acq_filter.beta if acq_filter is not None and hasattr(acq_filter, "beta") else float("nan"),
+                std_scale=getattr(acq_filter, "std_scale", 1.0), ece=ece,
             )
             logs.append(log)
             logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",
@@ -182,3 +224,32 @@ def run_reward_learning(
             if callback is not None:
                 callback(log)
     return logs
+
+
+def _calibrate(ensemble, graph, window, method, acq_filter, calibration, schedule, calib_mu, calib_s, calib_y) -> float:
+    """Scores the window's new labels with the not-yet-updated ensemble; refits the mitigation.
+
+    Returns the ECE of P(win) over every label scored so far.
+    """
+    seg_0 = torch.tensor([w[0] for w in window])
+    seg_1 = torch.tensor([w[1] for w in window])
+    with torch.no_grad():
+        r0 = ensemble.segment_returns(graph.store.get(seg_0))
+        r1 = ensemble.segment_returns(graph.store.get(seg_1))
+    rule = getattr(acq_filter, "rule", "thesis")
+    mu, s = delta_stats(r0, r1, rule)
+    calib_mu.append(mu)
+    calib_s.append(s.clamp_min(1e-6))
+    calib_y.append(torch.tensor([w[2] for w in window]))
+    mu_all, s_all, y_all = torch.cat(calib_mu), torch.cat(calib_s), torch.cat(calib_y)
+    scaler = TemperatureScaling()
+    scaler.temperature = getattr(acq_filter, "std_scale", 1.0)
+    ece = expected_calibration_error(scaler.probability(mu_all, s_all), y_all)
+    if calibration == "temperature" and y_all.numel() >= 10:
+        t = scaler.fit(mu_all, s_all, y_all)
+        acq_filter.std_scale = t
+        if hasattr(method.acquisition.selector, "std_scale"):
+            method.acquisition.selector.std_scale = t
+    elif calibration == "adaptive_beta":
+        acq_filter.beta = schedule.update(ece)
+    return ece

@@ -1,0 +1,196 @@
+"""Acquisition: UCB/LCB rule (checkpoint 3), Active Dethroning (checkpoint 4), baselines, calibration."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from pref_torchrl.acquisition import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ActiveDethroning, AdaptiveBeta,
+                                      DefenderChallengerAcquisition, PairAcquisition, ProximityChallenger,
+                                      RandomChallenger, TemperatureScaling, ThresholdFilter, UCBLCBFilter,
+                                      win_probability)
+from pref_torchrl.envs import make_pair_dataset
+from pref_torchrl.metrics import auto_label_precision, expected_calibration_error
+from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
+
+
+def _returns_with(mu, s, k=5):
+    """Per-member returns [K, M] whose mean and sample std are exactly mu and s."""
+    mu, s = torch.as_tensor(mu, dtype=torch.float64), torch.as_tensor(s, dtype=torch.float64)
+    base = torch.randn(k, mu.numel(), generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    base = (base - base.mean(0)) / base.std(0)
+    return (mu + s * base).float()
+
+
+def test_ucb_lcb_thesis_rule_is_interval_disjointness():
+    d = _returns_with([10.0], [1.0])[:, 0]
+    mu = torch.tensor([3.0, 3.5, 10.0, 16.5, 17.0])
+    c = _returns_with(mu, torch.ones(5))
+    # beta=3: intervals [7, 13] vs [mu-3, mu+3]: decided iff |mu - 10| > 6
+    assert UCBLCBFilter(beta=3.0).decide(d, c).tolist() == [DEFENDER_WINS, DEFENDER_WINS, UNCERTAIN,
+                                                             CHALLENGER_WINS, CHALLENGER_WINS]
+    assert UCBLCBFilter(beta=2.0).decide(d, c).tolist()[1] == DEFENDER_WINS
+    assert UCBLCBFilter(beta=3.4).decide(d, c).tolist() == [DEFENDER_WINS, UNCERTAIN, UNCERTAIN, UNCERTAIN,
+                                                             CHALLENGER_WINS]
+
+
+def test_paired_rule_cancels_member_offsets():
+    """Members that disagree by a constant offset agree on every comparison."""
+    offset = torch.tensor([-5.0, -2.0, 0.0, 2.0, 5.0]).unsqueeze(1)
+    d = (offset + 10.0)[:, 0]
+    c = offset + torch.tensor([9.0, 11.0])  # true gaps of 1: tiny vs the offsets
+    assert UCBLCBFilter(beta=3.0, rule="thesis").decide(d, c).tolist() == [UNCERTAIN, UNCERTAIN]
+    assert UCBLCBFilter(beta=3.0, rule="paired").decide(d, c).tolist() == [DEFENDER_WINS, CHALLENGER_WINS]
+
+
+def test_checkpoint3_ucb_lcb_auto_labels_are_correct():
+    """Thesis checkpoint 3: 500 pairs with known truth, ensemble trained on a subset (100):
+    auto-label precision > 95% on the 400 held-out pairs, with a non-zero number of them."""
+    segs, pairs = make_pair_dataset(num_pairs=500, horizon=5, seed=0)
+    ens = RewardEnsemble(2, 1, num_members=5, seed=0)
+    EnsembleTrainer(ens, lr=1e-3, max_steps=150, seed=0).train(pairs[:100], segs)
+    held = pairs[100:]
+    with torch.no_grad():
+        r = ens.segment_returns(segs)
+    decision = UCBLCBFilter(beta=3.0).decide_pairs(r[:, held["seg_0"]], r[:, held["seg_1"]])
+    decided = decision != UNCERTAIN
+    precision, n_auto = auto_label_precision((decision[decided] == CHALLENGER_WINS).float(), held["label"][decided])
+    assert n_auto >= 50, n_auto  # zero auto-labels would be a fail, not a pass
+    assert precision > 0.95, (precision, n_auto)
+    # the margin rule without uncertainty labels more pairs: the rule is the conservative one
+    loose = ThresholdFilter(gamma=0.5).decide_pairs(r[:, held["seg_0"]], r[:, held["seg_1"]])
+    assert (loose != UNCERTAIN).sum() > n_auto
+
+
+def test_checkpoint4_dethroning_selects_coin_flips():
+    """Thesis checkpoint 4: among 100 candidates with P(win) spread over [0, 1], the selected
+    (top-scored) ones have P(win) within 0.5 +- 0.1."""
+    target = torch.linspace(0.005, 0.995, 100)
+    z = torch.erfinv(2 * target - 1) * math.sqrt(2)  # Phi^-1
+    perm = torch.randperm(100, generator=torch.Generator().manual_seed(0))
+    z = z[perm]
+    defender = _returns_with([0.0], [1.0])[:, 0]
+    # challengers with s = 1: s_Delta = sqrt(2), so mu = z * sqrt(2) gives P(win) = target
+    cands = _returns_with(z * math.sqrt(2), torch.ones(100))
+    p = win_probability(defender, cands)
+    torch.testing.assert_close(p, target[perm], atol=1e-4, rtol=0)
+    dethroning = ActiveDethroning()
+    top10 = torch.topk(dethroning.scores(defender, cands), 10).indices
+    assert ((p[top10] - 0.5).abs() <= 0.1).all(), p[top10]
+    best = dethroning.select(defender, cands, generator=None)
+    assert abs(p[best].item() - 0.5) < 0.01
+
+
+def test_acquisition_round_auto_labels_dethrones_and_queries():
+    defender = _returns_with([10.0], [0.5])[:, 0]
+    # vs 10: 0 loses, 10.5 uncertain, 30 dethrones; vs 30: 29.8 uncertain, 45 dethrones
+    cands = _returns_with(torch.tensor([0.0, 10.5, 30.0, 29.8, 45.0]), torch.tensor([0.5, 0.5, 0.5, 4.0, 0.5]))
+    acq = DefenderChallengerAcquisition(UCBLCBFilter(beta=3.0), ActiveDethroning(), epsilon=0.0)
+    sel = acq.select(100, defender, torch.tensor([1, 2, 3, 4, 5]), cands)
+    got = list(zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(), sel.auto["label"].tolist()))
+    assert got == [(100, 1, 0.0), (100, 3, 1.0), (3, 5, 1.0)]
+    assert sel.defender == 5 and sel.info["dethroned"] == 2 and sel.info["n_uncertain"] == 2
+    # the uncertain candidates (ids 2 and 4) meet the final defender; 29.8 is the closer call
+    assert sel.queries["seg_0"].tolist() == [5] and sel.queries["seg_1"].tolist() == [4]
+    no_auto = acq.select(100, defender, torch.tensor([1, 2, 3, 4, 5]), cands, allow_auto=False)
+    assert no_auto.auto.batch_size[0] == 0 and no_auto.queries.batch_size[0] == 1
+    assert no_auto.queries["seg_1"].tolist() == [2]  # 10.5 vs 10: the coin flip
+
+
+def test_epsilon_bypass_rate_and_initial_defender():
+    defender = _returns_with([0.0], [0.1])[:, 0]
+    cands = _returns_with(torch.tensor([50.0, -50.0, 0.1]), torch.full((3,), 0.1))
+    acq = DefenderChallengerAcquisition(UCBLCBFilter(), ActiveDethroning(), epsilon=0.1, seed=0)
+    bypass = sum(acq.select(9, defender, torch.tensor([1, 2, 3]), cands).info["bypass"] for _ in range(2000))
+    assert 150 < bypass < 250
+    first = DefenderChallengerAcquisition(None, RandomChallenger(), epsilon=0.0, seed=1).select(
+        None, None, torch.tensor([7, 8, 9]), cands)
+    assert first.info["initial_defender"] in (7, 8, 9)
+    assert first.queries["seg_0"].tolist() == [first.info["initial_defender"]]
+    assert first.queries["seg_1"].item() != first.info["initial_defender"]
+    with pytest.raises(ValueError, match="epsilon"):
+        DefenderChallengerAcquisition(epsilon=1.5)
+
+
+def test_random_and_proximity_challengers():
+    gen = torch.Generator().manual_seed(0)
+    picks = torch.tensor([RandomChallenger().select(None, torch.zeros(2, 4), gen) for _ in range(400)])
+    assert set(picks.tolist()) == {0, 1, 2, 3}
+    feats = torch.tensor([[0.0, 1.0], [1.0, 0.1], [1.0, 1.0]])
+    assert ProximityChallenger().select(None, torch.zeros(2, 3), None, candidate_features=feats,
+                                        defender_features=torch.tensor([1.0, 0.0])) == 1
+    with pytest.raises(ValueError, match="features"):
+        ProximityChallenger().select(None, torch.zeros(2, 3), None)
+
+
+def test_threshold_filter_ignores_uncertainty():
+    d = _returns_with([0.0], [10.0])[:, 0]
+    c = _returns_with(torch.tensor([2.0]), torch.tensor([10.0]))
+    assert ThresholdFilter(gamma=1.0).decide(d, c).tolist() == [CHALLENGER_WINS]
+    assert UCBLCBFilter(beta=3.0).decide(d, c).tolist() == [UNCERTAIN]
+
+
+def test_pebble_pair_selection_ranks_by_score():
+    g = torch.Generator().manual_seed(0)
+    returns = torch.randn(3, 30, generator=g) * torch.linspace(0.1, 5, 30)
+    for mode in ("disagreement", "entropy"):
+        acq = PairAcquisition(mode, num_queries=5, oversample=10, uniform_first=False, seed=0)
+        sel = acq.select(torch.arange(100, 130), returns)
+        q0, q1 = sel.queries["seg_0"] - 100, sel.queries["seg_1"] - 100
+        chosen = PairAcquisition.scores(mode, returns[:, q0], returns[:, q1])
+        ref = PairAcquisition("uniform", num_queries=5, oversample=10, seed=0)
+        pool = ref._random_pairs(30, 50)
+        all_scores = PairAcquisition.scores(mode, returns[:, pool[0]], returns[:, pool[1]])
+        assert chosen.min() >= torch.quantile(all_scores, 0.8) - 1e-6  # top 5 of 50
+        assert (q0 != q1).all()
+    first = PairAcquisition("entropy", num_queries=3, seed=0).select(torch.arange(10), returns[:, :10])
+    assert first.info["mode"] == "uniform"  # B-Pref: the first batch is uniform
+    with pytest.raises(ValueError, match="mode"):
+        PairAcquisition("kcenter")
+    with pytest.raises(ValueError, match="candidate_returns"):
+        PairAcquisition("disagreement", uniform_first=False).select(torch.arange(10))
+
+
+def test_entropy_score_matches_bpref_definition():
+    r0, r1 = torch.tensor([[0.0], [1.0]]), torch.tensor([[0.0], [0.0]])
+    p = torch.sigmoid(torch.tensor([0.0, -1.0]))
+    h = -(p * p.log() + (1 - p) * (1 - p).log())
+    torch.testing.assert_close(PairAcquisition.scores("entropy", r0, r1), h.mean().reshape(1))
+
+
+def test_temperature_scaling_fixes_overconfidence():
+    g = torch.Generator().manual_seed(1)
+    delta = torch.randn(3000, generator=g) * 2
+    mu = delta + torch.randn(3000, generator=g)
+    s = torch.full((3000,), 0.3)
+    y = (delta > 0).float()
+    ts = TemperatureScaling()
+    before = expected_calibration_error(ts.probability(mu, s), y)
+    t = ts.fit(mu, s, y)
+    after = expected_calibration_error(ts.probability(mu, s), y)
+    assert t > 1.5 and after < before / 2, (t, before, after)
+    with pytest.raises(ValueError, match="s_delta"):
+        ts.fit(mu, torch.zeros(3000), y)
+
+
+def test_adaptive_beta_anneals_monotonically():
+    sched = AdaptiveBeta(start=4.0, end=2.0, ece_high=0.2, ece_low=0.0)
+    betas = [sched.update(e) for e in (0.3, 0.2, 0.1, 0.15, 0.0, 0.3)]
+    assert betas == [4.0, 4.0, 3.0, 3.0, 2.0, 2.0]
+    with pytest.raises(ValueError, match="start"):
+        AdaptiveBeta(start=1.0, end=2.0)
+
+
+@pytest.mark.parametrize("kwargs,key", [({"beta": 0.0}, "beta"), ({"beta": -1.0}, "beta"),
+                                        ({"rule": "bayes"}, "rule"), ({"std_scale": 0.0}, "std_scale")])
+def test_ucb_lcb_bad_input(kwargs, key):
+    with pytest.raises(ValueError, match=key):
+        UCBLCBFilter(**kwargs)
+
+
+def test_ucb_lcb_rejects_nan_returns():
+    with pytest.raises(ValueError, match="NaN"):
+        UCBLCBFilter().decide(torch.tensor([float("nan"), 0.0]), torch.zeros(2, 3))
+    with pytest.raises(ValueError, match="K=2"):
+        UCBLCBFilter().decide(torch.zeros(1), torch.zeros(1, 3))

@@ -1,0 +1,32 @@
+"""The main job (reward-learning demo) runs end to end and learns."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from pref_torchrl.demo import main
+
+
+def test_demo_learns_a_reward_and_prints_rho(capsys):
+    assert main(["--budget", "15", "--segments", "200", "--horizon", "10", "--seed", "1"]) == 0
+    out = capsys.readouterr().out
+    rows = re.findall(r"^\s+(\d+)\s+(-?[\d.]+)\s", out, flags=re.M)
+    assert [int(q) for q, _ in rows] == [5, 10, 15]
+    final = float(re.search(r"final: rho=(-?[\d.]+)", out).group(1))
+    assert final == float(rows[-1][1]) and final > 0.8
+
+
+@pytest.mark.parametrize("method", ["seqrank_root", "pebble_disagreement", "proximity", "no_ucb_lcb"])
+def test_demo_runs_other_methods(method, capsys):
+    assert main(["--method", method, "--budget", "10", "--segments", "200", "--horizon", "5",
+                 "--max-steps", "50"]) == 0
+    assert "final: rho=" in capsys.readouterr().out
+
+
+def test_demo_rejects_unknown_method():
+    out = subprocess.run([sys.executable, "-m", "pref_torchrl.demo", "--method", "magic"], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 2 and "invalid choice: 'magic'" in out.stderr

@@ -1,0 +1,49 @@
+"""Metrics: correlations, augmentation ratio, precision, ECE, queries-to-threshold."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pref_torchrl.metrics import (augmentation_ratio, auto_label_precision, expected_calibration_error, pearson_r,
+                                  queries_to_threshold, spearman_rho)
+
+
+def test_rank_and_linear_correlation():
+    x = np.arange(20.0)
+    assert spearman_rho(x, np.exp(x / 5)) == pytest.approx(1.0)
+    assert pearson_r(x, np.exp(x / 5)) < 0.95
+    assert spearman_rho(torch.tensor(x), torch.tensor(-x)) == pytest.approx(-1.0)
+    assert math.isnan(spearman_rho([1.0, 1.0, 1.0], [1.0, 2.0, 3.0]))
+    with pytest.raises(ValueError, match="length"):
+        spearman_rho([1.0, 2.0], [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="NaN"):
+        pearson_r([1.0, float("nan")], [1.0, 2.0])
+
+
+def test_augmentation_ratio_breakdown():
+    ratio, parts = augmentation_ratio({"human": 20, "auto": 12, "transitive": 32, "equal": 3})
+    assert ratio == pytest.approx(3.2)
+    assert parts == {"human": 1.0, "auto": 0.6, "transitive": 1.6}
+    assert math.isnan(augmentation_ratio({"human": 0, "auto": 4})[0])
+
+
+def test_precision_and_ece():
+    assert auto_label_precision([1, 1, 0], [1, 0, 0]) == (pytest.approx(2 / 3), 3)
+    p, n = auto_label_precision([], [])
+    assert math.isnan(p) and n == 0
+    rng = np.random.default_rng(0)
+    probs = rng.uniform(0, 1, 20000)
+    calibrated = (rng.uniform(0, 1, 20000) < probs).astype(float)
+    assert expected_calibration_error(probs, calibrated) < 0.02
+    overconfident = np.where(probs > 0.5, 0.99, 0.01)
+    assert expected_calibration_error(overconfident, calibrated) > 0.2
+    with pytest.raises(ValueError, match="n_bins"):
+        expected_calibration_error(probs, calibrated, n_bins=0)
+
+
+def test_queries_to_threshold():
+    assert queries_to_threshold([5, 10, 15], [0.8, 0.91, 0.85], 0.9) == 10.0
+    assert queries_to_threshold([5, 10], [0.1, float("nan")], 0.9) == math.inf
