@@ -10,6 +10,7 @@ import torch
 from pref_torchrl.graph import (SOURCE_CODES, AddOutcome, EdgeSource, PageRankDefender, PreferenceGraph,
                                 RootPairwise, SegmentStore, SequentialPairwise, make_defender)
 from pref_torchrl.metrics import augmentation_ratio
+from pref_torchrl.validation import augmentation_check
 
 from conftest import make_segments
 
@@ -127,22 +128,20 @@ def test_label_convention_and_bad_input():
 
 def test_checkpoint2_augmentation_ratio_after_100_random_insertions():
     """Thesis checkpoint 2: closure edges / direct edges > 1.5 after 100 random insertions."""
-    rng = random.Random(0)
-    hidden = list(range(60))
-    rng.shuffle(hidden)
-    rank = {v: i for i, v in enumerate(hidden)}
-    g = PreferenceGraph()
-    ratios = []
-    while g.counts()["human"] < 100:
-        a, b = rng.sample(range(60), 2)
-        g.add_edge(*((a, b) if rank[a] < rank[b] else (b, a)))
-        ratios.append(g.num_edges() / g.counts()["human"])
-    ratio = g.num_edges() / g.counts()["human"]
-    r_aug, parts = augmentation_ratio(g.counts())
-    assert ratio > 1.5, ratio
-    assert r_aug == pytest.approx(ratio)
-    assert parts["transitive"] == pytest.approx(ratio - 1)
+    ratios = augmentation_check(num_insertions=100, num_segments=60)
+    assert ratios[-1] > 1.5, ratios[-1]
     assert ratios[-1] > ratios[10]  # amplification grows with the number of insertions
+    assert ratios[0] == 1.0
+
+
+def test_augmentation_ratio_breakdown_from_graph_counts():
+    g = PreferenceGraph()
+    for a, b in [(0, 1), (1, 2), (2, 3)]:
+        g.add_edge(a, b)
+    g.add_edge(3, 4, source="auto")
+    r_aug, parts = augmentation_ratio(g.counts())  # closure of a 5-chain: 10 pairs, 3 human, 1 auto
+    assert r_aug == pytest.approx(10 / 3)
+    assert parts == {"human": 1.0, "auto": pytest.approx(1 / 3), "transitive": pytest.approx(2.0)}
 
 
 def test_segment_store_owns_copies_and_checks_shapes():

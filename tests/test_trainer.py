@@ -8,10 +8,10 @@ import torch
 from tensordict import TensorDict
 
 from pref_torchrl.envs import make_navigation_pool, make_pair_dataset
-from pref_torchrl.metrics import pearson_r
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, bradley_terry_loss, check_preferences
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method, run_reward_learning
+from pref_torchrl.validation import calibration_check
 
 from conftest import make_segments
 
@@ -145,26 +145,13 @@ def test_diverged_ensemble_stops_with_a_clear_message():
 def test_checkpoint1_uncertainty_tracks_prediction_error():
     """Thesis checkpoint 1: 1000 synthetic pairs, 80/20 split; Pearson(uncertainty, error) > 0.5.
 
-    Uncertainty of a held-out comparison is the ensemble's outcome entropy proxy
-    P(win)(1 - P(win)) with P(win) = Phi(mu_Delta / s_Delta) (eq. 3.12-3.15, the quantity the
-    acquisition acts on); the error is |mean_k P_k(seg_1 > seg_0) - y|. (Per-segment s(sigma)
-    against |r_hat - r| after an affine fit anti-correlates here: tanh saturation collapses
-    the spread of far segments; see the README.)
+    Uncertainty of a held-out comparison is P(win)(1 - P(win)) (eq. 3.12-3.15, the quantity
+    the acquisition acts on); the error is |mean_k P_k(seg_1 > seg_0) - y|. The per-segment
+    version anti-correlates here (tanh saturation; see the README) and is reported, not asserted.
     """
-    results = []
-    for seed in (0, 1):
-        segs, pairs = make_pair_dataset(num_pairs=1000, horizon=5, seed=seed)
-        train, test = pairs[:800], pairs[800:]
-        ens = RewardEnsemble(2, 1, num_members=5, seed=seed)
-        EnsembleTrainer(ens, lr=1e-3, max_steps=150, seed=seed).train(train, segs)
-        with torch.no_grad():
-            r = ens.segment_returns(segs)
-        r0, r1 = r[:, test["seg_0"]], r[:, test["seg_1"]]
-        s_delta = torch.sqrt(r0.var(0) + r1.var(0))
-        p_win = 0.5 * (1 + torch.erf((r1.mean(0) - r0.mean(0)) / s_delta / math.sqrt(2)))
-        error = (torch.sigmoid(r1 - r0).mean(0) - test["label"]).abs()
-        results.append(pearson_r(p_win * (1 - p_win), error))
-    assert all(r > 0.5 for r in results), results
+    results = [calibration_check(seed) for seed in (0, 1)]
+    assert all(r["pair_r"] > 0.5 for r in results), results
+    assert all(math.isfinite(r["segment_r"]) for r in results)
 
 
 def test_toy_2d_reward_learned_from_fewer_than_50_queries():

@@ -80,7 +80,19 @@ def win_probability(defender: torch.Tensor, challengers: torch.Tensor, rule: str
     return 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
 
 
-class UCBLCBFilter:
+class _PairRule:
+    """Shared by the rules: one defender against many challengers is a batch of aligned pairs."""
+
+    def decide(self, defender: torch.Tensor, challengers: torch.Tensor) -> torch.Tensor:
+        """One defender ``[K]`` against challengers ``[K, M]``: decisions ``[M]``."""
+        _check_returns(defender, challengers)
+        return self.decide_pairs(defender.unsqueeze(1).expand_as(challengers), challengers)
+
+    def decide_pairs(self, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+
+class UCBLCBFilter(_PairRule):
     """The UCB/LCB augmentation rule (thesis Algorithm 2).
 
     ``thesis`` rule: the defender wins if ``LCB(def) > UCB(chal)`` and the challenger if
@@ -112,11 +124,6 @@ class UCBLCBFilter:
             raise ValueError(f"std_scale must be > 0, got {std_scale}")
         self.beta, self.rule, self.std_scale = float(beta), rule, float(std_scale)
 
-    def decide(self, defender: torch.Tensor, challengers: torch.Tensor) -> torch.Tensor:
-        """One defender ``[K]`` against challengers ``[K, M]``: decisions ``[M]``."""
-        _check_returns(defender, challengers)
-        return self.decide_pairs(defender.unsqueeze(1).expand_as(challengers), challengers)
-
     def decide_pairs(self, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
         """Aligned pairs ``[K, P]`` each: ``+1`` seg_0 wins, ``-1`` seg_1 wins, ``0`` uncertain."""
         if returns_0.shape != returns_1.shape or returns_0.ndim != 2:
@@ -136,7 +143,7 @@ class UCBLCBFilter:
         return _decisions(wins_0, wins_1)
 
 
-class ThresholdFilter:
+class ThresholdFilter(_PairRule):
     """Margin pseudo-labels (ADPO/SURF style): decide when ``|mu(def) - mu(chal)| > gamma``.
 
     It ignores the ensemble's spread: the thesis's foil for the UCB/LCB rule.
@@ -156,11 +163,6 @@ class ThresholdFilter:
         if not gamma > 0:
             raise ValueError(f"gamma must be > 0, got {gamma}")
         self.gamma = float(gamma)
-
-    def decide(self, defender: torch.Tensor, challengers: torch.Tensor) -> torch.Tensor:
-        """One defender ``[K]`` against challengers ``[K, M]``: decisions ``[M]``."""
-        _check_returns(defender, challengers)
-        return self.decide_pairs(defender.unsqueeze(1).expand_as(challengers), challengers)
 
     def decide_pairs(self, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
         """Aligned pairs ``[K, P]`` each: ``+1`` seg_0 wins, ``-1`` seg_1 wins, ``0`` uncertain."""
