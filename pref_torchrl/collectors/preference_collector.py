@@ -1,0 +1,283 @@
+"""PreferenceCollector: candidate segments -> acquisition -> teacher -> preference graph.
+
+One query round of the thesis's Algorithm 3 (steps 1-4), for any method: the candidates
+come from a replay buffer (:class:`BufferSegmentSampler`) during RL, or from a fixed pool
+in the reward-only benchmark. The collector owns the graph, drives the defender strategy,
+asks the teacher and keeps the counters the metrics need.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass
+
+import torch
+from tensordict import TensorDictBase
+
+from ..acquisition import (AdaptiveBeta, DefenderChallengerAcquisition, TemperatureScaling, UCBLCBFilter,
+                           delta_stats, segment_features)
+from ..envs.pools import true_returns
+from ..graph import PreferenceGraph, segment_ids_of
+from ..metrics import augmentation_ratio, expected_calibration_error
+from ..reward import RewardEnsemble
+from ..teachers import Teacher
+
+__all__ = ["PreferenceCollector", "CollectorCounters", "CALIBRATIONS"]
+
+logger = logging.getLogger(__name__)
+
+#: the thesis's calibration mitigations (section 3.5.3) the collector can apply
+CALIBRATIONS = ("none", "temperature", "adaptive_beta")
+
+
+@dataclass
+class CollectorCounters:
+    """Running counts of a collector (what the metrics and the log lines read)."""
+
+    rounds: int = 0
+    queries: int = 0  # teacher queries asked (a skipped one costs one)
+    skipped: int = 0
+    equal: int = 0
+    auto_checked: int = 0  # pseudo-labels compared with the ground truth
+    auto_correct: int = 0
+    stale_defenders: int = 0
+
+    @property
+    def auto_precision(self) -> float:
+        return self.auto_correct / self.auto_checked if self.auto_checked else float("nan")
+
+
+class PreferenceCollector:
+    """Runs query rounds for one method and turns answers into preference-graph labels.
+
+    Args:
+        method: a :class:`~pref_torchrl.trainers.methods.Method` (acquisition, defender,
+            whether transitive labels are trained on).
+        ensemble (RewardEnsemble): scores the candidates.
+        teacher (Teacher): answers queries.
+        graph (PreferenceGraph | None): the label store (a new one by default).
+        min_labels_for_auto (int): human labels the graph must hold before pseudo-labels
+            are allowed (a barely trained ensemble is confidently wrong: its members share
+            the same few labels).
+        calibration (str): ``"none"``, ``"temperature"`` or ``"adaptive_beta"`` (thesis
+            3.5.3), fitted prequentially in :meth:`before_update`.
+        reward_key: the ground-truth reward of the segments (for auto-label precision only).
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.collectors import PreferenceCollector
+        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.reward import RewardEnsemble
+        >>> from pref_torchrl.teachers import ScriptedTeacher
+        >>> from pref_torchrl.trainers import make_method
+        >>> pool = make_navigation_pool(num_segments=30, horizon=5)
+        >>> ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=0)
+        >>> collector = PreferenceCollector(make_method("hybrid"), ens, ScriptedTeacher("oracle"))
+        >>> stats = collector.round(pool[:10], max_queries=1)
+        >>> stats["queries"], collector.counters.queries, len(collector.graph)
+        (1, 1, 2)
+        >>> collector.preferences()["label"].shape
+        torch.Size([1])
+    """
+
+    def __init__(
+        self,
+        method,
+        ensemble: RewardEnsemble,
+        teacher: Teacher,
+        *,
+        graph: PreferenceGraph | None = None,
+        min_labels_for_auto: int = 10,
+        calibration: str = "none",
+        reward_key=("next", "reward"),
+    ) -> None:
+        if min_labels_for_auto < 0:
+            raise ValueError(f"min_labels_for_auto must be >= 0, got {min_labels_for_auto}")
+        if calibration not in CALIBRATIONS:
+            raise ValueError(f"calibration must be one of {CALIBRATIONS}, got {calibration!r}")
+        self.filter = getattr(method.acquisition, "confidence_filter", None)
+        if calibration != "none" and not isinstance(self.filter, UCBLCBFilter):
+            raise ValueError(f"calibration={calibration!r} needs a UCB/LCB method; {method.name!r} has none")
+        self.method = method
+        self.ensemble = ensemble
+        self.teacher = teacher
+        self.graph = graph if graph is not None else PreferenceGraph()
+        self.min_labels_for_auto = int(min_labels_for_auto)
+        self.calibration = calibration
+        self.reward_key = reward_key
+        self.counters = CollectorCounters()
+        self.ensemble_updates = 0
+        self._window: list[tuple[int, int, float]] = []  # human labels since the last update
+        self._calib: list[torch.Tensor] = []  # rows (mu_delta, s_delta, label)
+        self._schedule = AdaptiveBeta() if calibration == "adaptive_beta" else None
+        if self._schedule is not None:
+            self.filter.beta = self._schedule.beta
+        self.ece = float("nan")
+
+    # ------------------------------------------------------------------ one round
+    def round(self, candidates: TensorDictBase, max_queries: int) -> dict:
+        """One query round over ``candidates [M, H]`` (with ``segment_id``); asks at most ``max_queries``.
+
+        Returns the round's counts: ``queries``, ``auto``, ``skipped``, ``contradictions``.
+        """
+        if max_queries < 1:
+            raise ValueError(f"max_queries must be >= 1, got {max_queries}")
+        acq, defender, graph = self.method.acquisition, self.method.defender, self.graph
+        ids = segment_ids_of(candidates)
+        contradictions_before = len(graph.contradictions)
+        d_id = defender.select(graph) if defender is not None else None
+        if d_id is not None:
+            # a pair the graph already orders (directly or by closure) would waste a query
+            fresh = [j for j, c in enumerate(ids.tolist()) if c != d_id and not (graph.prefers(d_id, c) or graph.prefers(c, d_id))]
+            if len(fresh) >= 1:
+                candidates, ids = candidates[torch.tensor(fresh)], ids[torch.tensor(fresh)]
+            else:  # the graph already ranks the defender against the whole draw: start a new chain
+                defender.set_defender(None)
+                d_id = None
+                self.counters.stale_defenders += 1
+        allow_auto = self.ensemble_updates > 0 and graph.counts()["human"] >= self.min_labels_for_auto
+        with torch.no_grad():
+            cand_returns = self.ensemble.segment_returns(candidates)
+            if isinstance(acq, DefenderChallengerAcquisition):
+                d_seg = graph.store.get([d_id]) if d_id is not None else None
+                d_returns = self.ensemble.segment_returns(d_seg)[:, 0] if d_seg is not None else None
+                feats = d_feat = None
+                if getattr(acq.selector, "needs_features", False):
+                    feats = segment_features(candidates.get("observation"))
+                    d_feat = segment_features(d_seg.get("observation"))[0] if d_seg is not None else None
+                sel = acq.select(d_id, d_returns, ids, cand_returns, candidate_features=feats,
+                                 defender_features=d_feat, allow_auto=allow_auto)
+            else:
+                sel = acq.select(ids, cand_returns)
+
+        used = set(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist()
+                   + sel.auto["seg_0"].tolist() + sel.auto["seg_1"].tolist())
+        rows = [i for i, sid in enumerate(ids.tolist()) if sid in used]
+        if rows:
+            graph.add_segments(candidates[torch.tensor(rows)])
+
+        n_auto = sel.auto.batch_size[0]
+        if n_auto:
+            truth = self._true_labels(sel.auto["seg_0"], sel.auto["seg_1"])
+            for s0, s1, lab, true in zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(),
+                                         sel.auto["label"].tolist(), truth.tolist()):
+                graph.add_preference(s0, s1, lab, source="auto")
+                self.counters.auto_checked += 1
+                self.counters.auto_correct += int(lab == true)
+        if defender is not None:
+            defender.set_defender(sel.defender)
+
+        asked = skipped = 0
+        if sel.queries.batch_size[0]:
+            q = sel.queries[:max_queries]
+            answer = self.teacher(graph.store.get(q["seg_0"]), graph.store.get(q["seg_1"]))
+            for s0, s1, lab, skip in zip(q["seg_0"].tolist(), q["seg_1"].tolist(),
+                                         answer["label"].tolist(), answer["skipped"].tolist()):
+                asked += 1
+                if skip:
+                    skipped += 1
+                    continue
+                graph.add_preference(s0, s1, lab, source="human")
+                if lab == 0.5:
+                    self.counters.equal += 1
+                else:
+                    self._window.append((s0, s1, lab))
+                if defender is not None:
+                    defender.observe(graph, s0, s1, lab)
+        self.counters.rounds += 1
+        self.counters.queries += asked
+        self.counters.skipped += skipped
+        return {"queries": asked, "auto": n_auto, "skipped": skipped,
+                "contradictions": len(graph.contradictions) - contradictions_before, **sel.info}
+
+    def _true_labels(self, seg_0: torch.Tensor, seg_1: torch.Tensor) -> torch.Tensor:
+        r0 = true_returns(self.graph.store.get(seg_0), self.reward_key)
+        r1 = true_returns(self.graph.store.get(seg_1), self.reward_key)
+        return (r1 > r0).float()
+
+    # ------------------------------------------------------------------ labels out
+    def preferences(self) -> TensorDictBase:
+        """The training preference batch (closure included when the method uses it)."""
+        return self.graph.training_edges(include_transitive=self.method.include_transitive)
+
+    def counts(self) -> dict:
+        """Label counts by source, queries, augmentation ratio, precision and calibration."""
+        counts = self.graph.counts()
+        if not self.method.include_transitive:
+            counts["transitive"] = 0
+        r_aug, parts = augmentation_ratio(counts)
+        return {**counts, "queries": self.counters.queries, "skipped": self.counters.skipped,
+                "r_aug": r_aug, "r_aug_auto": parts["auto"], "r_aug_transitive": parts["transitive"],
+                "auto_precision": self.counters.auto_precision, "stale_defenders": self.counters.stale_defenders,
+                "beta": getattr(self.filter, "beta", float("nan")),
+                "std_scale": getattr(self.filter, "std_scale", 1.0), "ece": self.ece}
+
+    # ------------------------------------------------------------------ calibration
+    def before_update(self) -> None:
+        """Call before each ensemble update: scores the new human labels with the current
+        ensemble (which has not trained on them: a prequential check) and refits the
+        calibration mitigation."""
+        window, self._window = self._window, []
+        if not window or self.ensemble_updates == 0:
+            return
+        seg_0 = torch.tensor([w[0] for w in window])
+        seg_1 = torch.tensor([w[1] for w in window])
+        with torch.no_grad():
+            r0 = self.ensemble.segment_returns(self.graph.store.get(seg_0))
+            r1 = self.ensemble.segment_returns(self.graph.store.get(seg_1))
+        mu, s = delta_stats(r0, r1, getattr(self.filter, "rule", "thesis"))
+        self._calib.append(torch.stack([mu, s.clamp_min(1e-6), torch.tensor([w[2] for w in window])], 1))
+        rows = torch.cat(self._calib)
+        scaler = TemperatureScaling()
+        scaler.temperature = getattr(self.filter, "std_scale", 1.0)
+        self.ece = expected_calibration_error(scaler.probability(rows[:, 0], rows[:, 1]), rows[:, 2])
+        if self.calibration == "temperature" and rows.shape[0] >= 10:
+            t = scaler.fit(rows[:, 0], rows[:, 1], rows[:, 2])
+            self.filter.std_scale = t
+            if hasattr(self.method.acquisition.selector, "std_scale"):
+                self.method.acquisition.selector.std_scale = t
+        elif self.calibration == "adaptive_beta":
+            self.filter.beta = self._schedule.update(self.ece)
+
+    def after_update(self) -> None:
+        """Call after each ensemble update."""
+        self.ensemble_updates += 1
+
+    # ------------------------------------------------------------------ checkpoint
+    def state_dict(self) -> dict:
+        acq, defender = self.method.acquisition, self.method.defender
+        return {
+            "graph": self.graph.state_dict(),
+            "acquisition": acq.state_dict(),
+            "defender": None if defender is None else defender.state_dict(),
+            "counters": asdict(self.counters),
+            "ensemble_updates": self.ensemble_updates,
+            "window": list(self._window),
+            "calib": [c.clone() for c in self._calib],
+            "filter": {"beta": getattr(self.filter, "beta", None), "std_scale": getattr(self.filter, "std_scale", None)},
+            "selector_std_scale": getattr(getattr(acq, "selector", None), "std_scale", None),
+            "schedule_beta": None if self._schedule is None else self._schedule.beta,
+            "ece": self.ece,
+            "teacher": self.teacher.state_dict() if hasattr(self.teacher, "state_dict") else None,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        acq, defender = self.method.acquisition, self.method.defender
+        self.graph.load_state_dict(state["graph"])
+        acq.load_state_dict(state["acquisition"])
+        if defender is not None:
+            defender.load_state_dict(state["defender"])
+        self.counters = CollectorCounters(**state["counters"])
+        self.ensemble_updates = state["ensemble_updates"]
+        self._window = [tuple(w) for w in state["window"]]
+        self._calib = list(state["calib"])
+        if self.filter is not None:
+            for key, value in state["filter"].items():
+                if value is not None:
+                    setattr(self.filter, key, value)
+        if state["selector_std_scale"] is not None:
+            acq.selector.std_scale = state["selector_std_scale"]
+        if self._schedule is not None:
+            self._schedule.beta = state["schedule_beta"]
+        self.ece = state["ece"]
+        if state["teacher"] is not None and hasattr(self.teacher, "load_state_dict"):
+            self.teacher.load_state_dict(state["teacher"])
