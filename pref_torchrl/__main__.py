@@ -1,0 +1,3 @@
+from pref_torchrl.cli import main
+
+main()

@@ -1,0 +1,124 @@
+"""SAC agents from TorchRL parts: continuous (SACLoss) or discrete (DiscreteSACLoss).
+
+Plain helper functions in the style of TorchRL's sota-implementations (``make_agent``,
+``make_loss``, ``make_optimizers``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import DiscreteSACLoss, SACLoss, SoftUpdate
+
+__all__ = ["AgentConfig", "make_agent", "make_qvalue", "make_loss", "make_optimizers"]
+
+
+@dataclass
+class AgentConfig:
+    """SAC hyperparameters (the sota-implementations defaults where they exist).
+
+    Attributes:
+        hidden: widths of the actor and critic MLPs.
+        lr: Adam learning rate of actor, critic and temperature.
+        gamma: discount. tau: target-network soft update rate (``SoftUpdate(eps=1 - tau)``).
+        alpha_init: initial entropy temperature.
+        target_entropy_weight: discrete SAC's target entropy as a fraction of the maximum.
+        batch_size: transitions per SAC update.
+        utd_ratio: SAC updates per collected frame.
+    """
+
+    hidden: tuple[int, ...] = (256, 256)
+    lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    alpha_init: float = 1.0
+    target_entropy_weight: float = 0.2
+    batch_size: int = 256
+    utd_ratio: float = 1.0
+
+    def validate(self) -> None:
+        if not self.hidden or any(h < 1 for h in self.hidden):
+            raise ValueError(f"agent.hidden must be a non-empty list of positive widths, got {self.hidden}")
+        for key in ("lr", "alpha_init", "utd_ratio"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"agent.{key} must be > 0, got {getattr(self, key)}")
+        if not 0 < self.gamma < 1:
+            raise ValueError(f"agent.gamma must be in (0, 1), got {self.gamma}")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"agent.tau must be in (0, 1], got {self.tau}")
+        if self.batch_size < 1:
+            raise ValueError(f"agent.batch_size must be >= 1, got {self.batch_size}")
+
+
+def make_agent(cfg: AgentConfig, action_spec, dims: dict, device="cpu") -> ProbabilisticActor:
+    """The actor: tanh-Gaussian for a continuous action spec, one-hot categorical for a discrete one.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import OneHot
+        >>> from pref_torchrl.trainers.agent import AgentConfig, make_agent
+        >>> actor = make_agent(AgentConfig(hidden=(16,)), OneHot(2), {"observation_dim": 4, "discrete": True,
+        ...                    "num_actions": 2, "action_dim": 2})
+        >>> actor(TensorDict({"observation": torch.randn(3, 4)}, [3]))["action"].sum(-1).tolist()
+        [1, 1, 1]
+    """
+    obs_dim = dims["observation_dim"]
+    if dims["discrete"]:
+        net = MLP(in_features=obs_dim, out_features=dims["num_actions"], num_cells=list(cfg.hidden),
+                  activation_class=nn.ReLU, device=device)
+        module = TensorDictModule(net, in_keys=["observation"], out_keys=["logits"])
+        return ProbabilisticActor(module, in_keys=["logits"], out_keys=["action"], spec=action_spec,
+                                  distribution_class=OneHotCategorical, return_log_prob=False,
+                                  default_interaction_type=InteractionType.RANDOM)
+    act_dim = dims["action_dim"]
+    net = nn.Sequential(
+        MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=list(cfg.hidden), activation_class=nn.ReLU,
+            device=device),
+        NormalParamExtractor(scale_mapping="biased_softplus_1.0"),
+    )
+    module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+    space = action_spec.space
+    return ProbabilisticActor(module, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
+                              distribution_kwargs={"low": space.low.to(device), "high": space.high.to(device)},
+                              return_log_prob=False, default_interaction_type=InteractionType.RANDOM)
+
+
+def make_qvalue(cfg: AgentConfig, dims: dict, device="cpu") -> TensorDictModule:
+    """The critic: Q(s, a) for continuous actions, Q(s, .) over all actions for discrete ones."""
+    obs_dim = dims["observation_dim"]
+    if dims["discrete"]:
+        net = MLP(in_features=obs_dim, out_features=dims["num_actions"], num_cells=list(cfg.hidden),
+                  activation_class=nn.ReLU, device=device)
+        return TensorDictModule(net, in_keys=["observation"], out_keys=["action_value"])
+    net = MLP(in_features=obs_dim + dims["action_dim"], out_features=1, num_cells=list(cfg.hidden),
+              activation_class=nn.ReLU, device=device)
+    return ValueOperator(net, in_keys=["observation", "action"])
+
+
+def make_loss(cfg: AgentConfig, actor, qvalue, dims: dict, reward_key: str = "pref_reward"):
+    """SAC loss reading ``("next", reward_key)``, its value estimator and target updater."""
+    if dims["discrete"]:
+        loss = DiscreteSACLoss(actor, qvalue, num_actions=dims["num_actions"], num_qvalue_nets=2,
+                               loss_function="l2", alpha_init=cfg.alpha_init,
+                               target_entropy_weight=cfg.target_entropy_weight, delay_qvalue=True)
+    else:
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", alpha_init=cfg.alpha_init,
+                       delay_actor=False, delay_qvalue=True)
+    loss.set_keys(reward=reward_key)
+    loss.make_value_estimator(gamma=cfg.gamma)
+    return loss, SoftUpdate(loss, eps=1.0 - cfg.tau)
+
+
+def make_optimizers(cfg: AgentConfig, loss) -> dict[str, torch.optim.Optimizer]:
+    """One Adam per part, as in the sota SAC scripts."""
+    actor_params = list(loss.actor_network_params.flatten_keys().values())
+    critic_params = list(loss.qvalue_network_params.flatten_keys().values())
+    return {
+        "actor": torch.optim.Adam(actor_params, lr=cfg.lr),
+        "critic": torch.optim.Adam(critic_params, lr=cfg.lr),
+        "alpha": torch.optim.Adam([loss.log_alpha], lr=cfg.lr),
+    }

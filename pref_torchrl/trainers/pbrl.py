@@ -1,0 +1,325 @@
+"""The three-phase PbRL trainer: PEBBLE warm-up, the hybrid active loop, SAC with relabeling.
+
+A readable sota-style loop rather than ``torchrl.trainers.Trainer`` with hooks: the phases
+and the query sessions happen at points a reader should see in order, and resuming needs
+every RNG and counter in one place. Built from TorchRL parts: ``Collector``,
+``TensorDictReplayBuffer``, ``SACLoss`` / ``DiscreteSACLoss``, ``SoftUpdate``, torchrl loggers;
+and ours: ``PreferenceReward`` / ``StateEntropyReward`` transforms, ``PreferenceCollector``.
+
+Phase 1: ``random_steps`` random actions, then SAC on the kNN state-entropy reward until
+``random_steps + warmup_steps``; then the critic is reset. Phase 2/3: every ``query_every``
+frames a query session (``queries_per_session`` teacher queries through the configured
+acquisition) until the budget is spent, an ensemble update after each session, the buffer
+relabelled, and SAC on ``("next", "pref_reward")`` in between.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+import random
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector
+from ..envs import env_dims, make_env
+from ..envs.pools import true_returns
+from ..metrics import spearman_rho
+from ..reward import EnsembleTrainer, RewardEnsemble
+from ..teachers import ScriptedTeacher
+from ..transforms import PreferenceReward, StateEntropyReward
+from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
+from .checkpoint import load_checkpoint, save_checkpoint
+from .config import TrainConfig, parse_config
+from .heldout import make_heldout_segments
+from .methods import make_method
+
+__all__ = ["train"]
+
+logger = logging.getLogger(__name__)
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _rng_state() -> dict:
+    state = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def _set_rng_state(state: dict) -> None:
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _sac_update(loss, optimizers, target, batch) -> dict[str, float]:
+    out = loss(batch)
+    total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+    for opt in optimizers.values():
+        opt.zero_grad(set_to_none=True)
+    total.backward()
+    for opt in optimizers.values():
+        opt.step()
+    target.step()
+    return {"loss_actor": out["loss_actor"].item(), "loss_qvalue": out["loss_qvalue"].item(),
+            "alpha": out["alpha"].item()}
+
+
+def train(cfg: Any) -> dict:
+    """Runs one PbRL training job; returns its summary (also written to ``summary.json``)."""
+    c: TrainConfig = parse_config(cfg)  # every setting checked before anything is built
+    run_dir = Path(c.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    device = resolve_device(c.device)
+    seed_everything(c.seed)
+    start_time = time.perf_counter()
+
+    # ---------------------------------------------------------------- build
+    env = make_env(c.env, seed=c.seed, device=device)
+    eval_env = make_env(c.env, seed=c.seed + 10_000, device=device)
+    dims = env_dims(env)
+    agent_cfg = AgentConfig(**c.agent)
+    actor = make_agent(agent_cfg, env.action_spec, dims, device=device)
+    loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
+                             reward_key="intrinsic_reward")
+    optimizers = make_optimizers(agent_cfg, loss)
+
+    ensemble = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
+                              num_actions=dims["num_actions"], seed=c.seed).to(device)
+    reward_trainer = EnsembleTrainer(ensemble, seed=c.seed, **c.reward_model)
+    method = make_method(c.method["name"], beta=c.method["beta"], epsilon=c.method["epsilon"],
+                         reset_every=c.method["reset_every"], gamma=c.method["gamma"],
+                         queries_per_round=c.method["queries_per_round"], oversample=c.method["oversample"],
+                         seed=c.seed)
+    teacher_cfg = dict(c.teacher)
+    teacher = ScriptedTeacher(teacher_cfg.pop("preset"), seed=c.seed, **teacher_cfg)
+    prefs = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=c.feedback["min_labels_for_auto"],
+                                calibration=c.feedback["calibration"])
+
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
+                                batch_size=agent_cfg.batch_size)
+    segments = BufferSegmentSampler(rb.storage, segment_length=c.feedback["segment_length"],
+                                    num_segments=c.feedback["num_candidates"])
+    pref_reward = PreferenceReward(ensemble)
+    entropy_reward = StateEntropyReward(k=c.entropy["k"], reference="storage", reference_buffer=rb,
+                                        reference_size=c.entropy["reference_size"])
+    heldout = make_heldout_segments(eval_env, c.env["name"], num_segments=c.eval["heldout_segments"],
+                                    segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
+                                    max_steps=c.episode_length)
+    heldout_true = true_returns(heldout)
+
+    from torchrl.record.loggers import get_logger
+
+    metrics_logger = get_logger(c.logger, logger_name=str(run_dir), experiment_name="pbrl") if c.logger else None
+    history: list[dict] = []
+    state = {"frames": 0, "iteration": 0, "critic_reset": False, "last_session": -math.inf,
+             "sessions": 0, "next_checkpoint": c.checkpoint_every_queries, "episode_returns": []}
+
+    ckpt_path = run_dir / "checkpoint.pt"
+    if c.resume and ckpt_path.exists():
+        ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint())
+        state = ckpt["state"]
+        history = ckpt["history"]
+        if state["critic_reset"]:  # rebuild the phase-2 critic and loss before loading their weights
+            loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
+                                     reward_key="pref_reward")
+            optimizers = make_optimizers(agent_cfg, loss)
+        loss.load_state_dict(ckpt["loss"])
+        for name, opt in optimizers.items():
+            opt.load_state_dict(ckpt["optimizers"][name])
+        target.load_state_dict(ckpt["target"]) if ckpt.get("target") else None
+        ensemble.load_state_dict(ckpt["ensemble"])
+        reward_trainer.load_state_dict(ckpt["reward_trainer"])
+        prefs.load_state_dict(ckpt["collector"])
+        rb.load_state_dict(ckpt["replay_buffer"])
+        entropy_reward.load_state_dict(ckpt["entropy_reward"])
+        logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], prefs.counters.queries)
+
+    remaining = c.total_frames - state["frames"]
+    if remaining <= 0:
+        return _finish(c, run_dir, prefs, history, state, start_time, metrics_logger)
+    collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
+                          init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
+                          device=device)
+    collector.set_seed(c.seed + state["iteration"])  # each batch starts from a reset seeded by its index
+    if c.resume and ckpt_path.exists():
+        _set_rng_state(ckpt["rng"])
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=c.total_frames, initial=state["frames"], disable=not c.progress, desc="frames")
+    for batch in collector:
+        n = batch.numel()
+        batch = batch.reshape(-1)
+        batch.set(STEP_ID_KEY, torch.arange(state["frames"], state["frames"] + n, device=batch.device))
+        pref_reward.add_placeholder(batch)
+        rb.extend(batch)
+        state["frames"] += n
+        state["iteration"] += 1
+        frames = state["frames"]
+        done_returns = batch.get(("next", "episode_reward"))[batch.get(("next", "done")).squeeze(-1)]
+        state["episode_returns"] = (state["episode_returns"] + done_returns.squeeze(-1).tolist())[-20:]
+        bar.update(n)
+
+        update_info: dict = {}
+        if frames > c.random_steps:
+            num_updates = max(1, int(agent_cfg.utd_ratio * n))
+            if frames <= c.random_steps + c.warmup_steps:
+                # Phase 1: SAC on the kNN state entropy of the buffer
+                entropy_reward.update_stats = True
+                for _ in range(num_updates):
+                    update_info = _sac_update(loss, optimizers, target, entropy_reward(rb.sample()))
+            else:
+                if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
+                    loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
+                                             reward_key="pref_reward")
+                    optimizers = make_optimizers(agent_cfg, loss)
+                    state["critic_reset"] = True
+                budget_left = c.feedback["budget"] - prefs.counters.queries
+                if budget_left > 0 and frames - state["last_session"] >= c.feedback["query_every"]:
+                    session = _query_session(c, prefs, segments, reward_trainer, teacher, state, budget_left)
+                    if c.relabel == "eager":
+                        pref_reward.relabel(rb)
+                    state["last_session"] = frames
+                    state["sessions"] += 1
+                    logger.info("query session %d %s", state["sessions"], session)
+                    if metrics_logger is not None:
+                        for k, v in session.items():
+                            metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
+                if prefs.ensemble_updates:
+                    for _ in range(num_updates):
+                        sample = rb.sample()
+                        if c.relabel == "sample":
+                            sample = pref_reward(sample)
+                        update_info = _sac_update(loss, optimizers, target, sample)
+            collector.update_policy_weights_()
+
+        if frames % c.eval["every"] < n or frames >= c.total_frames:
+            row = _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info)
+            history.append(row)
+            if metrics_logger is not None:
+                for k, v in row.items():
+                    if isinstance(v, (int, float)) and math.isfinite(v):
+                        metrics_logger.log_scalar(f"eval/{k}", v, step=frames)
+            bar.set_postfix(ret=f"{row['true_return']:.1f}", rho=f"{row['rho']:.2f}", q=row["queries"])
+
+        collector.set_seed(c.seed + state["iteration"])
+        if prefs.counters.queries >= state["next_checkpoint"] or frames >= c.total_frames:
+            state["next_checkpoint"] = (prefs.counters.queries // c.checkpoint_every_queries + 1) * c.checkpoint_every_queries
+            save_checkpoint(ckpt_path, {
+                "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
+                "loss": loss.state_dict(), "target": target.state_dict() if hasattr(target, "state_dict") else None,
+                "optimizers": {k: o.state_dict() for k, o in optimizers.items()},
+                "ensemble": ensemble.state_dict(), "reward_trainer": reward_trainer.state_dict(),
+                "collector": prefs.state_dict(), "replay_buffer": rb.state_dict(),
+                "entropy_reward": entropy_reward.state_dict(),
+            })
+            if c.stop_after_checkpoint is not None and state["sessions"] >= c.stop_after_checkpoint:
+                logger.warning("stopping after checkpoint as asked (stop_after_checkpoint=%d)", c.stop_after_checkpoint)
+                break
+    bar.close()
+    collector.shutdown()
+    return _finish(c, run_dir, prefs, history, state, start_time, metrics_logger)
+
+
+def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_trainer, teacher, state,
+                   budget_left: int) -> dict:
+    """Queries until ``queries_per_session`` are asked (or the budget ends), then updates the ensemble."""
+    if state["episode_returns"]:
+        teacher.set_return_scale(float(np.mean(state["episode_returns"])), c.feedback["segment_length"],
+                                 c.episode_length)
+    want = min(c.feedback["queries_per_session"], budget_left)
+    asked = auto = 0
+    for _ in range(50 * want):  # rounds can be pseudo-labels only; bounded
+        if asked >= want:
+            break
+        stats = prefs.round(segments.sample(), max_queries=want - asked)
+        asked += stats["queries"]
+        auto += stats["auto"]
+    prefs.before_update()
+    result = reward_trainer.train(prefs.preferences(), prefs.graph.store.data)
+    prefs.after_update()
+    counts = prefs.counts()
+    return {"queries": counts["queries"], "asked": asked, "auto_this_session": auto, "human": counts["human"],
+            "auto": counts["auto"], "transitive": counts["transitive"], "r_aug": counts["r_aug"],
+            "contradictions": counts["contradictions"], "skipped": counts["skipped"],
+            "ensemble_loss": result.loss, "ensemble_accuracy": result.accuracy, "ensemble_steps": result.steps}
+
+
+def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info) -> dict:
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        rollout = eval_env.rollout(c.episode_length, actor, break_when_any_done=True)
+        mu, _ = ensemble.segment_stats(heldout)
+    row = {"frames": frames, "true_return": rollout.get(("next", "reward")).sum().item(),
+           "rho": spearman_rho(mu, heldout_true), **{k: v for k, v in prefs.counts().items()}}
+    if ("next", "success") in rollout.keys(include_nested=True):
+        row["success"] = float(rollout.get(("next", "success")).any())
+    row.update(update_info)
+    return row
+
+
+def _finish(c, run_dir: Path, prefs, history, state, start_time, metrics_logger) -> dict:
+    import json
+
+    last = history[-1] if history else {}
+    summary = {
+        "env": c.env["name"], "method": c.method["name"], "teacher": c.teacher["preset"], "seed": c.seed,
+        "frames": state["frames"], "queries": prefs.counters.queries,
+        "final_true_return": last.get("true_return", float("nan")), "final_rho": last.get("rho", float("nan")),
+        "success": last.get("success", float("nan")), **{k: v for k, v in prefs.counts().items()},
+        "wall_time_s": round(time.perf_counter() - start_time, 1),
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    _write_history(run_dir, history)
+    return summary
+
+
+def _write_history(run_dir: Path, history: list[dict]) -> None:
+    if not history:
+        return
+    import csv
+
+    keys = sorted({k for row in history for k in row})
+    with open(run_dir / "history.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(history)
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+        frames = [r["frames"] for r in history]
+        axes[0].plot(frames, [r["true_return"] for r in history], marker="o")
+        axes[0].set(xlabel="env frames", ylabel="true episode return", title="policy")
+        axes[1].plot([r["queries"] for r in history], [r["rho"] for r in history], marker="o")
+        axes[1].set(xlabel="teacher queries", ylabel="Spearman rho (held-out)", title="reward", ylim=(-1, 1))
+        fig.tight_layout()
+        fig.savefig(run_dir / "learning_curve.png", dpi=110)
+        plt.close(fig)
+    except Exception as err:  # a figure must never cost a run its results
+        logger.warning("learning-curve figure not written: %s", err)
