@@ -137,8 +137,9 @@ def parse_config(cfg: Any) -> TrainConfig:
              "one of ['', 'csv', 'tensorboard', 'wandb', 'mlflow']")
     _require(c.device == "auto" or c.device == "cpu" or c.device.startswith("cuda"), "device", c.device,
              "'auto', 'cpu' or 'cuda[:N]'")
-    _require(c.env.get("name") in ("cartpole", "metaworld"), "env.name", c.env.get("name"),
-             "one of ['cartpole', 'metaworld']")
+    from ..envs.make import parse_env_cfg
+
+    c.env = parse_env_cfg(c.env)  # names the offending env key and the allowed values
     m = c.method
     _require(m["name"] in METHODS, "method.name", m["name"], f"one of {list(METHODS)}")
     _require(int(m["num_members"]) >= 2, "method.num_members", m["num_members"], "K must be >= 2")

@@ -49,8 +49,10 @@ def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segmen
         >>> segs.batch_size
         torch.Size([8, 10])
     """
+    from ..envs import env_dims
+
     gen = torch.Generator().manual_seed(seed)
-    discrete = env.action_spec.shape[-1] == 2 and env.action_spec.dtype != torch.float32
+    discrete = env_dims(env)["discrete"]
     pieces = []
     env.set_seed(seed)
     for ep in range(episodes):
