@@ -13,8 +13,8 @@ resume: false           # continue from <run_dir>/checkpoint.pt
 progress: true
 logger: csv             # csv | tensorboard | wandb | mlflow | "" (none)
 
-total_frames: 20000
-frames_per_batch: 200   # must divide (or be a multiple of) the episode length
+total_frames: 15000
+frames_per_batch: null  # null: one episode per batch; else a multiple of the episode length
 random_steps: 1000      # PEBBLE: random actions first
 warmup_steps: 2000      # then SAC on the kNN state entropy (PEBBLE 9000; thesis 2000 for CartPole)
 buffer_size: 100000
@@ -24,7 +24,10 @@ stop_after_checkpoint: null   # testing aid: stop after the N-th query session's
 
 reward_model:
   lr: 3.0e-4
-  batch_size: 128
+  # pairs per member per step. Each step forwards every *unique* segment once, and a closure
+  # reuses a few hundred segments in thousands of pairs, so 512 pairs cost about what 128 do
+  # (the default run measured 25 s -> a few s per query session); PEBBLE uses 128.
+  batch_size: 512
   max_steps: 300
   target_accuracy: 0.97
 

@@ -81,6 +81,8 @@ def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):
     ({"totl_frames": 10}, "totl_frames"),
     ({"relabel": "lazy"}, "relabel"),
     ({"agent": {"gamma": 1.0}}, "agent.gamma"),
+    ({"frames_per_batch": 150}, "frames_per_batch"),
+    ({"method": {"reset_every": -1}}, "method.reset_every"),
 ])
 def test_bad_config_is_rejected_before_any_work(over, key, tmp_path):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
@@ -94,3 +96,8 @@ def test_metaworld_smoke(tmp_path):
     summary = train(cfg)
     assert summary["queries"] == 6 and summary["frames"] == 400
     assert 0.0 <= summary["success"] <= 1.0
+
+
+def test_metaworld_defaults_parse_with_one_episode_per_batch():
+    c = parse_config({"env": {"name": "metaworld", "task": "drawer-open"}})
+    assert c.env["task"] == "drawer-open-v3" and c.frames_per_batch == 500 == c.episode_length

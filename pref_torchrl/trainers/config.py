@@ -18,8 +18,8 @@ DEFAULTS: dict[str, Any] = {
     "resume": False,
     "progress": True,
     "logger": "csv",
-    "total_frames": 20_000,
-    "frames_per_batch": 200,
+    "total_frames": 15_000,
+    "frames_per_batch": None,  # None: one episode per batch
     "random_steps": 1_000,
     "warmup_steps": 2_000,
     "buffer_size": 100_000,
@@ -32,7 +32,7 @@ DEFAULTS: dict[str, Any] = {
     "teacher": {"preset": "oracle"},
     "agent": {"hidden": [256, 256], "lr": 3e-4, "gamma": 0.99, "tau": 0.005, "alpha_init": 1.0,
               "target_entropy_weight": 0.2, "batch_size": 256, "utd_ratio": 1.0},
-    "reward_model": {"lr": 3e-4, "batch_size": 128, "max_steps": 300, "target_accuracy": 0.97},
+    "reward_model": {"lr": 3e-4, "batch_size": 512, "max_steps": 300, "target_accuracy": 0.97},
     "feedback": {"budget": 100, "query_every": 1_000, "queries_per_session": 10, "segment_length": 50,
                  "num_candidates": 50, "min_labels_for_auto": 10, "calibration": "none"},
     "entropy": {"k": 5, "reference_size": 10_000},
@@ -51,7 +51,7 @@ class TrainConfig:
     progress: bool
     logger: str
     total_frames: int
-    frames_per_batch: int
+    frames_per_batch: int | None
     random_steps: int
     warmup_steps: int
     buffer_size: int
@@ -128,7 +128,7 @@ def parse_config(cfg: Any) -> TrainConfig:
             groups[g] = _merge(DEFAULTS[g], dict(given.get(g) or {}), f"{g}.")
     c = TrainConfig(**{k: top[k] for k in DEFAULTS if k not in _GROUPS}, **groups)
 
-    for key in ("total_frames", "frames_per_batch", "buffer_size", "checkpoint_every_queries"):
+    for key in ("total_frames", "buffer_size", "checkpoint_every_queries"):
         _require(int(getattr(c, key)) >= 1, key, getattr(c, key), "must be >= 1")
     for key in ("random_steps", "warmup_steps"):
         _require(int(getattr(c, key)) >= 0, key, getattr(c, key), "must be >= 0")
@@ -162,9 +162,11 @@ def parse_config(cfg: Any) -> TrainConfig:
     _require(f["calibration"] in CALIBRATIONS, "feedback.calibration", f["calibration"], f"one of {list(CALIBRATIONS)}")
     _require(1 <= int(f["segment_length"]) <= c.episode_length, "feedback.segment_length", f["segment_length"],
              f"must be in [1, episode length {c.episode_length}]")
-    _require(c.frames_per_batch % 1 == 0 and c.episode_length % c.frames_per_batch == 0
-             or c.frames_per_batch % c.episode_length == 0, "frames_per_batch", c.frames_per_batch,
-             f"must divide or be a multiple of the episode length {c.episode_length} (batches end at episode ends)")
+    if c.frames_per_batch is None:
+        c.frames_per_batch = c.episode_length
+    # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole episodes
+    _require(int(c.frames_per_batch) >= 1 and c.frames_per_batch % c.episode_length == 0, "frames_per_batch",
+             c.frames_per_batch, f"must be a multiple of the episode length {c.episode_length} (or null for one episode)")
     _require(int(c.entropy["k"]) >= 1, "entropy.k", c.entropy["k"], "must be >= 1")
     _require(int(c.eval["every"]) >= 1, "eval.every", c.eval["every"], "must be >= 1")
     _require(int(c.eval["heldout_segments"]) >= 10, "eval.heldout_segments", c.eval["heldout_segments"], "must be >= 10")

@@ -14,6 +14,7 @@ relabelled, and SAC on ``("next", "pref_reward")`` in between.
 """
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -204,7 +205,8 @@ def train(cfg: Any) -> dict:
                         pref_reward.relabel(rb)
                     state["last_session"] = frames
                     state["sessions"] += 1
-                    logger.info("query session %d %s", state["sessions"], session)
+                    logger.info("query_session %s", json.dumps({"session": state["sessions"], "frames": frames,
+                                                                 **session}, default=float))
                     if metrics_logger is not None:
                         for k, v in session.items():
                             metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
@@ -281,8 +283,6 @@ def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames
 
 
 def _finish(c, run_dir: Path, prefs, history, state, start_time, metrics_logger) -> dict:
-    import json
-
     last = history[-1] if history else {}
     summary = {
         "env": c.env["name"], "method": c.method["name"], "teacher": c.teacher["preset"], "seed": c.seed,

@@ -1,0 +1,63 @@
+"""The Hydra entry point composes conf/ and runs; the default run reaches checkpoint 5 (slow)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TINY_OVERRIDES = [
+    "progress=false", "device=cpu", "total_frames=400", "frames_per_batch=100", "random_steps=100",
+    "warmup_steps=100", "env.horizon=100", "method.num_members=3", "agent.hidden=[32,32]", "agent.batch_size=32",
+    "agent.utd_ratio=0.1", "reward_model.max_steps=20", "feedback.budget=4", "feedback.query_every=100",
+    "feedback.queries_per_session=2", "feedback.segment_length=20", "feedback.num_candidates=8",
+    "entropy.reference_size=200", "eval.every=200", "eval.heldout_segments=10",
+]
+
+
+def _run(args, cwd):
+    return subprocess.run([sys.executable, "-m", "pref_torchrl", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+def test_cli_runs_a_tiny_job_and_writes_its_outputs(tmp_path):
+    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/run", "method=seqrank_root", "teacher=mistake"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["method"] == "seqrank_root" and summary["teacher"] == "mistake" and summary["queries"] == 4
+    assert (tmp_path / "run" / ".hydra" / "config.yaml").exists()
+
+
+def test_cli_metaworld_by_config_group(tmp_path):
+    out = _run([*[o for o in TINY_OVERRIDES if not o.startswith(("env.", "total_frames", "frames_per_batch"))],
+                "env=door_open", "env.max_episode_steps=100", "total_frames=300", f"hydra.run.dir={tmp_path}/mw"],
+               tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads((tmp_path / "mw" / "summary.json").read_text())
+    assert summary["env"] == "metaworld" and 0.0 <= summary["success"] <= 1.0
+
+
+def test_cli_multirun_gives_each_job_its_own_directory(tmp_path):
+    out = _run(["-m", *TINY_OVERRIDES, f"hydra.sweep.dir={tmp_path}/sweep", "seed=0,1"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summaries = sorted((tmp_path / "sweep").glob("*/summary.json"))
+    assert [json.loads(p.read_text())["seed"] for p in summaries] == [0, 1]
+
+
+def test_cli_rejects_bad_settings_with_the_key_named(tmp_path):
+    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/bad", "method.beta=-1"], tmp_path)
+    assert out.returncode != 0 and "method.beta=-1 is not allowed: must be > 0" in out.stderr
+    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/bad2", "method=magic"], tmp_path)
+    assert out.returncode != 0 and "magic" in out.stderr
+
+
+@pytest.mark.slow
+def test_checkpoint5_default_cartpole_run_reaches_rho_above_0_9_within_100_queries(tmp_path):
+    """Thesis checkpoint 5: the hybrid on CartPole, 100 queries, reward rho > 0.9 (the default run, ~8 min)."""
+    out = _run(["progress=false", f"hydra.run.dir={tmp_path}/default"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads((tmp_path / "default" / "summary.json").read_text())
+    assert summary["queries"] == 100
+    assert summary["final_rho"] > 0.9, summary
