@@ -57,6 +57,7 @@ def test_resume_reaches_the_same_graph(tmp_path):
     for key in ("queries", "human", "auto", "transitive", "frames"):
         assert resumed[key] == full[key], key
     assert resumed["final_rho"] == pytest.approx(full["final_rho"], abs=1e-5)
+    assert resumed["final_true_return"] == full["final_true_return"]
 
 
 def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):

@@ -271,6 +271,7 @@ def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_
 
 
 def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info) -> dict:
+    eval_env.set_seed(c.seed + 10_000 + frames)  # the same start states whether or not the run was resumed
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         rollout = eval_env.rollout(c.episode_length, actor, break_when_any_done=True)
         mu, _ = ensemble.segment_stats(heldout)
