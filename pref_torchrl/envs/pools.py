@@ -5,7 +5,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["true_returns", "stratified_split"]
+__all__ = ["true_returns", "stratified_split", "save_pool", "load_pool", "check_pool", "make_cartpole_pool",
+           "rollout_segments", "cartpole_controller"]
 
 
 def true_returns(segments: TensorDictBase, reward_key: NestedKey = ("next", "reward")) -> torch.Tensor:
@@ -55,3 +56,147 @@ def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
     mask = torch.ones(n, dtype=torch.bool)
     mask[eval_idx] = False
     return mask.nonzero().squeeze(-1), eval_idx
+
+
+# ---------------------------------------------------------------------------- pools on disk
+POOL_FORMAT = "pref_torchrl.segment_pool"
+POOL_VERSION = 1
+POOL_REQUIRED_KEYS = ("observation", "action", ("next", "reward"), "segment_id")
+
+
+def check_pool(pool: TensorDictBase, *, env: str | None = None, meta: dict | None = None,
+               observation_dim: int | None = None) -> None:
+    """Raises ``ValueError`` naming what is wrong with a segment pool (keys, shapes, ids, NaN, env)."""
+    if pool.batch_dims != 2:
+        raise ValueError(f"a segment pool has batch shape [N, H]; got {tuple(pool.batch_size)}")
+    keys = set(pool.keys(include_nested=True))
+    missing = [k for k in POOL_REQUIRED_KEYS if k not in keys]
+    if missing:
+        raise ValueError(f"segment pool lacks {missing}; a pool needs {list(POOL_REQUIRED_KEYS)}")
+    ids = pool.get("segment_id")
+    if not (ids == ids[:, :1]).all() or ids[:, 0].unique().numel() != ids.shape[0]:
+        raise ValueError("segment_id must be constant along each segment and unique across segments")
+    for key in ("observation", "action", ("next", "reward")):
+        value = pool.get(key)
+        if torch.is_floating_point(value) and not torch.isfinite(value).all():
+            raise ValueError(f"segment pool entry {key!r} holds NaN or inf")
+    if observation_dim is not None and pool.get("observation").shape[-1] != observation_dim:
+        raise ValueError(f"pool observations have dim {pool.get('observation').shape[-1]}, "
+                         f"the env/ensemble expects {observation_dim}")
+    if env is not None and meta is not None and meta.get("env") != env:
+        raise ValueError(f"pool was made for env {meta.get('env')!r}, not {env!r}")
+
+
+def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
+    """Saves a pool as a TensorDict memory-mapped directory plus ``pool.json`` (format, version, env).
+
+    The format: ``path/`` is ``TensorDict.memmap`` output (one ``.memmap`` file per entry and
+    tensordict's ``meta.json``) with batch ``[N, H]`` and at least ``observation``, ``action``,
+    ``("next", "reward")`` (the true per-step reward, ``[N, H, 1]``) and ``segment_id``
+    (``[N, H]``, constant per segment); ``path/pool.json`` holds
+    ``{"format": "pref_torchrl.segment_pool", "version": 1, "env": ..., "num_segments": N,
+    "segment_length": H, ...}``. Any data written this way can be benchmarked.
+
+    Examples:
+        >>> import tempfile
+        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.envs.pools import save_pool, load_pool
+        >>> d = tempfile.mkdtemp()
+        >>> save_pool(make_navigation_pool(num_segments=6, horizon=4), d, env="navigation")
+        >>> load_pool(d, env="navigation").batch_size
+        torch.Size([6, 4])
+    """
+    import json
+    from pathlib import Path
+
+    check_pool(pool)
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    pool.to_tensordict().memmap(path / "data")
+    info = {"format": POOL_FORMAT, "version": POOL_VERSION, "env": env, "num_segments": pool.batch_size[0],
+            "segment_length": pool.batch_size[1], **meta}
+    (path / "pool.json").write_text(json.dumps(info, indent=2, default=str))
+
+
+def load_pool(path, *, env: str | None = None, observation_dim: int | None = None) -> TensorDictBase:
+    """Loads a pool written by :func:`save_pool`, checking format, version, env and contents."""
+    import json
+    from pathlib import Path
+
+    from tensordict import TensorDict
+
+    path = Path(path)
+    info_path = path / "pool.json"
+    if not info_path.exists():
+        raise ValueError(f"{path} is not a segment pool: no pool.json (write pools with save_pool)")
+    info = json.loads(info_path.read_text())
+    if info.get("format") != POOL_FORMAT or info.get("version") != POOL_VERSION:
+        raise ValueError(f"{path}: pool format {info.get('format')!r} version {info.get('version')!r}; "
+                         f"this library reads {POOL_FORMAT!r} version {POOL_VERSION}")
+    pool = TensorDict.load_memmap(path / "data").to_tensordict()
+    check_pool(pool, env=env, meta=info, observation_dim=observation_dim)
+    return pool
+
+
+def rollout_segments(env, policies, *, max_steps: int, segment_length: int, stride: int | None = None,
+                     first_id: int = 0) -> TensorDictBase:
+    """One episode per entry of ``policies`` (a callable ``td -> td``, or ``None`` for random
+    actions) in a TorchRL env, cut into windows of ``segment_length`` steps every ``stride``
+    steps (default: non-overlapping). Overlapping windows add the segments that straddle an
+    event (a fall), whose returns lie between the extremes."""
+    stride = segment_length if stride is None else int(stride)
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride}")
+    pieces = []
+    for policy in policies:
+        rollout = env.rollout(max_steps, policy, break_when_any_done=False)
+        starts = torch.arange(0, rollout.batch_size[0] - segment_length + 1, stride)
+        rollout.names = None  # rollouts name their dim "time"; windows make it 2-D
+        if starts.numel():
+            pieces.append(rollout[starts.unsqueeze(1) + torch.arange(segment_length)])
+    if not pieces:
+        raise ValueError(f"no episode reached segment_length={segment_length} steps")
+    segments = torch.cat(pieces).select("observation", "action", ("next", "reward"), ("next", "observation"))
+    n = segments.batch_size[0]
+    segments.set("segment_id", (first_id + torch.arange(n)).unsqueeze(1).expand(n, segment_length).clone())
+    return segments
+
+
+def cartpole_controller(noise: float, generator: torch.Generator, discrete: bool = True):
+    """CartPole policy: push toward the pole's lean (theta + 0.5 theta_dot); with probability
+    ``noise`` a uniformly random action instead (0: balances, 1: random)."""
+
+    def policy(td: TensorDictBase) -> TensorDictBase:
+        obs = td.get("observation")
+        push_right = (obs[..., 2] + 0.5 * obs[..., 3]) > 0
+        rand = torch.rand(push_right.shape, generator=generator) < noise
+        coin = torch.rand(push_right.shape, generator=generator) < 0.5
+        right = torch.where(rand, coin, push_right)
+        if discrete:
+            td.set("action", torch.nn.functional.one_hot(right.long(), 2))
+        else:
+            td.set("action", (right.float() * 2 - 1).unsqueeze(-1))
+        return td
+
+    return policy
+
+
+def make_cartpole_pool(episodes: int = 40, horizon: int = 200, segment_length: int = 50, stride: int = 10,
+                       seed: int = 0) -> TensorDictBase:
+    """Segments of the fixed-horizon CartPole from a balancing controller at noise levels 0..1.
+
+    Episode ``e`` uses noise ``e / (episodes - 1)``, so returns run from "balanced the whole
+    segment" to "fell at once": the spread a reward model must rank.
+
+    Examples:
+        >>> from pref_torchrl.envs.pools import make_cartpole_pool
+        >>> pool = make_cartpole_pool(episodes=3, horizon=40, segment_length=10, stride=5)
+        >>> pool.batch_size
+        torch.Size([21, 10])
+    """
+    from .make import make_env
+
+    env = make_env({"name": "cartpole", "horizon": horizon}, seed=seed)
+    gen = torch.Generator().manual_seed(seed)
+    controllers = [cartpole_controller(e / max(1, episodes - 1), gen) for e in range(episodes)]
+    return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)

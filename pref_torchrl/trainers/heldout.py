@@ -10,28 +10,9 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from ..envs.pools import stratified_split, true_returns
+from ..envs.pools import cartpole_controller, rollout_segments, stratified_split, true_returns
 
-__all__ = ["make_heldout_segments", "cartpole_controller"]
-
-
-def cartpole_controller(noise: float, generator: torch.Generator, discrete: bool):
-    """A policy for CartPole: push toward the pole's lean (theta + 0.5 theta_dot), with
-    probability ``noise`` a random action instead."""
-
-    def policy(td: TensorDictBase) -> TensorDictBase:
-        obs = td.get("observation")
-        push_right = (obs[..., 2] + 0.5 * obs[..., 3]) > 0
-        rand = torch.rand(push_right.shape, generator=generator) < noise
-        coin = torch.rand(push_right.shape, generator=generator) < 0.5
-        right = torch.where(rand, coin, push_right)
-        if discrete:
-            td.set("action", torch.nn.functional.one_hot(right.long(), 2))
-        else:
-            td.set("action", (right.float() * 2 - 1).unsqueeze(-1))
-        return td
-
-    return policy
+__all__ = ["make_heldout_segments"]
 
 
 def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segment_length: int = 50,
@@ -52,22 +33,13 @@ def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segmen
     from ..envs import env_dims
 
     gen = torch.Generator().manual_seed(seed)
-    discrete = env_dims(env)["discrete"]
-    pieces = []
     env.set_seed(seed)
-    for ep in range(episodes):
-        if env_name == "cartpole":
-            noise = ep / max(1, episodes - 1)  # 0 (balances) ... 1 (random)
-            policy = cartpole_controller(noise, gen, discrete)
-            rollout = env.rollout(max_steps, policy, break_when_any_done=False)
-        else:
-            rollout = env.rollout(max_steps, break_when_any_done=False)  # random actions
-        steps = rollout.batch_size[0] // segment_length * segment_length
-        if steps:
-            pieces.append(rollout[:steps].reshape(-1, segment_length))
-    segments = torch.cat(pieces)
-    keep = {k for k in ("observation", "action", ("next", "reward"), ("next", "observation"))}
-    segments = segments.select(*keep)
+    if env_name == "cartpole":  # noise 0 (balances) ... 1 (random)
+        discrete = env_dims(env)["discrete"]
+        policies = [cartpole_controller(ep / max(1, episodes - 1), gen, discrete) for ep in range(episodes)]
+    else:
+        policies = [None] * episodes  # random actions
+    segments = rollout_segments(env, policies, max_steps=max_steps, segment_length=segment_length)
     if segments.batch_size[0] > num_segments:
         _, idx = stratified_split(true_returns(segments), eval_size=num_segments, seed=seed)
         segments = segments[idx]

@@ -1,0 +1,91 @@
+"""The reward-learning benchmark: one method, one seed, one segment pool; no RL.
+
+    python launch/reward_benchmark.py method=hybrid seed=0
+    python launch/reward_benchmark.py -m method=hybrid,pebble_uniform,seqrank_root seed=0,1,2,3,4,5,6,7,8,9
+
+Each job writes ``curve.csv`` (one row per ensemble update: queries, rho, label counts by
+source, R_aug, auto-label precision) and ``summary.json`` into its Hydra job directory;
+``launch/aggregate.py`` turns a multirun directory into the results tables.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from pref_torchrl.envs import make_navigation_pool
+from pref_torchrl.envs.pools import load_pool, make_cartpole_pool, save_pool, true_returns
+from pref_torchrl.metrics import queries_to_threshold
+from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
+from pref_torchrl.teachers import ScriptedTeacher
+from pref_torchrl.trainers import make_method, run_reward_learning
+
+log = logging.getLogger("reward_benchmark")
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+def get_pool(cfg) -> tuple[torch.Tensor, str]:
+    p = cfg.pool
+    if p.name == "path":
+        if not p.path:
+            raise ValueError("pool.name=path needs pool.path (a directory written by save_pool)")
+        return load_pool(p.path), str(p.path)
+    if p.name == "navigation":
+        return make_navigation_pool(num_segments=400, horizon=p.segment_length, seed=0), "navigation"
+    if p.name != "cartpole":
+        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'navigation', 'path']")
+    cache = Path(p.cache_dir) / f"cartpole-e{p.episodes}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
+    if (cache / "pool.json").exists():
+        return load_pool(cache, env="cartpole"), str(cache)
+    pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
+                              stride=p.stride, seed=0)
+    save_pool(pool, cache, env="cartpole", episodes=p.episodes, horizon=p.horizon, stride=p.stride,
+              controller="push toward theta + 0.5 theta_dot, noise e/(episodes-1)")
+    return pool, str(cache)
+
+
+@hydra.main(version_base=None, config_path=CONF, config_name="reward_benchmark")
+def main(cfg: DictConfig) -> float:
+    torch.manual_seed(cfg.seed)
+    pool, source = get_pool(cfg)
+    obs_dim = pool.get("observation").shape[-1]
+    act = pool.get("action")
+    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
+    ensemble = RewardEnsemble(obs_dim, act.shape[-1], num_members=cfg.method.num_members,
+                              num_actions=act.shape[-1] if discrete else None, seed=cfg.seed)
+    trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **OmegaConf.to_container(cfg.reward_model))
+    m = cfg.method
+    method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
+                         queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
+    teacher_cfg = OmegaConf.to_container(cfg.teacher)
+    teacher = ScriptedTeacher(teacher_cfg.pop("preset"), seed=cfg.seed, **teacher_cfg)
+    logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
+                               num_candidates=cfg.num_candidates, update_every=cfg.update_every,
+                               eval_size=cfg.eval_size, eval_bins=cfg.eval_bins,
+                               min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
+                               seed=cfg.seed)
+    rows = [l.as_dict() for l in logs]
+    with open("curve.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    q = [r["queries"] for r in rows]
+    rho = [r["rho"] for r in rows]
+    summary = {"method": m.name, "teacher": cfg.teacher.preset, "seed": cfg.seed, "pool": source,
+               "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(),
+               "final_rho": rho[-1], "queries": q[-1],
+               "queries_to_0.9": queries_to_threshold(q, rho, 0.9),
+               "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
+               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision")}}
+    Path("summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    log.info("summary %s", json.dumps(summary, default=float))
+    return float(rho[-1])
+
+
+if __name__ == "__main__":
+    main()
