@@ -23,7 +23,7 @@ calibration: none
 reward_model:
   lr: 3.0e-4
   batch_size: 512
-  max_steps: 300
+  max_steps: 50              # per update; PEBBLE-style pair sets with tied returns never reach 97% and would train to the cap
   target_accuracy: 0.97
 
 hydra:

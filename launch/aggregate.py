@@ -49,6 +49,12 @@ def queries_to(curve: list[dict], threshold: float) -> float:
     return math.inf
 
 
+def _mean_ratio(runs, key: str) -> float:
+    """Mean over runs of labels from ``key`` per human label (H2's breakdown of R_aug)."""
+    vals = [r[key] / r["human"] for r in runs if r.get("human") and key in r]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dirs", nargs="+", type=Path)
@@ -84,7 +90,10 @@ def main(argv: list[str] | None = None) -> int:
         prec = [s["auto_precision"] for s in seeds.values() if s["auto_precision"] == s["auto_precision"]]
         row = {"method": method, "seeds": len(seeds), "final_rho_mean": final.mean(), "final_rho_sd": final.std(ddof=1) if len(final) > 1 else 0.0,
                f"reached_{thr}": reached, f"queries_to_{thr}_mean (censored at {censor:g})": qs.mean(),
-               "r_aug_mean": raug.mean(), "auto_precision_mean": float(np.mean(prec)) if prec else float("nan")}
+               "r_aug_mean": raug.mean(),
+               "auto_per_human_mean": _mean_ratio(seeds.values(), "auto"),
+               "transitive_per_human_mean": _mean_ratio(seeds.values(), "transitive"),
+               "auto_precision_mean": float(np.mean(prec)) if prec else float("nan")}
         common = sorted(set(seeds) & set(ref))
         if method != args.reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])
