@@ -55,6 +55,16 @@ def test_checkpoint3_ucb_lcb_auto_labels_are_correct():
         assert ucb_lcb_check(seed, rule="paired")[1] > n_auto
 
 
+def test_win_probability_is_phi_of_mu_delta_over_s_delta():
+    target = torch.linspace(0.005, 0.995, 100)
+    z = torch.erfinv(2 * target - 1) * math.sqrt(2)  # Phi^-1
+    defender = _returns_with([0.0], [1.0])[:, 0]
+    cands = _returns_with(z * math.sqrt(2), torch.ones(100))  # s_Delta = sqrt(1 + 1)
+    torch.testing.assert_close(win_probability(defender, cands), target, atol=1e-4, rtol=0)
+    best = ActiveDethroning().select(defender, cands, generator=None)
+    assert abs(target[best].item() - 0.5) < 0.01
+
+
 def test_checkpoint4_dethroning_selects_coin_flips_library_check():
     p = dethroning_check(num_candidates=100, top=10)
     assert ((p - 0.5).abs() <= 0.1).all(), p

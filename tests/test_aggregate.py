@@ -6,7 +6,6 @@ import importlib.util
 import json
 from pathlib import Path
 
-import pytest
 
 spec = importlib.util.spec_from_file_location("aggregate", Path(__file__).parents[1] / "launch" / "aggregate.py")
 aggregate = importlib.util.module_from_spec(spec)

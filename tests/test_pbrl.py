@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 
 import pytest
-import torch
 
 from pref_torchrl.trainers.checkpoint import load_checkpoint
 from pref_torchrl.trainers.config import parse_config

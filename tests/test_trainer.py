@@ -7,7 +7,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from pref_torchrl.envs import make_navigation_pool, make_pair_dataset
+from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, bradley_terry_loss, check_preferences
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method, run_reward_learning

@@ -1,7 +1,6 @@
 """Candidate segments from a replay buffer: fixed-length slices inside one trajectory."""
 from __future__ import annotations
 
-import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import TensorDictReplayBuffer

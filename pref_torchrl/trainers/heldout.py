@@ -8,7 +8,7 @@ actions (issue 4 brings MetaWorld's scripted policies).
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDict
 
 from ..envs.pools import cartpole_controller, rollout_segments, stratified_split, true_returns
 
