@@ -147,7 +147,8 @@ class RewardEnsemble(TensorDictModuleBase):
         param = next(iter(self.members.params_td.values(True, True)))
         return torch.cat([observation.to(param), action.to(param)], dim=-1)
 
-    def _features_of(self, td: TensorDictBase) -> torch.Tensor:
+    def features_of(self, td: TensorDictBase) -> torch.Tensor:
+        """:meth:`features` of the ``in_keys`` of a TensorDict."""
         obs_key, act_key = self.in_keys
         return self.features(td.get(obs_key), td.get(act_key))
 
@@ -171,7 +172,7 @@ class RewardEnsemble(TensorDictModuleBase):
 
     def member_rewards(self, steps: TensorDictBase) -> torch.Tensor:
         """Per-step, per-member rewards ``[K, *B]`` of a batch of steps ``[*B]``."""
-        return self.member_rewards_from_features(self._features_of(steps))
+        return self.member_rewards_from_features(self.features_of(steps))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         rewards = self.member_rewards(tensordict)

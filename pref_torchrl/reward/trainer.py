@@ -144,7 +144,7 @@ class EnsembleTrainer:
         if preferences.batch_size[0] == 0:
             raise ValueError("cannot train the reward ensemble on an empty preference batch")
         check_preferences(preferences)
-        features = self.ensemble._features_of(segments)  # [N, H, D], computed once per call
+        features = self.ensemble.features_of(segments)  # [N, H, D], computed once per call
         if not torch.isfinite(features).all():
             raise ValueError("segments hold NaN or inf in the observation or action entries")
         ids = segment_ids_of(segments)

@@ -148,7 +148,7 @@ def train(cfg: Any) -> dict:
         loss.load_state_dict(ckpt["loss"])
         for name, opt in optimizers.items():
             opt.load_state_dict(ckpt["optimizers"][name])
-        target.load_state_dict(ckpt["target"]) if ckpt.get("target") else None
+        target.load_state_dict(ckpt["target"])
         ensemble.load_state_dict(ckpt["ensemble"])
         reward_trainer.load_state_dict(ckpt["reward_trainer"])
         prefs.load_state_dict(ckpt["collector"])
@@ -158,7 +158,7 @@ def train(cfg: Any) -> dict:
 
     remaining = c.total_frames - state["frames"]
     if remaining <= 0:
-        return _finish(c, run_dir, prefs, history, state, start_time, metrics_logger)
+        return _finish(c, run_dir, prefs, history, state, start_time)
     collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
                           device=device)
@@ -230,7 +230,7 @@ def train(cfg: Any) -> dict:
             state["next_checkpoint"] = (prefs.counters.queries // c.checkpoint_every_queries + 1) * c.checkpoint_every_queries
             save_checkpoint(ckpt_path, {
                 "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
-                "loss": loss.state_dict(), "target": target.state_dict() if hasattr(target, "state_dict") else None,
+                "loss": loss.state_dict(), "target": target.state_dict(),
                 "optimizers": {k: o.state_dict() for k, o in optimizers.items()},
                 "ensemble": ensemble.state_dict(), "reward_trainer": reward_trainer.state_dict(),
                 "collector": prefs.state_dict(), "replay_buffer": rb.state_dict(),
@@ -241,7 +241,7 @@ def train(cfg: Any) -> dict:
                 break
     bar.close()
     collector.shutdown()
-    return _finish(c, run_dir, prefs, history, state, start_time, metrics_logger)
+    return _finish(c, run_dir, prefs, history, state, start_time)
 
 
 def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_trainer, teacher, state,
@@ -281,7 +281,7 @@ def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames
     return row
 
 
-def _finish(c, run_dir: Path, prefs, history, state, start_time, metrics_logger) -> dict:
+def _finish(c, run_dir: Path, prefs, history, state, start_time) -> dict:
     last = history[-1] if history else {}
     summary = {
         "env": c.env["name"], "method": c.method["name"], "teacher": c.teacher["preset"], "seed": c.seed,
