@@ -2,17 +2,12 @@
 defaults:
   - method: hybrid
   - teacher: oracle
+  - pool: cartpole
   - _self_
 
 seed: 0
-pool:
-  name: cartpole            # cartpole | navigation | path (then pool.path is required)
-  path: null                # a pool written by pref_torchrl.envs.pools.save_pool
-  episodes: 40              # cartpole: controller noise levels 0..1, one episode each
-  horizon: 200
-  segment_length: 50
-  stride: 10                # cartpole: a window every 10 steps (segments that contain the fall)
-  cache_dir: ${oc.env:HOME}/.cache/pref_torchrl/pools
+save_model: false          # also write model.pt (ensemble + preference graph) for the report figures
+skip_done: true            # a job whose directory already holds summary.json returns at once (resume a sweep)
 budget: 100                 # teacher queries
 update_every: 10            # queries between ensemble updates (= evaluations)
 num_candidates: 50          # M
@@ -31,3 +26,5 @@ hydra:
     chdir: true
   sweep:
     dir: multirun/reward_benchmark/${now:%Y-%m-%d_%H-%M-%S}
+    # one directory per (pool, teacher, method, seed): sweeps sharing a dir share their runs
+    subdir: ${pool.label}/${teacher.preset}/${method.name}/seed${seed}

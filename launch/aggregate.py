@@ -1,14 +1,19 @@
-"""Aggregates reward-benchmark runs into results tables, a paired t-test and a figure.
+"""Aggregates reward-benchmark runs into a results table (CSV + Markdown) and a learning-curve figure.
 
-    python launch/aggregate.py multirun/reward_benchmark/<date> [more dirs...] --out results/h1 \
-        --reference hybrid --threshold 0.9
+    python launch/aggregate.py results/quick/runs --out results/quick/h1_cartpole \
+        --pool cartpole --teacher oracle --methods hybrid,pebble_uniform,seqrank_root --threshold 0.9
 
-Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (runs from
-several machines can be mixed), skips incomplete runs with a listed warning, and writes
-``results.csv``, ``results.md`` and ``rho_vs_queries.png`` into ``--out``.
+Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (multirun
+directories from several machines can be mixed), keeps the runs of one pool and teacher
+(and the listed methods), skips broken or incomplete runs with a listed warning
+(``skipped.txt``), and writes into ``--out``:
 
-Queries-to-threshold of a run that never reaches it is censored at ``budget + update_every``
-(counted as not reached in the table); the paired t-test pairs runs by seed.
+* ``results.csv`` / ``results.md``: per method, final rho (mean, 95% t-CI, IQM with 95%
+  bootstrap CI), runs reaching the threshold within the budget and queries to reach it
+  (censored at ``budget + update_every`` when never reached), R_aug with its breakdown,
+  auto-label precision, contradictions, and paired t-tests against ``--reference`` (paired by seed);
+* ``runs.csv``: one row per run;
+* ``rho_vs_queries.pdf/.png``: mean rho vs queries with 95% bands and the threshold line.
 """
 from __future__ import annotations
 
@@ -23,10 +28,20 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from pref_torchrl.metrics import bootstrap_ci, iqm, mean_ci
+from pref_torchrl.viz import plot_learning_curves, save_figure
+
+RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
+              "equal", "skipped", "contradictions", "r_aug", "auto_precision")
+
 
 def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
+    """Every complete run below ``dirs`` (summary + curve), and a line per skipped one."""
     runs, skipped = [], []
     for d in dirs:
+        if not d.exists():
+            skipped.append(f"{d}: no such directory")
+            continue
         for summary_path in sorted(d.rglob("summary.json")):
             curve_path = summary_path.parent / "curve.csv"
             try:
@@ -39,7 +54,16 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
                 skipped.append(f"{summary_path.parent}: {err}")
                 continue
             runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
+        for curve_path in sorted(d.rglob("curve.csv")):  # started but never finished
+            if not (curve_path.parent / "summary.json").exists():
+                skipped.append(f"{curve_path.parent}: incomplete (curve.csv without summary.json)")
     return runs, skipped
+
+
+def select_runs(runs: list[dict], pool: str | None, teacher: str | None, methods: list[str] | None) -> list[dict]:
+    return [r for r in runs if (pool is None or r.get("pool_label") == pool)
+            and (teacher is None or r.get("teacher") == teacher)
+            and (methods is None or r["method"] in methods)]
 
 
 def queries_to(curve: list[dict], threshold: float) -> float:
@@ -49,64 +73,54 @@ def queries_to(curve: list[dict], threshold: float) -> float:
     return math.inf
 
 
-def _mean_ratio(runs, key: str) -> float:
-    """Mean over runs of labels from ``key`` per human label (H2's breakdown of R_aug)."""
-    vals = [r[key] / r["human"] for r in runs if r.get("human") and key in r]
-    return float(np.mean(vals)) if vals else float("nan")
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("dirs", nargs="+", type=Path)
-    p.add_argument("--out", type=Path, default=Path("results"))
-    p.add_argument("--reference", default="hybrid")
-    p.add_argument("--threshold", type=float, default=0.9)
-    args = p.parse_args(argv)
-    runs, skipped = load_runs(args.dirs)
-    for s in skipped:
-        print(f"warning: skipped {s}", file=sys.stderr)
-    if not runs:
-        print("no complete runs found", file=sys.stderr)
-        return 1
+def summarize(runs: list[dict], threshold: float, reference: str, order: list[str] | None = None) -> list[dict]:
+    """One row per method (see the module docstring)."""
     by_method: dict[str, dict[int, dict]] = defaultdict(dict)
     for r in runs:
         by_method[r["method"]][int(r["seed"])] = r
     budget = max(r["curve"][-1]["queries"] for r in runs)
     step = min(r["curve"][0]["queries"] for r in runs)
     censor = budget + step
-    thr = args.threshold
 
     def q_of(r):
-        q = queries_to(r["curve"], thr)
+        q = queries_to(r["curve"], threshold)
         return censor if math.isinf(q) else q
 
+    ref = by_method.get(reference, {})
     rows = []
-    ref = by_method.get(args.reference, {})
-    for method, seeds in sorted(by_method.items()):
+    for method in [m for m in (order or sorted(by_method)) if m in by_method]:
+        seeds = by_method[method]
         final = np.array([s["final_rho"] for s in seeds.values()])
         qs = np.array([q_of(s) for s in seeds.values()])
-        reached = int(sum(math.isfinite(queries_to(s["curve"], thr)) for s in seeds.values()))
-        raug = np.array([s["r_aug"] for s in seeds.values()])
-        prec = [s["auto_precision"] for s in seeds.values() if s["auto_precision"] == s["auto_precision"]]
-        row = {"method": method, "seeds": len(seeds), "final_rho_mean": final.mean(), "final_rho_sd": final.std(ddof=1) if len(final) > 1 else 0.0,
-               f"reached_{thr}": reached, f"queries_to_{thr}_mean (censored at {censor:g})": qs.mean(),
-               "r_aug_mean": raug.mean(),
-               "auto_per_human_mean": _mean_ratio(seeds.values(), "auto"),
-               "transitive_per_human_mean": _mean_ratio(seeds.values(), "transitive"),
-               "auto_precision_mean": float(np.mean(prec)) if prec else float("nan")}
+        reached = int(sum(math.isfinite(queries_to(s["curve"], threshold)) for s in seeds.values()))
+        lo, hi = mean_ci(final)
+        ilo, ihi = bootstrap_ci(final, "iqm")
+        prec = [s["auto_precision"] for s in seeds.values() if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
+        row = {"method": method, "seeds": len(seeds),
+               "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
+               "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",
+               f"reached_{threshold:g}": f"{reached}/{len(seeds)}",
+               f"queries_to_{threshold:g}_mean": qs.mean(), f"queries_to_{threshold:g}_median": float(np.median(qs)),
+               "r_aug_mean": np.mean([s["r_aug"] for s in seeds.values()]),
+               "auto_per_human": np.mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
+               "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
+               "auto_precision": float(np.mean(prec)) if prec else float("nan"),
+               "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
         common = sorted(set(seeds) & set(ref))
-        if method != args.reference and len(common) >= 2:
+        if method != reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])
             b = np.array([seeds[s]["final_rho"] for s in common])
-            row[f"t_test_final_rho_vs_{args.reference} (p)"] = stats.ttest_rel(a, b).pvalue
+            row[f"p_final_rho_vs_{reference}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
             qa = np.array([q_of(ref[s]) for s in common])
             qb = np.array([q_of(seeds[s]) for s in common])
-            row[f"t_test_queries_vs_{args.reference} (p)"] = (stats.ttest_rel(qa, qb).pvalue
-                                                               if np.any(qa != qb) else 1.0)
+            row[f"p_queries_vs_{reference}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
         rows.append(row)
-    args.out.mkdir(parents=True, exist_ok=True)
+    return rows
+
+
+def write_table(rows: list[dict], out: Path, note: str = "") -> str:
     keys = list(dict.fromkeys(k for row in rows for k in row))
-    with open(args.out / "results.csv", "w", newline="") as f:
+    with open(out / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
@@ -116,27 +130,45 @@ def main(argv: list[str] | None = None) -> int:
 
     md = ["| " + " | ".join(keys) + " |", "|" + " --- |" * len(keys)]
     md += ["| " + " | ".join(fmt(row.get(k, "")) for k in keys) + " |" for row in rows]
-    (args.out / "results.md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    text = (note + "\n\n" if note else "") + "\n".join(md) + "\n"
+    (out / "results.md").write_text(text)
+    return text
 
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for method, seeds in sorted(by_method.items()):
-        grid = sorted({row["queries"] for s in seeds.values() for row in s["curve"]})
-        curves = np.array([[next((r["rho"] for r in s["curve"] if r["queries"] == q), np.nan) for q in grid]
-                           for s in seeds.values()])
-        mean, sd = np.nanmean(curves, 0), np.nanstd(curves, 0)
-        ax.plot(grid, mean, marker="o", label=f"{method} (n={len(seeds)})")
-        ax.fill_between(grid, mean - sd, mean + sd, alpha=0.15)
-    ax.axhline(thr, color="gray", ls="--", lw=0.8)
-    ax.set(xlabel="teacher queries", ylabel="Spearman rho (held-out)", title="reward learning")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(args.out / "rho_vs_queries.png", dpi=110)
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("dirs", nargs="+", type=Path)
+    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--pool", default=None, help="keep runs of this pool label (default: all; they must agree)")
+    p.add_argument("--teacher", default=None, help="keep runs of this teacher preset")
+    p.add_argument("--methods", default=None, help="comma-separated methods, in table order")
+    p.add_argument("--reference", default="hybrid")
+    p.add_argument("--threshold", type=float, default=0.9)
+    p.add_argument("--title", default="")
+    args = p.parse_args(argv)
+    methods = args.methods.split(",") if args.methods else None
+    runs, skipped = load_runs(args.dirs)
+    runs = select_runs(runs, args.pool, args.teacher, methods)
+    for s in skipped:
+        print(f"warning: skipped {s}", file=sys.stderr)
+    if not runs:
+        print(f"no complete runs found for pool={args.pool} teacher={args.teacher} methods={methods}", file=sys.stderr)
+        return 1
+    mixed = {(r.get("pool_label"), r.get("teacher")) for r in runs}
+    if len(mixed) > 1:
+        print(f"runs mix pools/teachers {sorted(map(str, mixed))}; pass --pool and --teacher", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = summarize(runs, args.threshold, args.reference, methods)
+    pool, teacher = next(iter(mixed))
+    note = f"{args.title} -- pool {pool}, teacher {teacher}, {len(runs)} runs".strip(" -")
+    print(write_table(rows, args.out, note))
+    with open(args.out / "runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=[*RUN_FIELDS, "queries_to_threshold", "dir"], extrasaction="ignore")
+        w.writeheader()
+        for r in sorted(runs, key=lambda r: (r["method"], int(r["seed"]))):
+            w.writerow({**r, "queries_to_threshold": queries_to(r["curve"], args.threshold)})
+    save_figure(plot_learning_curves(runs, args.threshold, methods, title=note), args.out / "rho_vs_queries")
     if skipped:
         (args.out / "skipped.txt").write_text("\n".join(skipped) + "\n")
     return 0

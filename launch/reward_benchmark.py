@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import os
 from pathlib import Path
 
 import hydra
@@ -19,7 +20,16 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from pref_torchrl.envs import make_navigation_pool
-from pref_torchrl.envs.pools import load_pool, make_cartpole_pool, save_pool, true_returns
+from pref_torchrl.envs.metaworld import normalize_task_name
+from pref_torchrl.envs.pools import (
+    balance_pool,
+    load_pool,
+    make_cartpole_pool,
+    make_metaworld_pool,
+    save_pool,
+    true_returns,
+)
+from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.metrics import queries_to_threshold
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
@@ -30,27 +40,53 @@ CONF = str(Path(__file__).resolve().parents[1] / "conf")
 
 
 def get_pool(cfg) -> tuple[torch.Tensor, str]:
+    """The segment pool named by ``cfg.pool``, made once and cached on disk in the pool format."""
     p = cfg.pool
     if p.name == "path":
         if not p.path:
             raise ValueError("pool.name=path needs pool.path (a directory written by save_pool)")
-        return load_pool(p.path), str(p.path)
+        return balance_pool(load_pool(p.path), max_per_bin=p.max_per_bin), str(p.path)
     if p.name == "navigation":
         return make_navigation_pool(num_segments=400, horizon=p.segment_length, seed=0), "navigation"
-    if p.name != "cartpole":
-        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'navigation', 'path']")
-    cache = Path(p.cache_dir) / f"cartpole-e{p.episodes}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
+    if p.name not in ("cartpole", "metaworld"):
+        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']")
+    env = "cartpole" if p.name == "cartpole" else normalize_task_name(p.task)
+    cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
+                                 f"-b{p.max_per_bin}")
     if (cache / "pool.json").exists():
-        return load_pool(cache, env="cartpole"), str(cache)
-    pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
-                              stride=p.stride, seed=0)
-    save_pool(pool, cache, env="cartpole", episodes=p.episodes, horizon=p.horizon, stride=p.stride,
-              controller="push toward theta + 0.5 theta_dot, noise e/(episodes-1)")
+        return load_pool(cache, env=env), str(cache)
+    if p.name == "cartpole":
+        pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
+                                  stride=p.stride, seed=0)
+        how = "push toward theta + 0.5 theta_dot, random action with probability e/(episodes-1)"
+    else:
+        pool = make_metaworld_pool(env, episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
+                                   stride=p.stride, random_episodes=p.random_episodes, seed=0)
+        how = (f"metaworld.policies expert + N(0, 0.1), random action with probability e/(episodes-1); "
+               f"{p.random_episodes} random episodes")
+    pool = balance_pool(pool, max_per_bin=p.max_per_bin)
+    try:
+        save_pool(pool, cache, env=env, episodes=p.episodes, horizon=p.horizon, stride=p.stride,
+                  max_per_bin=p.max_per_bin, controller=how)
+    except FileExistsError:  # a parallel job of the sweep saved it first: the same seed, the same pool
+        pass
     return pool, str(cache)
 
 
 @hydra.main(version_base=None, config_path=CONF, config_name="reward_benchmark")
 def main(cfg: DictConfig) -> float:
+    settings = OmegaConf.to_container(cfg, resolve=True)
+    for key in ("skip_done", "save_model"):  # neither changes the result
+        settings.pop(key)
+    if cfg.skip_done and Path("summary.json").exists():
+        done = json.loads(Path("summary.json").read_text())
+        if done.get("config") != settings:
+            old, new = done.get("config") or {}, settings
+            differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
+                             "use another hydra.sweep.dir, or skip_done=false to overwrite it")
+        log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
+        return float(done["final_rho"])
     torch.manual_seed(cfg.seed)
     pool, source = get_pool(cfg)
     obs_dim = pool.get("observation").shape[-1]
@@ -64,11 +100,15 @@ def main(cfg: DictConfig) -> float:
                          queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
     teacher_cfg = OmegaConf.to_container(cfg.teacher)
     teacher = ScriptedTeacher(teacher_cfg.pop("preset"), seed=cfg.seed, **teacher_cfg)
+    collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=cfg.min_labels_for_auto,
+                                    calibration=cfg.calibration)
     logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
                                num_candidates=cfg.num_candidates, update_every=cfg.update_every,
-                               eval_size=cfg.eval_size, eval_bins=cfg.eval_bins,
-                               min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
-                               seed=cfg.seed)
+                               eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
+                               collector=collector)
+    if cfg.save_model:  # for the report's decision-boundary and graph figures
+        torch.save({"ensemble": ensemble.state_dict(), "graph": collector.graph.state_dict(),
+                    "num_members": cfg.method.num_members, "pool": source}, "model.pt")
     rows = [l.as_dict() for l in logs]
     with open("curve.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -76,13 +116,16 @@ def main(cfg: DictConfig) -> float:
         writer.writerows(rows)
     q = [r["queries"] for r in rows]
     rho = [r["rho"] for r in rows]
-    summary = {"method": m.name, "teacher": cfg.teacher.preset, "seed": cfg.seed, "pool": source,
+    summary = {"method": m.name, "teacher": cfg.teacher.preset, "pool_label": cfg.pool.label, "seed": cfg.seed, "pool": source,
                "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(),
                "final_rho": rho[-1], "queries": q[-1],
                "queries_to_0.9": queries_to_threshold(q, rho, 0.9),
                "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
-               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision")}}
-    Path("summary.json").write_text(json.dumps(summary, indent=2, default=float))
+               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision")},
+               "config": settings}
+    # summary.json marks the job done (skip_done): write it last, atomically
+    Path("summary.json.tmp").write_text(json.dumps(summary, indent=2, default=float))
+    os.replace("summary.json.tmp", "summary.json")
     log.info("summary %s", json.dumps(summary, default=float))
     return float(rho[-1])
 

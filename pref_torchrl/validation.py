@@ -28,7 +28,7 @@ def _trained_ensemble(num_pairs: int, num_train: int, seed: int, max_steps: int 
     return returns, pairs
 
 
-def calibration_check(seed: int = 0) -> dict[str, float]:
+def calibration_check(seed: int = 0, return_data: bool = False) -> dict:
     """Checkpoint 1: 1000 synthetic pairs, train on 80%, correlate uncertainty and error on 20%.
 
     Returns:
@@ -36,7 +36,8 @@ def calibration_check(seed: int = 0) -> dict[str, float]:
         P(win)(1 - P(win)) (P(win) = Phi(mu_Delta / s_Delta), eq. 3.15) and their error
         |mean_k P_k(seg_1 > seg_0) - y| (pass: > 0.5); ``segment_r``: the thesis's literal
         per-segment version, r between s(sigma) and |a * mu + b - R_true| with the affine map
-        fitted on the training segments.
+        fitted on the training segments. With ``return_data``, also ``uncertainty`` and
+        ``pair_error`` (the held-out pairs' arrays behind ``pair_r``, for the report's scatter).
 
     Examples:
         >>> from pref_torchrl.validation import calibration_check
@@ -56,7 +57,10 @@ def calibration_check(seed: int = 0) -> dict[str, float]:
     te = torch.cat([test["seg_0"], test["seg_1"]])
     coef = torch.linalg.lstsq(torch.stack([mu[tr], torch.ones(len(tr))], 1), true[tr, None]).solution.squeeze()
     segment_error = (coef[0] * mu + coef[1] - true).abs()
-    return {"pair_r": pearson_r(p_win * (1 - p_win), pair_error), "segment_r": pearson_r(s[te], segment_error[te])}
+    out = {"pair_r": pearson_r(p_win * (1 - p_win), pair_error), "segment_r": pearson_r(s[te], segment_error[te])}
+    if return_data:
+        out.update(uncertainty=(p_win * (1 - p_win)).numpy(), pair_error=pair_error.numpy())
+    return out
 
 
 def augmentation_check(num_insertions: int = 100, num_segments: int = 60, seed: int = 0) -> list[float]:

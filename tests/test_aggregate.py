@@ -1,59 +1,124 @@
-"""launch/aggregate.py on synthetic run directories: tables, censoring, paired t-test, skips."""
+"""launch/aggregate.py on synthetic run directories: tables, censoring, CIs, paired t-test, skips;
+launch/reward_benchmark.py as a job (resume, refusing a different config)."""
 from __future__ import annotations
 
 import csv
 import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
 
-spec = importlib.util.spec_from_file_location("aggregate", Path(__file__).parents[1] / "launch" / "aggregate.py")
+LAUNCH = Path(__file__).parents[1] / "launch"
+spec = importlib.util.spec_from_file_location("aggregate", LAUNCH / "aggregate.py")
 aggregate = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(aggregate)
 
 
-def _run(root: Path, method: str, seed: int, rhos: list[float]):
-    d = root / f"{method}_{seed}"
+def _run(root: Path, method: str, seed: int, rhos: list[float], pool="cartpole", teacher="oracle", auto=0,
+         transitive=0, contradictions=0):
+    d = root / pool / teacher / method / f"seed{seed}"
     d.mkdir(parents=True)
     rows = [{"queries": 10 * (i + 1), "rho": r} for i, r in enumerate(rhos)]
     with open(d / "curve.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=["queries", "rho"])
         w.writeheader()
         w.writerows(rows)
-    (d / "summary.json").write_text(json.dumps({"method": method, "seed": seed, "final_rho": rhos[-1],
-                                                "r_aug": 2.0, "auto_precision": 1.0}))
+    human = 10 * len(rhos)
+    (d / "summary.json").write_text(json.dumps({
+        "method": method, "seed": seed, "pool_label": pool, "teacher": teacher, "final_rho": rhos[-1],
+        "queries": human, "human": human, "auto": auto, "transitive": transitive, "equal": 0, "skipped": 0,
+        "contradictions": contradictions, "r_aug": (human + auto + transitive) / human,
+        "auto_precision": 1.0 if auto else float("nan")}))
 
 
-def test_aggregate_tables_and_paired_test(tmp_path):
+def test_aggregate_tables_ci_and_paired_test(tmp_path):
+    sweep = tmp_path / "sweep"
     for seed in range(4):
-        _run(tmp_path / "sweep", "hybrid", seed, [0.5, 0.92, 0.95])
-        _run(tmp_path / "sweep", "pebble_uniform", seed, [0.4, 0.6 + 0.01 * seed, 0.7 + 0.01 * seed])
-    (tmp_path / "sweep" / "broken").mkdir()
-    (tmp_path / "sweep" / "broken" / "summary.json").write_text("{")
-    assert aggregate.main([str(tmp_path / "sweep"), "--out", str(tmp_path / "out")]) == 0
-    rows = {r["method"]: r for r in csv.DictReader(open(tmp_path / "out" / "results.csv"))}
-    assert rows["hybrid"]["reached_0.9"] == "4" and rows["pebble_uniform"]["reached_0.9"] == "0"
-    assert float(rows["hybrid"]["queries_to_0.9_mean (censored at 40)"]) == 20.0
-    assert float(rows["pebble_uniform"]["queries_to_0.9_mean (censored at 40)"]) == 40.0
-    assert float(rows["pebble_uniform"]["t_test_final_rho_vs_hybrid (p)"]) < 0.001
-    assert (tmp_path / "out" / "rho_vs_queries.png").exists()
-    assert "broken" in (tmp_path / "out" / "skipped.txt").read_text()
+        _run(sweep, "hybrid", seed, [0.5, 0.92, 0.95], auto=30, transitive=15, contradictions=seed % 2)
+        _run(sweep, "pebble_uniform", seed, [0.4, 0.6 + 0.01 * seed, 0.7 + 0.01 * seed])
+        _run(sweep, "hybrid", seed, [0.1, 0.2, 0.3], teacher="mistake")  # another teacher: filtered out
+    (sweep / "broken").mkdir()
+    (sweep / "broken" / "summary.json").write_text("{")
+    (sweep / "killed").mkdir()
+    (sweep / "killed" / "curve.csv").write_text("queries,rho\n10,0.5\n")
+    out = tmp_path / "out"
+    assert aggregate.main([str(sweep), "--out", str(out), "--pool", "cartpole", "--teacher", "oracle",
+                           "--methods", "hybrid,pebble_uniform"]) == 0
+    rows = {r["method"]: r for r in csv.DictReader(open(out / "results.csv"))}
+    assert list(rows) == ["hybrid", "pebble_uniform"]  # the order asked for
+    h, p = rows["hybrid"], rows["pebble_uniform"]
+    assert h["seeds"] == "4" and h["reached_0.9"] == "4/4" and p["reached_0.9"] == "0/4"
+    assert float(h["queries_to_0.9_mean"]) == 20.0 and float(p["queries_to_0.9_mean"]) == 40.0  # censored at 30+10
+    assert float(h["final_rho_mean"]) == pytest.approx(0.95)
+    assert float(p["final_rho_mean"]) == pytest.approx(0.715)
+    lo, hi = (float(x) for x in p["final_rho_ci95"].strip("[]").split(","))
+    assert lo < 0.715 < hi
+    assert float(h["r_aug_mean"]) == pytest.approx(2.5) and float(h["auto_per_human"]) == pytest.approx(1.0)
+    assert float(h["transitive_per_human"]) == pytest.approx(0.5) and float(h["contradictions_mean"]) == 0.5
+    assert float(p["p_final_rho_vs_hybrid"]) < 0.001
+    per_run = list(csv.DictReader(open(out / "runs.csv")))
+    assert len(per_run) == 8 and {r["teacher"] for r in per_run} == {"oracle"}
+    assert (out / "rho_vs_queries.png").exists() and (out / "rho_vs_queries.pdf").exists()
+    skipped = (out / "skipped.txt").read_text()
+    assert "broken" in skipped and "killed: incomplete" in skipped
 
 
-def test_reward_benchmark_job_writes_curve_and_summary(tmp_path):
-    import subprocess
-    import sys
+def test_aggregate_refuses_mixed_teachers_and_reports_no_runs(tmp_path):
+    _run(tmp_path, "hybrid", 0, [0.5], teacher="oracle")
+    _run(tmp_path, "hybrid", 0, [0.5], teacher="stoc")
+    assert aggregate.main([str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert aggregate.main([str(tmp_path), "--out", str(tmp_path / "o"), "--pool", "door_open"]) == 1
 
-    script = Path(__file__).parents[1] / "launch" / "reward_benchmark.py"
-    out = subprocess.run([sys.executable, str(script), f"hydra.run.dir={tmp_path}/job", "pool.name=navigation",
-                          "pool.segment_length=10", "budget=10", "update_every=5", "eval_size=40",
-                          "reward_model.max_steps=20", "method.num_members=3", "method=seqrank_root"],
-                         capture_output=True, text=True, timeout=600)
+
+def test_iqm_ci_beside_the_mean():
+    rows = aggregate.summarize([{"method": "m", "seed": s, "final_rho": v, "curve": [{"queries": 10, "rho": v}],
+                                 "r_aug": 1, "auto": 0, "human": 10, "transitive": 0, "contradictions": 0,
+                                 "auto_precision": float("nan")}
+                                for s, v in enumerate([0.1, 0.8, 0.82, 0.84, 0.86, 0.88, 0.9, 0.99])], 0.9, "m")
+    assert rows[0]["final_rho_iqm"] == pytest.approx(np.mean([0.82, 0.84, 0.86, 0.88]))
+    assert rows[0]["final_rho_mean"] == pytest.approx(0.77375)
+
+
+def _bench(tmp_path, *overrides):
+    cmd = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"hydra.sweep.dir={tmp_path}/sweep",
+           f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "eval_size=20",
+           "num_candidates=20", "reward_model.max_steps=5", "method.num_members=3", *overrides]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+
+
+def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
+    out = _bench(tmp_path, "method=seqrank_root,hybrid", "seed=0")
     assert out.returncode == 0, out.stderr[-2000:]
-    summary = json.loads((tmp_path / "job" / "summary.json").read_text())
-    assert summary["method"] == "seqrank_root" and summary["queries"] == 10
-    rows = list(csv.DictReader(open(tmp_path / "job" / "curve.csv")))
-    assert [int(r["queries"]) for r in rows] == [5, 10]
-    bad = subprocess.run([sys.executable, str(script), f"hydra.run.dir={tmp_path}/bad", "pool.name=atari"],
-                         capture_output=True, text=True, timeout=600)
+    job = tmp_path / "sweep" / "cartpole" / "oracle" / "seqrank_root" / "seed0"
+    summary = json.loads((job / "summary.json").read_text())
+    assert summary["method"] == "seqrank_root" and summary["queries"] == 10 and summary["pool_label"] == "cartpole"
+    assert [int(r["queries"]) for r in csv.DictReader(open(job / "curve.csv"))] == [5, 10]
+    assert (tmp_path / "pools").is_dir() and len(list((tmp_path / "pools").iterdir())) == 1  # made once, cached
+    again = _bench(tmp_path, "method=seqrank_root", "seed=0")
+    assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
+    assert json.loads((job / "summary.json").read_text()) == summary
+    other = _bench(tmp_path, "method=seqrank_root", "seed=0", "num_candidates=10")
+    assert other.returncode != 0 and "differing keys: ['num_candidates']" in other.stderr
+    bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
+                          "pool.name=atari"], capture_output=True, text=True, timeout=600)
     assert bad.returncode != 0 and "pool.name='atari' is not allowed" in bad.stderr
+
+
+@pytest.mark.slow
+def test_run_all_smoke_scale_end_to_end(tmp_path):
+    """Sweeps in two processes, the model run, the tables and every figure: the whole report pipeline."""
+    out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "smoke", "--jobs", "2",
+                          "--out", str(tmp_path), "--override", f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6",
+                          "budget=10", "update_every=5", "eval_size=20", "num_candidates=20",
+                          "reward_model.max_steps=5"], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    rows = list(csv.DictReader(open(tmp_path / "smoke" / "h1_cartpole" / "results.csv")))
+    assert [r["method"] for r in rows] == ["hybrid", "pebble_uniform"] and all(r["seeds"] == "2" for r in rows)
+    figures = {p.name for p in (tmp_path / "smoke" / "figures").iterdir()}
+    for stem in ("fig1_architecture", "fig2_learning_curves_cartpole", "fig3_augmentation_cartpole",
+                 "fig4_ablations_cartpole", "fig5_decision_boundary", "fig6_calibration", "fig7_preference_graph"):
+        assert {stem + ".pdf", stem + ".png"} <= figures, stem

@@ -47,3 +47,23 @@ def test_precision_and_ece():
 def test_queries_to_threshold():
     assert queries_to_threshold([5, 10, 15], [0.8, 0.91, 0.85], 0.9) == 10.0
     assert queries_to_threshold([5, 10], [0.1, float("nan")], 0.9) == math.inf
+
+
+def test_iqm_bootstrap_and_t_intervals():
+    import numpy as np
+    from scipy import stats
+
+    from pref_torchrl.metrics import bootstrap_ci, iqm, mean_ci
+
+    x = np.array([0.0, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 5.0])
+    assert iqm(x) == pytest.approx(np.mean([0.75, 0.8, 0.85, 0.9]))  # the outliers do not move it
+    lo, hi = bootstrap_ci(x, "iqm", seed=0)
+    assert lo <= iqm(x) <= hi
+    mlo, mhi = bootstrap_ci(x, "mean", seed=0)
+    assert mhi - mlo > hi - lo  # the mean's interval feels the outlier
+    tlo, thi = mean_ci([1.0, 2.0, 3.0, 4.0])
+    half = stats.t.ppf(0.975, 3) * np.std([1, 2, 3, 4], ddof=1) / 2
+    assert (tlo, thi) == pytest.approx((2.5 - half, 2.5 + half))
+    assert bootstrap_ci([0.3]) == (0.3, 0.3) and mean_ci([0.3]) == (0.3, 0.3)
+    with pytest.raises(ValueError, match="statistic"):
+        bootstrap_ci(x, "median")

@@ -55,3 +55,41 @@ def test_loading_the_wrong_pool_says_why(tmp_path):
     bad["observation"][0, 0, 0] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
         check_pool(bad)
+
+
+def test_balance_pool_caps_every_return_bin_and_keeps_the_extremes():
+    pool = make_cartpole_pool(episodes=8, horizon=100, segment_length=20, stride=5, seed=0)
+    r = true_returns(pool)
+    assert (r == 20).sum() > 12 and (r == 0).sum() > 12  # rollouts pile up at the extremes
+    from pref_torchrl.envs.pools import balance_pool
+
+    small = balance_pool(pool, num_bins=10, max_per_bin=6, seed=1)
+    rb = true_returns(small)
+    assert (rb == 20).sum() == 6 and (rb == 0).sum() == 6
+    assert rb.min() == 0 and rb.max() == 20
+    assert small["segment_id"][:, 0].unique().numel() == small.batch_size[0]
+    assert balance_pool(pool, max_per_bin=None) is pool
+    with pytest.raises(ValueError, match="max_per_bin"):
+        balance_pool(pool, max_per_bin=0)
+
+
+def test_metaworld_pool_expert_beats_random_actions():
+    from pref_torchrl.envs.pools import make_metaworld_pool, metaworld_expert_controller
+
+    pool = make_metaworld_pool("door-open", episodes=2, horizon=100, segment_length=50, stride=50,
+                               random_episodes=1, seed=0)
+    assert pool.batch_size == (6, 50) and pool["observation"].shape[-1] == 39 and pool["action"].shape[-1] == 4
+    r = true_returns(pool)
+    assert torch.isfinite(r).all()
+    # segments 0-1: the noise-free expert (its second half holds the door opening), 4-5: random actions
+    assert r[1] > 2 * r[5] and r[:2].sum() > r[4:].sum()
+    with pytest.raises(ValueError, match="unknown MetaWorld task"):
+        metaworld_expert_controller("door-shut", 0.0, torch.Generator())
+
+
+def test_save_pool_is_atomic_and_never_overwrites(tmp_path):
+    pool = make_navigation_pool(num_segments=6, horizon=3)
+    save_pool(pool, tmp_path / "p", env="navigation")
+    with pytest.raises(FileExistsError, match="already holds a segment pool"):
+        save_pool(pool, tmp_path / "p", env="navigation")
+    assert [p.name for p in tmp_path.iterdir()] == ["p"]  # no temporary directory left behind

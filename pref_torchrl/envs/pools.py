@@ -5,8 +5,9 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["true_returns", "stratified_split", "save_pool", "load_pool", "check_pool", "make_cartpole_pool",
-           "rollout_segments", "cartpole_controller"]
+__all__ = ["true_returns", "stratified_split", "balance_pool", "save_pool", "load_pool", "check_pool",
+           "make_cartpole_pool", "make_metaworld_pool", "metaworld_expert_controller", "rollout_segments",
+           "cartpole_controller"]
 
 
 def true_returns(segments: TensorDictBase, reward_key: NestedKey = ("next", "reward")) -> torch.Tensor:
@@ -56,6 +57,39 @@ def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
     mask = torch.ones(n, dtype=torch.bool)
     mask[eval_idx] = False
     return mask.nonzero().squeeze(-1), eval_idx
+
+
+def balance_pool(pool: TensorDictBase, num_bins: int = 10, max_per_bin: int | None = None,
+                 seed: int = 0) -> TensorDictBase:
+    """Keeps at most ``max_per_bin`` segments per equal-width bin of true return.
+
+    Rollout pools pile up at the extremes (CartPole: "balanced all 50 steps" and "already
+    fell"); pairs drawn from such a pool are mostly exact ties, which say nothing about the
+    ranking in between. Capping each bin keeps every return level present without letting
+    one level dominate. ``max_per_bin=None`` returns the pool unchanged. Segment ids are kept.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.envs.pools import balance_pool
+        >>> r = torch.cat([torch.zeros(90), torch.linspace(0.1, 1, 10)]).view(100, 1, 1)
+        >>> pool = TensorDict({"next": {"reward": r}}, batch_size=[100, 1])
+        >>> balance_pool(pool, num_bins=10, max_per_bin=5).batch_size
+        torch.Size([15, 1])
+    """
+    if max_per_bin is None:
+        return pool
+    if max_per_bin < 1 or num_bins < 1:
+        raise ValueError(f"max_per_bin and num_bins must be >= 1, got {max_per_bin} and {num_bins}")
+    returns = true_returns(pool)
+    lo, hi = returns.min(), returns.max()
+    bins = ((returns - lo) / (hi - lo).clamp_min(1e-12) * num_bins).long().clamp_max(num_bins - 1)
+    gen = torch.Generator().manual_seed(seed)
+    keep = []
+    for b in range(num_bins):
+        members = (bins == b).nonzero().squeeze(-1)
+        keep.append(members[torch.randperm(members.numel(), generator=gen)[:max_per_bin]])
+    return pool[torch.sort(torch.cat(keep)).values]
 
 
 # ---------------------------------------------------------------------------- pools on disk
@@ -109,13 +143,30 @@ def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
     import json
     from pathlib import Path
 
+    import os
+    import shutil
+    import tempfile
+
     check_pool(pool)
     path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    pool.to_tensordict().memmap(path / "data")
+    if (path / "pool.json").exists():
+        raise FileExistsError(f"{path} already holds a segment pool; remove it or pick another path")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # written next to its target and renamed into place, so a reader (or a second sweep job
+    # making the same pool) never sees half a pool
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    pool.to_tensordict().memmap(tmp / "data")
     info = {"format": POOL_FORMAT, "version": POOL_VERSION, "env": env, "num_segments": pool.batch_size[0],
             "segment_length": pool.batch_size[1], **meta}
-    (path / "pool.json").write_text(json.dumps(info, indent=2, default=str))
+    (tmp / "pool.json").write_text(json.dumps(info, indent=2, default=str))
+    if path.exists() and not any(path.iterdir()):
+        path.rmdir()
+    try:
+        os.rename(tmp, path)
+    except OSError:  # another writer got there first: theirs is a complete pool too
+        shutil.rmtree(tmp, ignore_errors=True)
+        if not (path / "pool.json").exists():
+            raise
 
 
 def load_pool(path, *, env: str | None = None, observation_dim: int | None = None) -> TensorDictBase:
@@ -199,4 +250,59 @@ def make_cartpole_pool(episodes: int = 40, horizon: int = 200, segment_length: i
     env = make_env({"name": "cartpole", "horizon": horizon}, seed=seed)
     gen = torch.Generator().manual_seed(seed)
     controllers = [cartpole_controller(e / max(1, episodes - 1), gen) for e in range(episodes)]
+    return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)
+
+
+def metaworld_expert_controller(task: str, noise: float, generator: torch.Generator, action_std: float = 0.1):
+    """MetaWorld policy: the task's scripted expert (``metaworld.policies``) plus Gaussian
+    noise ``action_std``; with probability ``noise`` per step a uniform random action
+    instead (0: the expert solves the task, 1: random flailing). Actions are clipped to [-1, 1]."""
+    import numpy as np
+    from metaworld import policies  # lazy: pulls in mujoco
+
+    from .metaworld import normalize_task_name
+
+    words = normalize_task_name(task).removesuffix("-v3").split("-")
+    name = "Sawyer" + "".join(w.capitalize() for w in words) + "V3Policy"
+    if not hasattr(policies, name):
+        raise ValueError(f"metaworld.policies has no scripted expert {name!r} for task {task!r}")
+    expert = getattr(policies, name)()
+
+    def policy(td: TensorDictBase) -> TensorDictBase:
+        obs = td.get("observation").double().numpy()
+        action = torch.as_tensor(np.asarray(expert.get_action(obs)), dtype=torch.float32)
+        action = action + action_std * torch.randn(action.shape, generator=generator)
+        if torch.rand((), generator=generator) < noise:
+            action = torch.rand(action.shape, generator=generator) * 2 - 1
+        td.set("action", action.clamp(-1, 1))
+        return td
+
+    return policy
+
+
+def make_metaworld_pool(task: str = "door-open-v3", episodes: int = 40, horizon: int = 150,
+                        segment_length: int = 50, stride: int = 10, random_episodes: int = 4,
+                        seed: int = 0) -> TensorDictBase:
+    """Segments of a MetaWorld task from its scripted expert at noise levels 0..1 plus random actions.
+
+    Episode ``e < episodes`` uses :func:`metaworld_expert_controller` with noise
+    ``e / (episodes - 1)``; ``random_episodes`` more take uniform random actions. Each
+    episode starts from one of the task's goal variations (MetaWorld draws one per reset).
+    The true reward is MetaWorld's dense v3 reward (0-10 per step).
+
+    Examples:
+        >>> from pref_torchrl.envs.pools import make_metaworld_pool
+        >>> pool = make_metaworld_pool("drawer-open", episodes=2, horizon=20, segment_length=10,
+        ...                            random_episodes=1)
+        >>> pool.batch_size, pool["observation"].shape[-1]
+        (torch.Size([6, 10]), 39)
+    """
+    from .make import make_env
+
+    if episodes < 1 or random_episodes < 0:
+        raise ValueError(f"need episodes >= 1 and random_episodes >= 0, got {episodes} and {random_episodes}")
+    env = make_env({"name": "metaworld", "task": task, "max_episode_steps": horizon}, seed=seed)
+    gen = torch.Generator().manual_seed(seed)
+    controllers = [metaworld_expert_controller(task, e / max(1, episodes - 1), gen) for e in range(episodes)]
+    controllers += [None] * random_episodes
     return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)

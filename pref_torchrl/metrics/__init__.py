@@ -10,6 +10,9 @@ import numpy as np
 from scipy import stats
 
 __all__ = [
+    "iqm",
+    "bootstrap_ci",
+    "mean_ci",
     "spearman_rho",
     "pearson_r",
     "augmentation_ratio",
@@ -156,3 +159,64 @@ def queries_to_threshold(queries: Sequence[float], values: Sequence[float], thre
         raise ValueError(f"queries and values differ in length: {q.size} vs {v.size}")
     above = np.flatnonzero(np.nan_to_num(v, nan=-np.inf) > threshold)
     return float(q[above[0]]) if above.size else float("inf")
+
+
+# ---------------------------------------------------------------------------- across seeds
+def iqm(values) -> float:
+    """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean(x, 0.25)``).
+
+    B-Pref reports it (via rliable) because it is robust to the odd diverged seed yet uses
+    more of the data than the median.
+
+    Examples:
+        >>> from pref_torchrl.metrics import iqm
+        >>> iqm([0.0, 1.0, 2.0, 3.0, 100.0, 4.0, 5.0, 6.0])
+        3.5
+    """
+    return float(stats.trim_mean(_flat(values, "values"), 0.25))
+
+
+def bootstrap_ci(values, statistic: str = "iqm", level: float = 0.95, num_resamples: int = 2000,
+                 seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic`` (``"iqm"`` or ``"mean"``) over seeds.
+
+    Uses ``scipy.stats.bootstrap``; with fewer than 2 values (or all equal) the interval
+    collapses to the point estimate.
+
+    Examples:
+        >>> from pref_torchrl.metrics import bootstrap_ci
+        >>> lo, hi = bootstrap_ci([0.8, 0.85, 0.9, 0.95, 0.7], "mean")
+        >>> lo < 0.84 < hi
+        True
+    """
+    if statistic not in ("iqm", "mean"):
+        raise ValueError(f"statistic must be 'iqm' or 'mean', got {statistic!r}")
+    x = _flat(values, "values")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    point = iqm(x) if statistic == "iqm" else float(x.mean())
+    if x.size < 2 or np.all(x == x[0]):
+        return point, point
+    def fn(a, axis):
+        return stats.trim_mean(a, 0.25, axis=axis) if statistic == "iqm" else np.mean(a, axis=axis)
+
+    res = stats.bootstrap((x,), fn, confidence_level=level, n_resamples=num_resamples, method="percentile",
+                    random_state=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def mean_ci(values, level: float = 0.95) -> tuple[float, float]:
+    """Student-t confidence interval of the mean over seeds (half-width 0 for one value).
+
+    Examples:
+        >>> from pref_torchrl.metrics import mean_ci
+        >>> lo, hi = mean_ci([1.0, 2.0, 3.0])
+        >>> round(lo, 2), round(hi, 2)
+        (-0.48, 4.48)
+    """
+    x = _flat(values, "values")
+    m = float(x.mean())
+    if x.size < 2:
+        return m, m
+    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+    return m - half, m + half

@@ -68,6 +68,7 @@ def run_reward_learning(
     calibration: str = "none",
     seed: int = 0,
     callback: Callable[[RoundLog], None] | None = None,
+    collector: PreferenceCollector | None = None,
 ) -> list[RoundLog]:
     """Learns a reward from at most ``budget`` teacher queries on a segment pool.
 
@@ -91,6 +92,9 @@ def run_reward_learning(
             ensemble before it trains on them, so the fit is not on memorised labels.
         seed: seed of the candidate draws and the split.
         callback: called with each :class:`RoundLog`.
+        collector: a :class:`PreferenceCollector` over ``method``, ``ensemble`` and
+            ``teacher`` to use instead of a new one (pass one to read its graph afterwards);
+            ``min_labels_for_auto`` and ``calibration`` are then its own.
 
     Returns:
         One :class:`RoundLog` per ensemble update.
@@ -101,8 +105,9 @@ def run_reward_learning(
         raise ValueError(f"num_candidates (M) must be >= 2, got {num_candidates}")
     if update_every < 1:
         raise ValueError(f"update_every must be >= 1, got {update_every}")
-    collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
-                                    calibration=calibration)
+    if collector is None:
+        collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
+                                        calibration=calibration)
     returns_true = true_returns(pool)
     train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
     if num_candidates > train_idx.numel():

@@ -1,0 +1,8 @@
+# your own data: a directory written by pref_torchrl.envs.pools.save_pool (pool.path=...)
+defaults:
+  - cartpole
+  - _self_
+label: path
+name: path
+path: ???
+max_per_bin: null

@@ -1,0 +1,109 @@
+"""Draws the report's figures from a ``run_all`` results directory.
+
+    python launch/report.py results/quick
+
+Writes ``<dir>/figures/fig{1..7}_*.pdf`` (vector) and ``.png``:
+
+1. the component graph, drawn from the library's classes;
+2. rho vs queries (mean, 95% band, line at 0.9) for each H1 experiment;
+3. the augmentation breakdown (H2): labels per human label by source, with auto-label precision
+   (and ``fig3b``: R_aug after every query round);
+4. ablation bars: final rho per method (mean with 95% t-CI and IQM with 95% bootstrap CI);
+5. the CartPole decision boundary of the model run (``<dir>/model_run/model.pt``, written by
+   ``reward_benchmark.py save_model=true``), queried pairs marked;
+6. the calibration scatter of checkpoint 1 (uncertainty vs held-out pair error, regression line);
+7. the model run's preference graph, edges coloured by source.
+
+A figure whose runs are missing is skipped with a message, never drawn from nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from aggregate import load_runs, select_runs  # noqa: E402  (launch/ is a folder of scripts)
+
+from pref_torchrl import viz  # noqa: E402
+
+H2_METHODS = ["seqrank_root", "no_ucb_lcb", "proximity", "threshold", "hybrid", "hybrid_paired"]
+
+
+def load_model_run(path: Path):
+    from pref_torchrl.graph import PreferenceGraph
+    from pref_torchrl.reward import RewardEnsemble
+
+    state = torch.load(path, weights_only=False)
+    graph = PreferenceGraph()
+    graph.load_state_dict(state["graph"])
+    data = graph.store.data
+    ensemble = RewardEnsemble(data.get("observation").shape[-1], data.get("action").shape[-1],
+                              num_members=state["num_members"], num_actions=data.get("action").shape[-1])
+    ensemble.load_state_dict(state["ensemble"])
+    return ensemble, graph
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("results", type=Path, help="a run_all results directory, e.g. results/quick")
+    p.add_argument("--out", type=Path, default=None, help="default: <results>/figures")
+    args = p.parse_args(argv)
+    out = args.out or args.results / "figures"
+    runs, _ = load_runs([args.results / "runs"])
+    made, missing = [], []
+
+    def save(fig, name):
+        made.extend(viz.save_figure(fig, out / name))
+
+    save(viz.plot_architecture(), "fig1_architecture")
+    for pool in ("cartpole", "door_open", "drawer_open", "button_press"):
+        sel = select_runs(runs, pool, "oracle", ["hybrid", "pebble_uniform", "seqrank_root"])
+        if sel:
+            save(viz.plot_learning_curves(sel, 0.9, ["hybrid", "pebble_uniform", "seqrank_root"],
+                                          title=f"H1: {pool}, oracle teacher"), f"fig2_learning_curves_{pool}")
+        else:
+            missing.append(f"fig2 ({pool}): no runs")
+    for pool in ("cartpole", "door_open"):
+        sel = select_runs(runs, pool, "oracle", H2_METHODS)
+        if sel:
+            save(viz.plot_augmentation_breakdown(sel, H2_METHODS, title=f"H2: augmentation, {pool}"),
+                 f"fig3_augmentation_{pool}")
+            save(viz.plot_learning_curves(sel, None, H2_METHODS, title=f"H2: R_aug per query round, {pool}",
+                                          key="r_aug", ylabel="R_aug = (human + auto + transitive) / human"),
+                 f"fig3b_r_aug_vs_queries_{pool}")
+        else:
+            missing.append(f"fig3 ({pool}): no runs")
+    sel = select_runs(runs, "cartpole", "oracle", None)
+    if sel:
+        order = sorted({r["method"] for r in sel}, key=lambda m: (m != "hybrid", m))
+        save(viz.plot_ablation_bars(sel, "final_rho", order, title="final rho after 100 queries, CartPole"),
+             "fig4_ablations_cartpole")
+    else:
+        missing.append("fig4: no CartPole runs")
+    model = args.results / "model_run" / "model.pt"
+    if model.exists():
+        ensemble, graph = load_model_run(model)
+        save(viz.plot_decision_boundary(ensemble, graph, title="hybrid, CartPole, seed 0: ensemble std"),
+             "fig5_decision_boundary")
+        data = graph.store.data
+        true = dict(zip(graph.store.ids().tolist(), data.get(("next", "reward")).sum((1, 2)).tolist()))
+        save(viz.plot_preference_graph(graph, true, title="preference graph, hybrid, CartPole, seed 0"),
+             "fig7_preference_graph")
+    else:
+        missing.append(f"fig5, fig7: {model} missing (run reward_benchmark.py save_model=true)")
+    from pref_torchrl.validation import calibration_check
+
+    cal = calibration_check(seed=0, return_data=True)
+    save(viz.plot_calibration(cal["uncertainty"], cal["pair_error"],
+                              title=f"checkpoint 1: calibration (r = {cal['pair_r']:.3f})"), "fig6_calibration")
+    for m in missing:
+        print(f"skipped {m}", file=sys.stderr)
+    print("\n".join(str(p) for p in made))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

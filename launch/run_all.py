@@ -1,0 +1,134 @@
+"""Runs every experiment of the report (the thesis's ``run_all``), then aggregates and draws it.
+
+    python launch/run_all.py --scale quick --jobs 2     # this laptop: well under an hour on 4 cores
+    python launch/run_all.py --scale full --jobs 32     # a cluster node (or see issue 7's launchers)
+    python launch/run_all.py --scale quick --dry-run    # print the Hydra commands only
+    python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there
+
+Each experiment is a Hydra multirun of ``launch/reward_benchmark.py`` over methods x seeds
+on one pool and teacher. All of them write into one sweep directory,
+``results/<scale>/runs/<pool>/<teacher>/<method>/seed<k>``, so a run shared by two
+experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once, and a killed
+``run_all`` resumes where it stopped (jobs with a ``summary.json`` are skipped). ``--jobs N``
+splits each multirun's seeds over N processes with one thread each.
+
+Then ``launch/aggregate.py`` writes one table per experiment under ``results/<scale>/<name>/``
+and ``launch/report.py`` draws the report figures into ``results/<scale>/figures/``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = ROOT / "launch"
+
+H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
+H3 = ["seqrank_root", "proximity", "no_ucb_lcb", "hybrid"]  # random vs proximity vs dethroning (+ UCB/LCB)
+ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_dethroning", "threshold",
+             "proximity", "seqrank_root", "seqrank_sequential", "pebble_uniform", "pebble_disagreement",
+             "pebble_entropy"]
+
+# name: (pool, teacher, methods, seeds, threshold, what it tests)
+SCALES: dict[str, dict[str, tuple]] = {
+    "quick": {
+        "h1_cartpole": ("cartpole", "oracle", H1, 10, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": ("door_open", "oracle", H1, 10, 0.9, "H1 on MetaWorld door-open"),
+        "h3_cartpole": ("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": ("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": ("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
+        "ablations_cartpole": ("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
+    },
+    "smoke": {  # the test suite's end-to-end check of this script (with tiny --override settings)
+        "h1_cartpole": ("cartpole", "oracle", ["hybrid", "pebble_uniform"], 2, 0.9, "smoke test"),
+    },
+    "full": {
+        "h1_cartpole": ("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": ("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),
+        "h1_drawer_open": ("drawer_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld drawer-open"),
+        "h1_button_press": ("button_press", "oracle", H1, 20, 0.9, "H1 on MetaWorld button-press"),
+        "h3_cartpole": ("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": ("cartpole", "mistake", H1, 20, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": ("cartpole", "stoc", H1, 20, 0.9, "B-Pref stoc teacher"),
+        "noise_mistake_door_open": ("door_open", "mistake", H1, 20, 0.9, "mistake teacher on door-open"),
+        "ablations_cartpole": ("cartpole", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "ablations_door_open": ("door_open", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+    },
+}
+FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
+
+
+def multirun_command(runs_dir: Path, pool: str, teacher: str, methods: list[str], seeds: list[int],
+                     extra: list[str]) -> list[str]:
+    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={pool}", f"teacher={teacher}",
+            f"method={','.join(methods)}", f"seed={','.join(map(str, seeds))}",
+            f"hydra.sweep.dir={runs_dir}", *extra]
+
+
+def run_experiment(runs_dir: Path, spec: tuple, jobs: int, extra: list[str], dry_run: bool) -> list[int]:
+    pool, teacher, methods, num_seeds, _, _ = spec
+    shards = [list(range(j, num_seeds, jobs)) for j in range(min(jobs, num_seeds))]
+    cmds = [multirun_command(runs_dir, pool, teacher, methods, seeds, extra) for seeds in shards]
+    if dry_run:
+        for c in cmds:
+            print("python " + " ".join(map(str, c[1:])), flush=True)
+        return [0] * len(cmds)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"} if jobs > 1 else dict(os.environ)
+    procs = [subprocess.Popen(c, env=env, stdout=subprocess.DEVNULL) for c in cmds]
+    return [p.wait() for p in procs]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scale", choices=sorted(SCALES), default="quick")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes per experiment")
+    p.add_argument("--only", nargs="*", default=None, help="run only these experiments")
+    p.add_argument("--out", type=Path, default=ROOT / "results")
+    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="Hydra overrides for every job, e.g. budget=200 reward_model.max_steps=100")
+    p.add_argument("--dry-run", action="store_true")
+    p.add_argument("--skip-runs", action="store_true", help="aggregate and draw what is there")
+    args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error(f"--jobs must be >= 1, got {args.jobs}")
+    experiments = SCALES[args.scale]
+    unknown = sorted(set(args.only or []) - set(experiments))
+    if unknown:
+        p.error(f"unknown experiment(s) {unknown} for --scale {args.scale}; allowed: {sorted(experiments)}")
+    names = args.only or list(experiments)
+    base = args.out / args.scale
+    runs_dir = base / "runs"
+    extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
+    failed = []
+    for name in names:
+        if args.skip_runs:
+            break
+        start = time.time()
+        codes = run_experiment(runs_dir, experiments[name], args.jobs, extra, args.dry_run)
+        if any(codes):
+            failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
+        print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)
+    model_run = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "pool=cartpole", "method=hybrid", "seed=0",
+                 "save_model=true", f"hydra.run.dir={base / 'model_run'}", *extra]
+    if args.dry_run:
+        print("python " + " ".join(map(str, model_run[1:])))
+        return 0
+    if not args.skip_runs and subprocess.run(model_run, stdout=subprocess.DEVNULL).returncode:
+        failed.append("model_run")  # the run behind figures 5 and 7
+    for name in names:
+        pool, teacher, methods, _, threshold, what = experiments[name]
+        subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(runs_dir), "--out", str(base / name),
+                        "--pool", pool, "--teacher", teacher, "--methods", ",".join(methods),
+                        "--threshold", str(threshold), "--title", what], check=False)
+    subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)
+    if failed:
+        print(f"[run_all] experiments with failed jobs: {failed} (see their Hydra logs under {runs_dir})")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
