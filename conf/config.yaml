@@ -5,6 +5,7 @@ defaults:
   - teacher: oracle
   - agent: sac
   - _self_
+  - preset: null        # an anchor's settings by name, over this file: conf/preset/ (e.g. preset=pebble_button_press_10k)
 
 seed: 0
 device: auto            # auto | cpu | cuda[:N]

@@ -1,0 +1,61 @@
+"""Presets reproduce the anchors' settings (../shared/reference/anchors.md) by config alone."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from pref_torchrl.teachers import TEACHER_PRESETS
+from pref_torchrl.trainers.config import parse_config
+from pref_torchrl.trainers.methods import METHODS, make_method
+
+CONF = str(Path(__file__).parents[1] / "conf")
+
+
+def _cfg(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        return parse_config(compose(config_name="config", overrides=list(overrides)))
+
+
+def test_pebble_preset_matches_bpref_metaworld():
+    c = _cfg("preset=pebble_button_press_10k")
+    assert c.env["task"] == "button-press-v3" and c.total_frames == 1_000_000
+    assert c.method["name"] == "pebble_disagreement" and c.method["num_members"] == 3 and c.method["oversample"] == 10
+    assert c.feedback["budget"] == 10_000 and c.feedback["query_every"] == 5_000
+    assert c.feedback["queries_per_session"] == 100 and c.feedback["segment_length"] == 50
+    assert c.random_steps == 1_000 and c.warmup_steps == 9_000 and c.entropy["k"] == 5
+    assert c.relabel == "eager" and c.reward_model["target_accuracy"] == 0.97
+    m = make_method("pebble_disagreement", oversample=c.method["oversample"])
+    assert not m.include_transitive and m.acquisition.oversample == 10
+
+
+def test_presets_compose_with_other_groups_and_overrides():
+    c = _cfg("preset=pebble_button_press_10k", "teacher=mistake", "feedback.budget=20000", "seed=4")
+    assert c.teacher["preset"] == "mistake" and c.feedback["budget"] == 20_000 and c.seed == 4
+    s = _cfg("preset=seqrank_root_door_open_10k")
+    assert s.env["task"] == "door-open-v3" and s.method["name"] == "seqrank_root" and s.feedback["budget"] == 10_000
+    surf = _cfg("preset=surf_threshold")
+    assert surf.method["name"] == "threshold" and surf.method["gamma"] == pytest.approx(2.944)
+    t = _cfg("preset=thesis_cartpole")
+    assert (t.method["name"], t.method["num_members"], t.method["beta"], t.method["epsilon"],
+            t.method["reset_every"], t.feedback["num_candidates"]) == ("hybrid", 5, 3.0, 0.1, 50, 50)
+
+
+def test_every_method_and_teacher_has_a_config_and_runs_by_name():
+    method_files = {p.stem for p in (Path(CONF) / "method").glob("*.yaml")}
+    assert method_files == set(METHODS)
+    assert {p.stem for p in (Path(CONF) / "teacher").glob("*.yaml")} == set(TEACHER_PRESETS)
+    for name in METHODS:
+        c = _cfg(f"method={name}")
+        assert c.method["name"] == name
+        make_method(name, beta=c.method["beta"], epsilon=c.method["epsilon"], reset_every=c.method["reset_every"],
+                    gamma=c.method["gamma"], queries_per_round=c.method["queries_per_round"],
+                    oversample=c.method["oversample"])
+    for name in ("pebble_uniform", "pebble_disagreement", "pebble_entropy"):
+        assert _cfg(f"method={name}").method["num_members"] == 3  # B-Pref's 3 members
+
+
+def test_unknown_preset_is_refused_by_name():
+    with pytest.raises(Exception, match="preset"):
+        _cfg("preset=pebble_atari")
