@@ -2,10 +2,12 @@
 
     python launch/report.py results/quick
 
-Writes ``<dir>/figures/fig{1..7}_*.pdf`` (vector) and ``.png``:
+Writes ``<dir>/figures/fig{0..7}_*.pdf`` (vector) and ``.png``:
 
+0. each pool's true-return histogram with its stratified held-out set;
 1. the component graph, drawn from the library's classes;
-2. rho vs queries (mean, 95% band, line at 0.9) for each H1 experiment;
+2. rho vs queries (mean, 95% band, line at 0.9) for each H1 experiment of the scale named by
+   the directory (``results/quick`` -> run_all's quick scale; any other: one per pool found);
 3. the augmentation breakdown (H2): labels per human label by source, with auto-label precision
    (and ``fig3b``: R_aug after every query round);
 4. ablation bars: final rho per method (mean with 95% t-CI and IQM with 95% bootstrap CI);
@@ -26,6 +28,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from aggregate import load_runs, select_runs  # noqa: E402  (launch/ is a folder of scripts)
+from run_all import SCALES, Experiment  # noqa: E402
 
 from pref_torchrl import viz  # noqa: E402
 
@@ -59,13 +62,17 @@ def main(argv: list[str] | None = None) -> int:
         made.extend(viz.save_figure(fig, out / name))
 
     save(viz.plot_architecture(), "fig1_architecture")
-    for pool in ("cartpole", "door_open", "drawer_open", "button_press"):
-        sel = select_runs(runs, pool, "oracle", ["hybrid", "pebble_uniform", "seqrank_root"])
+    experiments = SCALES.get(args.results.name, {})
+    h1 = {n: e for n, e in experiments.items() if n.startswith("h1_")} or {
+        f"h1_{pool}": Experiment(pool, "oracle", ("hybrid", "pebble_uniform", "seqrank_root"), 0, 0.9, "H1")
+        for pool in sorted({r.get("pool_label") for r in runs})}
+    for name, exp in h1.items():
+        sel = select_runs(load_runs([exp.runs_dir(args.results, name)])[0], exp.pool, exp.teacher, list(exp.methods))
         if sel:
-            save(viz.plot_learning_curves(sel, 0.9, ["hybrid", "pebble_uniform", "seqrank_root"],
-                                          title=f"H1: {pool}, oracle teacher"), f"fig2_learning_curves_{pool}")
+            save(viz.plot_learning_curves(sel, exp.threshold, list(exp.methods), title=f"{exp.what}, {exp.teacher}"),
+                 f"fig2_learning_curves_{name.removeprefix('h1_')}")
         else:
-            missing.append(f"fig2 ({pool}): no runs")
+            missing.append(f"fig2 ({name}): no runs")
     for pool in ("cartpole", "door_open"):
         sel = select_runs(runs, pool, "oracle", H2_METHODS)
         if sel:
@@ -99,6 +106,18 @@ def main(argv: list[str] | None = None) -> int:
     cal = calibration_check(seed=0, return_data=True)
     save(viz.plot_calibration(cal["uncertainty"], cal["pair_error"],
                               title=f"checkpoint 1: calibration (r = {cal['pair_r']:.3f})"), "fig6_calibration")
+    from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
+
+    for label in sorted({r.get("pool_label") for r in runs}):
+        first = next(r for r in runs if r.get("pool_label") == label)
+        if not Path(first["pool"]).exists():
+            missing.append(f"fig0 ({label}): pool {first['pool']} not on this machine")
+            continue
+        returns = true_returns(load_pool(first["pool"]))
+        cfg = first.get("config") or {}
+        _, eval_idx = stratified_split(returns, cfg.get("eval_size", 100), cfg.get("eval_bins", 10), seed=0)
+        save(viz.plot_return_histograms(returns, eval_idx, title=f"{label}: segment returns (split of seed 0)"),
+             f"fig0_returns_{label}")
     for m in missing:
         print(f"skipped {m}", file=sys.stderr)
     print("\n".join(str(p) for p in made))

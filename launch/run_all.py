@@ -6,9 +6,10 @@
     python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there
 
 Each experiment is a Hydra multirun of ``launch/reward_benchmark.py`` over methods x seeds
-on one pool and teacher. All of them write into one sweep directory,
+on one pool and teacher. Those with the default settings write into one sweep directory,
 ``results/<scale>/runs/<pool>/<teacher>/<method>/seed<k>``, so a run shared by two
-experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once, and a killed
+experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once; an experiment
+with its own overrides writes into ``results/<scale>/runs_<name>/``. A killed
 ``run_all`` resumes where it stopped (jobs with a ``summary.json`` are skipped). ``--jobs N``
 splits each multirun's seeds over N processes with one thread each.
 
@@ -22,6 +23,7 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,47 +34,69 @@ H3 = ["seqrank_root", "proximity", "no_ucb_lcb", "hybrid"]  # random vs proximit
 ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_dethroning", "threshold",
              "proximity", "seqrank_root", "seqrank_sequential", "pebble_uniform", "pebble_disagreement",
              "pebble_entropy"]
+# door-open is learnt within 10-20 queries: evaluate every 2 queries to tell the methods apart
+FINE = ("budget=40", "update_every=2")
 
-# name: (pool, teacher, methods, seeds, threshold, what it tests)
-SCALES: dict[str, dict[str, tuple]] = {
-    "quick": {
-        "h1_cartpole": ("cartpole", "oracle", H1, 10, 0.9, "H1: queries until rho > 0.9"),
-        "h1_door_open": ("door_open", "oracle", H1, 10, 0.9, "H1 on MetaWorld door-open"),
-        "h3_cartpole": ("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
-        "noise_mistake": ("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
-        "noise_stoc": ("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
-        "ablations_cartpole": ("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
-    },
+
+@dataclass(frozen=True)
+class Experiment:
+    """One Hydra multirun: ``methods`` x ``seeds`` seeds on ``pool`` with ``teacher``."""
+
+    pool: str
+    teacher: str
+    methods: tuple[str, ...]
+    seeds: int
+    threshold: float  # rho a run must exceed (H1: 0.9, H3: 0.85)
+    what: str
+    overrides: tuple[str, ...] = ()  # experiments with their own settings get their own runs directory
+
+    def runs_dir(self, base: Path, name: str) -> Path:
+        return base / ("runs" if not self.overrides else f"runs_{name}")
+
+
+def _e(pool, teacher, methods, seeds, threshold, what, overrides=()):
+    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides))
+
+
+SCALES: dict[str, dict[str, Experiment]] = {
     "smoke": {  # the test suite's end-to-end check of this script (with tiny --override settings)
-        "h1_cartpole": ("cartpole", "oracle", ["hybrid", "pebble_uniform"], 2, 0.9, "smoke test"),
+        "h1_cartpole": _e("cartpole", "oracle", ["hybrid", "pebble_uniform"], 2, 0.9, "smoke test"),
+    },
+    "quick": {
+        "h1_cartpole": _e("cartpole", "oracle", H1, 10, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": _e("door_open", "oracle", H1, 10, 0.9, "H1 on MetaWorld door-open"),
+        "h1_door_open_fine": _e("door_open", "oracle", H1, 10, 0.9, "H1 on door-open, rho every 2 queries", FINE),
+        "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": _e("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": _e("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
+        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
     },
     "full": {
-        "h1_cartpole": ("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
-        "h1_door_open": ("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),
-        "h1_drawer_open": ("drawer_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld drawer-open"),
-        "h1_button_press": ("button_press", "oracle", H1, 20, 0.9, "H1 on MetaWorld button-press"),
-        "h3_cartpole": ("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
-        "noise_mistake": ("cartpole", "mistake", H1, 20, 0.9, "B-Pref mistake teacher (eps 0.1)"),
-        "noise_stoc": ("cartpole", "stoc", H1, 20, 0.9, "B-Pref stoc teacher"),
-        "noise_mistake_door_open": ("door_open", "mistake", H1, 20, 0.9, "mistake teacher on door-open"),
-        "ablations_cartpole": ("cartpole", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
-        "ablations_door_open": ("door_open", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),
+        "h1_door_open_fine": _e("door_open", "oracle", H1, 20, 0.9, "H1 on door-open, rho every 2 queries", FINE),
+        "h1_drawer_open": _e("drawer_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld drawer-open"),
+        "h1_button_press": _e("button_press", "oracle", H1, 20, 0.9, "H1 on MetaWorld button-press"),
+        "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": _e("cartpole", "mistake", H1, 20, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": _e("cartpole", "stoc", H1, 20, 0.9, "B-Pref stoc teacher"),
+        "noise_mistake_door_open": _e("door_open", "mistake", H1, 20, 0.9, "mistake teacher on door-open"),
+        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "ablations_door_open": _e("door_open", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
     },
 }
 FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
 
 
-def multirun_command(runs_dir: Path, pool: str, teacher: str, methods: list[str], seeds: list[int],
-                     extra: list[str]) -> list[str]:
-    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={pool}", f"teacher={teacher}",
-            f"method={','.join(methods)}", f"seed={','.join(map(str, seeds))}",
-            f"hydra.sweep.dir={runs_dir}", *extra]
+def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str]) -> list[str]:
+    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", f"teacher={exp.teacher}",
+            f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}",
+            f"hydra.sweep.dir={runs_dir}", *exp.overrides, *extra]
 
 
-def run_experiment(runs_dir: Path, spec: tuple, jobs: int, extra: list[str], dry_run: bool) -> list[int]:
-    pool, teacher, methods, num_seeds, _, _ = spec
-    shards = [list(range(j, num_seeds, jobs)) for j in range(min(jobs, num_seeds))]
-    cmds = [multirun_command(runs_dir, pool, teacher, methods, seeds, extra) for seeds in shards]
+def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str], dry_run: bool) -> list[int]:
+    shards = [list(range(j, exp.seeds, jobs)) for j in range(min(jobs, exp.seeds))]
+    cmds = [multirun_command(runs_dir, exp, seeds, extra) for seeds in shards]
     if dry_run:
         for c in cmds:
             print("python " + " ".join(map(str, c[1:])), flush=True)
@@ -101,14 +125,14 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown experiment(s) {unknown} for --scale {args.scale}; allowed: {sorted(experiments)}")
     names = args.only or list(experiments)
     base = args.out / args.scale
-    runs_dir = base / "runs"
     extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
     failed = []
     for name in names:
         if args.skip_runs:
             break
         start = time.time()
-        codes = run_experiment(runs_dir, experiments[name], args.jobs, extra, args.dry_run)
+        exp = experiments[name]
+        codes = run_experiment(exp.runs_dir(base, name), exp, args.jobs, extra, args.dry_run)
         if any(codes):
             failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
         print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)
@@ -120,13 +144,14 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_runs and subprocess.run(model_run, stdout=subprocess.DEVNULL).returncode:
         failed.append("model_run")  # the run behind figures 5 and 7
     for name in names:
-        pool, teacher, methods, _, threshold, what = experiments[name]
-        subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(runs_dir), "--out", str(base / name),
-                        "--pool", pool, "--teacher", teacher, "--methods", ",".join(methods),
-                        "--threshold", str(threshold), "--title", what], check=False)
+        exp = experiments[name]
+        subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(exp.runs_dir(base, name)),
+                        "--out", str(base / name), "--pool", exp.pool, "--teacher", exp.teacher,
+                        "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold),
+                        "--title", exp.what], check=False)
     subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)
     if failed:
-        print(f"[run_all] experiments with failed jobs: {failed} (see their Hydra logs under {runs_dir})")
+        print(f"[run_all] experiments with failed jobs: {failed} (see their Hydra logs under {base})")
     return 1 if failed else 0
 
 

@@ -15,7 +15,13 @@ Examples:
 from __future__ import annotations
 
 from .architecture import plot_architecture
-from .curves import plot_ablation_bars, plot_augmentation_breakdown, plot_learning_curves, save_figure
+from .curves import (
+    plot_ablation_bars,
+    plot_augmentation_breakdown,
+    plot_learning_curves,
+    plot_return_histograms,
+    save_figure,
+)
 from .model import plot_calibration, plot_decision_boundary, plot_preference_graph
 
 __all__ = [
@@ -26,5 +32,6 @@ __all__ = [
     "plot_decision_boundary",
     "plot_learning_curves",
     "plot_preference_graph",
+    "plot_return_histograms",
     "save_figure",
 ]

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..metrics import bootstrap_ci, iqm, mean_ci
 
-__all__ = ["plot_learning_curves", "plot_augmentation_breakdown", "plot_ablation_bars", "save_figure"]
+__all__ = ["plot_learning_curves", "plot_augmentation_breakdown", "plot_ablation_bars", "plot_return_histograms",
+           "save_figure"]
 
 
 def _pyplot():
@@ -113,6 +114,21 @@ def plot_ablation_bars(runs: Sequence[dict], key: str = "final_rho", order: Sequ
     vals_all = np.array([r[key] for g in groups.values() for r in g], dtype=float)
     ax.set_ylim(max(0.0, np.nanmin(vals_all) - 0.1), min(1.0, np.nanmax(vals_all) + 0.05) if key.endswith("rho") else None)
     ax.set(ylabel=key.replace("_", " "), title=title)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_return_histograms(returns, eval_idx, bins: int = 10, title: str = ""):
+    """True segment returns of a pool and of its held-out set (picked by
+    :func:`~pref_torchrl.envs.pools.stratified_split`), over the same bins."""
+    plt = _pyplot()
+    r = np.asarray(returns, dtype=float)
+    edges = np.linspace(r.min(), r.max(), bins + 1)
+    fig, ax = plt.subplots(figsize=(4.8, 3.2))
+    ax.hist(r, edges, color="#bbbbbb", label=f"pool ({r.size})")
+    ax.hist(r[np.asarray(eval_idx)], edges, color="#4c72b0", label=f"held-out ({len(eval_idx)})")
+    ax.set(xlabel="true segment return", ylabel="segments", title=title)
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
