@@ -24,7 +24,12 @@ reward_model:
 hydra:
   job:
     chdir: true
+    config:
+      override_dirname:
+        exclude_keys: [pool, teacher, method, seed, save_model, skip_done, pool.cache_dir]
   sweep:
     dir: multirun/reward_benchmark/${now:%Y-%m-%d_%H-%M-%S}
-    # one directory per (pool, teacher, method, seed): sweeps sharing a dir share their runs
-    subdir: ${pool.label}/${teacher.preset}/${method.name}/seed${seed}
+    # one directory per (pool, teacher, method, other overrides, seed): sweeps sharing a dir share
+    # their runs, and a hyperparameter sweep (method.num_members=3,5,7) gets one dir per value
+    subdir: ${pool.label}/${teacher.preset}/${method.name}/${hydra.job.override_dirname}/seed${seed}
+

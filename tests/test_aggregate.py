@@ -91,17 +91,26 @@ def _bench(tmp_path, *overrides):
 
 
 def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
-    out = _bench(tmp_path, "method=seqrank_root,hybrid", "seed=0")
+    out = _bench(tmp_path, "method=seqrank_root,hybrid", "seed=0", "method.beta=2,4")
     assert out.returncode == 0, out.stderr[-2000:]
-    job = tmp_path / "sweep" / "cartpole" / "oracle" / "seqrank_root" / "seed0"
+    jobs = sorted((tmp_path / "sweep").rglob("summary.json"))
+    assert len(jobs) == 4  # a hyperparameter sweep gets one directory per value
+    job = next(p.parent for p in jobs if "seqrank_root" in str(p) and "method.beta=2," in str(p))
+    assert job.parts[-5:-2] == ("cartpole", "oracle", "seqrank_root") and job.name == "seed0"
     summary = json.loads((job / "summary.json").read_text())
     assert summary["method"] == "seqrank_root" and summary["queries"] == 10 and summary["pool_label"] == "cartpole"
+    assert summary["config"]["method"]["beta"] == 2.0
     assert [int(r["queries"]) for r in csv.DictReader(open(job / "curve.csv"))] == [5, 10]
-    assert (tmp_path / "pools").is_dir() and len(list((tmp_path / "pools").iterdir())) == 1  # made once, cached
-    again = _bench(tmp_path, "method=seqrank_root", "seed=0")
+    assert len(list((tmp_path / "pools").iterdir())) == 1  # the pool was made once, then cached
+    again = _bench(tmp_path, "method=seqrank_root", "seed=0", "method.beta=2")
     assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
     assert json.loads((job / "summary.json").read_text()) == summary
-    other = _bench(tmp_path, "method=seqrank_root", "seed=0", "num_candidates=10")
+    # a directory reused by hand for other settings is refused, naming what differs
+    single = [sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir='{job}'",
+              f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "eval_size=20",
+              "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3", "method=seqrank_root",
+              "method.beta=2"]
+    other = subprocess.run(single, capture_output=True, text=True, timeout=600)
     assert other.returncode != 0 and "differing keys: ['num_candidates']" in other.stderr
     bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
                           "pool.name=atari"], capture_output=True, text=True, timeout=600)
