@@ -3,7 +3,9 @@
     python launch/aggregate.py results/quick/runs --out results/quick/h1_cartpole \
         --pool cartpole --teacher oracle --methods hybrid,pebble_uniform,seqrank_root --threshold 0.9
 
-Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (multirun
+Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (or
+``history.csv`` of an online run of ``python -m pref_torchrl``, whose env stands for the pool;
+multirun
 directories from several machines can be mixed), keeps the runs of one pool and teacher
 (and the listed methods), skips broken or incomplete runs with a listed warning
 (``skipped.txt``), and writes into ``--out``:
@@ -44,15 +46,23 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             continue
         for summary_path in sorted(d.rglob("summary.json")):
             curve_path = summary_path.parent / "curve.csv"
+            if not curve_path.exists() and (summary_path.parent / "history.csv").exists():
+                curve_path = summary_path.parent / "history.csv"  # an online run (python -m pref_torchrl)
             try:
                 summary = json.loads(summary_path.read_text())
+                summary.setdefault("pool_label", summary.get("env"))
                 with open(curve_path) as f:
-                    curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+                    curve = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
+                curve = [row for row in curve if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
                 if not curve:
                     raise ValueError("empty curve")
             except Exception as err:  # a broken run must not hide the others
                 skipped.append(f"{summary_path.parent}: {err}")
                 continue
+            # a hyperparameter sweep's runs sit in <method>/<overrides>/seed<k>: name the variant
+            variant = summary_path.parent.parent.name
+            if variant != summary.get("method") and "=" in variant:
+                summary["method"] = f"{summary['method']}[{variant}]"
             runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
         for curve_path in sorted(d.rglob("curve.csv")):  # started but never finished
             if not (curve_path.parent / "summary.json").exists():
@@ -61,9 +71,10 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
 
 
 def select_runs(runs: list[dict], pool: str | None, teacher: str | None, methods: list[str] | None) -> list[dict]:
+    """Runs of ``pool`` and ``teacher`` whose method (or ``method[variant]``) is in ``methods``."""
     return [r for r in runs if (pool is None or r.get("pool_label") == pool)
             and (teacher is None or r.get("teacher") == teacher)
-            and (methods is None or r["method"] in methods)]
+            and (methods is None or r["method"] in methods or r["method"].split("[")[0] in methods)]
 
 
 def queries_to(curve: list[dict], threshold: float) -> float:
@@ -88,7 +99,9 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
 
     ref = by_method.get(reference, {})
     rows = []
-    for method in [m for m in (order or sorted(by_method)) if m in by_method]:
+    names = sorted(by_method, key=lambda m: ((order or sorted(by_method)).index(m.split("[")[0])
+                                             if m.split("[")[0] in (order or []) else len(order or []), m))
+    for method in names:
         seeds = by_method[method]
         final = np.array([s["final_rho"] for s in seeds.values()])
         qs = np.array([q_of(s) for s in seeds.values()])
@@ -106,6 +119,10 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
                "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
+        for key in ("final_true_return", "success", "wall_time_s"):  # online runs
+            vals = [s[key] for s in seeds.values() if isinstance(s.get(key), (int, float)) and s[key] == s[key]]
+            if vals:
+                row[f"{key}_mean"] = float(np.mean(vals))
         common = sorted(set(seeds) & set(ref))
         if method != reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])

@@ -75,13 +75,14 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
 
 @hydra.main(version_base=None, config_path=CONF, config_name="reward_benchmark")
 def main(cfg: DictConfig) -> float:
-    settings = OmegaConf.to_container(cfg, resolve=True)
-    for key in ("skip_done", "save_model"):  # neither changes the result
-        settings.pop(key)
+    def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
+        return {k: v for k, v in c.items() if k not in ("skip_done", "save_model")}
+
+    settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
     if cfg.skip_done and Path("summary.json").exists():
         done = json.loads(Path("summary.json").read_text())
-        if done.get("config") != settings:
-            old, new = done.get("config") or {}, settings
+        if result_settings(done.get("config") or {}) != settings:
+            old, new = result_settings(done.get("config") or {}), settings
             differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
                              "use another hydra.sweep.dir, or skip_done=false to overwrite it")

@@ -49,13 +49,14 @@ class Experiment:
     threshold: float  # rho a run must exceed (H1: 0.9, H3: 0.85)
     what: str
     overrides: tuple[str, ...] = ()  # experiments with their own settings get their own runs directory
+    online: bool = False  # SAC runs of ``python -m pref_torchrl`` (``pool`` names the env config)
 
     def runs_dir(self, base: Path, name: str) -> Path:
-        return base / ("runs" if not self.overrides else f"runs_{name}")
+        return base / ("runs" if not (self.overrides or self.online) else f"runs_{name}")
 
 
-def _e(pool, teacher, methods, seeds, threshold, what, overrides=()):
-    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides))
+def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=False):
+    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides), online)
 
 
 SCALES: dict[str, dict[str, Experiment]] = {
@@ -70,6 +71,13 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "noise_mistake": _e("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
         "noise_stoc": _e("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
         "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
+        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 5, 0.9, "hybrid's UCB/LCB width beta",
+                                  ("method.beta=2,3,4",)),
+        "online_cartpole": _e("cartpole", "oracle", H1, 2, 0.9, "SAC from preferences, CartPole, 15k frames",
+                              online=True),
+        "online_door_open_short": _e("door_open", "oracle", H1, 1, 0.9,
+                                     "SAC from preferences, door-open, SHORTENED to 6k frames",
+                                     ("total_frames=6000", "eval.every=1000"), online=True),
     },
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
@@ -83,15 +91,28 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "noise_mistake_door_open": _e("door_open", "mistake", H1, 20, 0.9, "mistake teacher on door-open"),
         "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
         "ablations_door_open": _e("door_open", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "sweep_k_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "ensemble size K",
+                               ("method.num_members=3,5,7",)),
+        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "UCB/LCB width beta",
+                                  ("method.beta=2,3,4",)),
+        "sweep_m_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "candidates per round M",
+                               ("num_candidates=20,50,100",)),
+        "online_cartpole": _e("cartpole", "oracle", H1, 10, 0.9, "SAC from preferences, CartPole", online=True),
+        "online_door_open": _e("door_open", "oracle", H1, 10, 0.9, "PEBBLE-scale SAC, door-open, 10K queries",
+                               ("preset=pebble_button_press_10k", "env=door_open"), online=True),
     },
 }
 FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
 
 
 def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str]) -> list[str]:
-    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", f"teacher={exp.teacher}",
-            f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}",
-            f"hydra.sweep.dir={runs_dir}", *exp.overrides, *extra]
+    sweep = [f"teacher={exp.teacher}", f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}",
+             f"hydra.sweep.dir={runs_dir}"]
+    if exp.online:  # the reward-benchmark --override settings do not apply to SAC runs
+        return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
+                "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides]
+    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", *sweep,
+            *exp.overrides, *extra]
 
 
 def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str], dry_run: bool) -> list[int]:
@@ -111,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scale", choices=sorted(SCALES), default="quick")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes per experiment")
     p.add_argument("--only", nargs="*", default=None, help="run only these experiments")
+    p.add_argument("--skip-online", action="store_true", help="leave out the SAC (online) experiments")
     p.add_argument("--out", type=Path, default=ROOT / "results")
     p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
                    help="Hydra overrides for every job, e.g. budget=200 reward_model.max_steps=100")
@@ -123,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(args.only or []) - set(experiments))
     if unknown:
         p.error(f"unknown experiment(s) {unknown} for --scale {args.scale}; allowed: {sorted(experiments)}")
-    names = args.only or list(experiments)
+    names = args.only or [n for n, e in experiments.items() if not (args.skip_online and e.online)]
     base = args.out / args.scale
     extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
     failed = []
@@ -145,8 +167,9 @@ def main(argv: list[str] | None = None) -> int:
         failed.append("model_run")  # the run behind figures 5 and 7
     for name in names:
         exp = experiments[name]
+        pool = [] if exp.online else ["--pool", exp.pool]  # online runs are named by env, one env per dir
         subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(exp.runs_dir(base, name)),
-                        "--out", str(base / name), "--pool", exp.pool, "--teacher", exp.teacher,
+                        "--out", str(base / name), *pool, "--teacher", exp.teacher,
                         "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold),
                         "--title", exp.what], check=False)
     subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)

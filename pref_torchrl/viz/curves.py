@@ -38,8 +38,11 @@ def _by_method(runs: Sequence[dict], order: Sequence[str] | None) -> dict[str, l
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in runs:
         groups[r["method"]].append(r)
-    names = [m for m in (order or sorted(groups)) if m in groups]
-    return {m: groups[m] for m in names}
+    if order is None:
+        return {m: groups[m] for m in sorted(groups)}
+    # "hybrid" in ``order`` also takes the variants of a sweep, "hybrid[method.beta=2]"
+    names = [g for m in order for g in sorted(groups) if g == m or g.split("[")[0] == m]
+    return {m: groups[m] for m in dict.fromkeys(names)}
 
 
 def plot_learning_curves(runs: Sequence[dict], threshold: float | None = 0.9, order: Sequence[str] | None = None,
