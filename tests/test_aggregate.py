@@ -131,3 +131,17 @@ def test_run_all_smoke_scale_end_to_end(tmp_path):
     for stem in ("fig1_architecture", "fig2_learning_curves_cartpole", "fig3_augmentation_cartpole",
                  "fig4_ablations_cartpole", "fig5_decision_boundary", "fig6_calibration", "fig7_preference_graph"):
         assert {stem + ".pdf", stem + ".png"} <= figures, stem
+
+
+def test_run_all_dry_run_lists_one_hydra_multirun_per_experiment_shard(tmp_path):
+    out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "quick", "--jobs", "2", "--dry-run",
+                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ")]
+    h3 = [c for c in cmds if "method=seqrank_root,proximity,no_ucb_lcb,hybrid" in c]
+    assert len(h3) == 2 and "seed=0,2,4,6,8,10,12,14,16,18" in h3[0] and "seed=1,3,5" in h3[1]  # 20 seeds, 2 shards
+    assert any("pool=door_open" in c and "update_every=2" in c and "runs_h1_door_open_fine" in c for c in cmds)
+    assert any(c.startswith("python -m pref_torchrl -m env=cartpole") and "resume=true" in c for c in cmds)
+    assert not list(tmp_path.iterdir())  # a dry run writes nothing
+    bad = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--only", "h4"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "unknown experiment(s) ['h4']" in bad.stderr
