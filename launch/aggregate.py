@@ -161,11 +161,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--methods", default=None, help="comma-separated methods, in table order")
     p.add_argument("--reference", default="hybrid")
     p.add_argument("--threshold", type=float, default=0.9)
+    p.add_argument("--seeds", type=int, default=None,
+                   help="keep seeds 0..N-1 only (runs shared with a bigger experiment have more)")
     p.add_argument("--title", default="")
     args = p.parse_args(argv)
     methods = args.methods.split(",") if args.methods else None
     runs, skipped = load_runs(args.dirs)
     runs = select_runs(runs, args.pool, args.teacher, methods)
+    if args.seeds is not None:
+        runs = [r for r in runs if int(r["seed"]) < args.seeds]
     for s in skipped:
         print(f"warning: skipped {s}", file=sys.stderr)
     if not runs:

@@ -27,10 +27,10 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from aggregate import load_runs, select_runs  # noqa: E402  (launch/ is a folder of scripts)
-from run_all import SCALES, Experiment  # noqa: E402
+from aggregate import load_runs, select_runs  # launch/ is a folder of scripts, not a package
+from run_all import SCALES, Experiment
 
-from pref_torchrl import viz  # noqa: E402
+from pref_torchrl import viz
 
 H2_METHODS = ["seqrank_root", "no_ucb_lcb", "proximity", "threshold", "hybrid", "hybrid_paired"]
 

@@ -19,6 +19,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.metaworld import normalize_task_name
 from pref_torchrl.envs.pools import (
@@ -29,7 +30,6 @@ from pref_torchrl.envs.pools import (
     save_pool,
     true_returns,
 )
-from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.metrics import queries_to_threshold
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher

@@ -73,7 +73,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
         "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 5, 0.9, "hybrid's UCB/LCB width beta",
                                   ("method.beta=2,3,4",)),
-        "online_cartpole": _e("cartpole", "oracle", H1, 2, 0.9, "SAC from preferences, CartPole, 15k frames",
+        "online_cartpole": _e("cartpole", "oracle", H1, 1, 0.9, "SAC from preferences, CartPole, 15k frames, 1 seed",
                               online=True),
         "online_door_open_short": _e("door_open", "oracle", H1, 1, 0.9,
                                      "SAC from preferences, door-open, SHORTENED to 6k frames",
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         pool = [] if exp.online else ["--pool", exp.pool]  # online runs are named by env, one env per dir
         subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(exp.runs_dir(base, name)),
                         "--out", str(base / name), *pool, "--teacher", exp.teacher,
-                        "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold),
+                        "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold), "--seeds", str(exp.seeds),
                         "--title", exp.what], check=False)
     subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)
     if failed:

@@ -3,13 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
+from conftest import make_segments
 
 from pref_torchrl import viz
 from pref_torchrl.graph import PreferenceGraph
 from pref_torchrl.reward import RewardEnsemble
-
-from conftest import make_segments
 
 
 def _runs():

@@ -5,9 +5,19 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["true_returns", "stratified_split", "balance_pool", "save_pool", "load_pool", "check_pool",
-           "make_cartpole_pool", "make_metaworld_pool", "metaworld_expert_controller", "rollout_segments",
-           "cartpole_controller"]
+__all__ = [
+    "balance_pool",
+    "cartpole_controller",
+    "check_pool",
+    "load_pool",
+    "make_cartpole_pool",
+    "make_metaworld_pool",
+    "metaworld_expert_controller",
+    "rollout_segments",
+    "save_pool",
+    "stratified_split",
+    "true_returns",
+]
 
 
 def true_returns(segments: TensorDictBase, reward_key: NestedKey = ("next", "reward")) -> torch.Tensor:
@@ -141,11 +151,10 @@ def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
         torch.Size([6, 4])
     """
     import json
-    from pathlib import Path
-
     import os
     import shutil
     import tempfile
+    from pathlib import Path
 
     check_pool(pool)
     path = Path(path)

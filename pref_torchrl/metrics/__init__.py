@@ -4,21 +4,21 @@ Plain functions on array-likes (numpy, lists or CPU tensors); no torch-heavy imp
 """
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from scipy import stats
 
 __all__ = [
-    "iqm",
-    "bootstrap_ci",
-    "mean_ci",
-    "spearman_rho",
-    "pearson_r",
     "augmentation_ratio",
     "auto_label_precision",
+    "bootstrap_ci",
     "expected_calibration_error",
+    "iqm",
+    "mean_ci",
+    "pearson_r",
     "queries_to_threshold",
+    "spearman_rho",
 ]
 
 

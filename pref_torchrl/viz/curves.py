@@ -2,15 +2,20 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ..metrics import bootstrap_ci, iqm, mean_ci
 
-__all__ = ["plot_learning_curves", "plot_augmentation_breakdown", "plot_ablation_bars", "plot_return_histograms",
-           "save_figure"]
+__all__ = [
+    "plot_ablation_bars",
+    "plot_augmentation_breakdown",
+    "plot_learning_curves",
+    "plot_return_histograms",
+    "save_figure",
+]
 
 
 def _pyplot():

@@ -8,7 +8,7 @@ import torch
 
 from .curves import _pyplot
 
-__all__ = ["plot_decision_boundary", "plot_calibration", "plot_preference_graph"]
+__all__ = ["plot_calibration", "plot_decision_boundary", "plot_preference_graph"]
 
 # the fixed-horizon CartPole pays 1 while |theta| < 12 degrees (and |x| < 2.4)
 _THETA_LIMIT = 12 * 2 * math.pi / 360
