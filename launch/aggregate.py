@@ -97,6 +97,9 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         q = queries_to(r["curve"], threshold)
         return censor if math.isinf(q) else q
 
+    if reference not in by_method:  # a sweep's variants: "hybrid[budget=40]" stands for "hybrid"
+        same = [m for m in by_method if m.split("[")[0] == reference]
+        reference = same[0] if len(same) == 1 else reference
     ref = by_method.get(reference, {})
     rows = []
     names = sorted(by_method, key=lambda m: ((order or sorted(by_method)).index(m.split("[")[0])
@@ -127,10 +130,10 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         if method != reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])
             b = np.array([seeds[s]["final_rho"] for s in common])
-            row[f"p_final_rho_vs_{reference}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
+            row[f"p_final_rho_vs_{reference.split('[')[0]}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
             qa = np.array([q_of(ref[s]) for s in common])
             qb = np.array([q_of(seeds[s]) for s in common])
-            row[f"p_queries_vs_{reference}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
+            row[f"p_queries_vs_{reference.split('[')[0]}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
         rows.append(row)
     return rows
 

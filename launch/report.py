@@ -32,7 +32,7 @@ from run_all import SCALES, Experiment
 
 from pref_torchrl import viz
 
-H2_METHODS = ["seqrank_root", "no_ucb_lcb", "proximity", "threshold", "hybrid", "hybrid_paired"]
+H2_METHODS = ["seqrank_root", "no_ucb_lcb", "proximity", "threshold", "hybrid", "hybrid_paired"]  # those there are
 
 
 def load_model_run(path: Path):

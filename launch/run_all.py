@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
+H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
 H3 = ["seqrank_root", "proximity", "no_ucb_lcb", "hybrid"]  # random vs proximity vs dethroning (+ UCB/LCB)
 ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_dethroning", "threshold",
              "proximity", "seqrank_root", "seqrank_sequential", "pebble_uniform", "pebble_disagreement",
@@ -67,11 +68,13 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "h1_cartpole": _e("cartpole", "oracle", H1, 10, 0.9, "H1: queries until rho > 0.9"),
         "h1_door_open": _e("door_open", "oracle", H1, 10, 0.9, "H1 on MetaWorld door-open"),
         "h1_door_open_fine": _e("door_open", "oracle", H1, 10, 0.9, "H1 on door-open, rho every 2 queries", FINE),
+        "h2_cartpole": _e("cartpole", "oracle", H2, 10, 0.9, "H2: R_aug and its breakdown"),
+        "h2_door_open": _e("door_open", "oracle", H2, 10, 0.9, "H2: R_aug and its breakdown"),
         "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
         "noise_mistake": _e("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
         "noise_stoc": _e("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
-        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 5, 0.9, "every method and ablation"),
-        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 5, 0.9, "hybrid's UCB/LCB width beta",
+        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 3, 0.9, "every method and ablation"),
+        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 3, 0.9, "hybrid's UCB/LCB width beta",
                                   ("method.beta=2,3,4",)),
         "online_cartpole": _e("cartpole", "oracle", H1, 1, 0.9, "SAC from preferences, CartPole, 15k frames, 1 seed",
                               online=True),
@@ -85,6 +88,8 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "h1_door_open_fine": _e("door_open", "oracle", H1, 20, 0.9, "H1 on door-open, rho every 2 queries", FINE),
         "h1_drawer_open": _e("drawer_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld drawer-open"),
         "h1_button_press": _e("button_press", "oracle", H1, 20, 0.9, "H1 on MetaWorld button-press"),
+        "h2_cartpole": _e("cartpole", "oracle", H2, 20, 0.9, "H2: R_aug and its breakdown"),
+        "h2_door_open": _e("door_open", "oracle", H2, 20, 0.9, "H2: R_aug and its breakdown"),
         "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
         "noise_mistake": _e("cartpole", "mistake", H1, 20, 0.9, "B-Pref mistake teacher (eps 0.1)"),
         "noise_stoc": _e("cartpole", "stoc", H1, 20, 0.9, "B-Pref stoc teacher"),

@@ -1,0 +1,4 @@
+- pool=cartpole
+- method=hybrid
+- seed=0
+- save_model=true

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=mistake
+- method=hybrid
+- seed=3

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=mistake
+- method=pebble_uniform
+- seed=4

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=mistake
+- method=seqrank_root
+- seed=0

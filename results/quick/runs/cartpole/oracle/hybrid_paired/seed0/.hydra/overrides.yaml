@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=hybrid_paired
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=no_dethroning
+- seed=2

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=no_transitivity
+- seed=2

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=no_ucb_lcb
+- seed=2

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=threshold
+- seed=1

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=stoc
+- method=hybrid
+- seed=1

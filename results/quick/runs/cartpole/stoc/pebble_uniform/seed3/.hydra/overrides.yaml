@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=stoc
+- method=pebble_uniform
+- seed=3

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=stoc
+- method=seqrank_root
+- seed=0

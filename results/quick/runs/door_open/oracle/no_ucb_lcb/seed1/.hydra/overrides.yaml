@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=no_ucb_lcb
+- seed=1

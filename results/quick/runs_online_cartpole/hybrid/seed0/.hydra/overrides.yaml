@@ -1,0 +1,6 @@
+- env=cartpole
+- teacher=oracle
+- method=hybrid
+- seed=0
+- progress=False
+- resume=True

@@ -1,0 +1,6 @@
+- env=cartpole
+- teacher=oracle
+- method=pebble_uniform
+- seed=0
+- progress=False
+- resume=True

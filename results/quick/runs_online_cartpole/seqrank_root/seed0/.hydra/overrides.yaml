@@ -1,0 +1,6 @@
+- env=cartpole
+- teacher=oracle
+- method=seqrank_root
+- seed=0
+- progress=False
+- resume=True

@@ -1,0 +1,60 @@
+env:
+  name: metaworld
+  task: door-open-v3
+  max_episode_steps: 500
+  render: false
+method:
+  name: hybrid
+  num_members: 5
+  beta: 3.0
+  epsilon: 0.1
+  reset_every: 50
+  gamma: 1.0
+  queries_per_round: 1
+  oversample: 10
+teacher:
+  preset: oracle
+agent:
+  hidden:
+  - 256
+  - 256
+  lr: 0.0003
+  gamma: 0.99
+  tau: 0.005
+  alpha_init: 1.0
+  target_entropy_weight: 0.2
+  batch_size: 256
+  utd_ratio: 1.0
+seed: 0
+device: auto
+run_dir: .
+resume: true
+progress: false
+logger: csv
+total_frames: 6000
+frames_per_batch: null
+random_steps: 1000
+warmup_steps: 2000
+buffer_size: 100000
+relabel: eager
+checkpoint_every_queries: 10
+stop_after_checkpoint: null
+reward_model:
+  lr: 0.0003
+  batch_size: 512
+  max_steps: 300
+  target_accuracy: 0.97
+feedback:
+  budget: 100
+  query_every: 1000
+  queries_per_session: 10
+  segment_length: 50
+  num_candidates: 50
+  min_labels_for_auto: 10
+  calibration: none
+entropy:
+  k: 5
+  reference_size: 10000
+eval:
+  every: 1000
+  heldout_segments: 200
