@@ -1,6 +1,6 @@
 """Runs every experiment of the report (the thesis's ``run_all``), then aggregates and draws it.
 
-    python launch/run_all.py --scale quick --jobs 2     # this laptop: well under an hour on 4 cores
+    python launch/run_all.py --scale quick --jobs 2     # ~100 min of sweeps + ~40 min online on our 2-core machine
     python launch/run_all.py --scale full --jobs 32     # a cluster node (or see issue 7's launchers)
     python launch/run_all.py --scale quick --dry-run    # print the Hydra commands only
     python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there

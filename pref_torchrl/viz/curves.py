@@ -33,7 +33,7 @@ def save_figure(fig, stem: str | Path) -> list[Path]:
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".pdf"), stem.with_suffix(".png")]
-    fig.savefig(paths[0])
+    fig.savefig(paths[0], metadata={"CreationDate": None})  # no timestamp: a redraw of the same data is the same file
     fig.savefig(paths[1], dpi=150)
     _pyplot().close(fig)
     return paths
