@@ -111,7 +111,8 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         reached = int(sum(math.isfinite(queries_to(s["curve"], threshold)) for s in seeds.values()))
         lo, hi = mean_ci(final)
         ilo, ihi = bootstrap_ci(final, "iqm")
-        prec = [s["auto_precision"] for s in seeds.values() if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
+        prec = [s["auto_precision"] for s in seeds.values()
+                if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
         row = {"method": method, "seeds": len(seeds),
                "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
                "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",

@@ -117,7 +117,8 @@ def main(cfg: DictConfig) -> float:
         writer.writerows(rows)
     q = [r["queries"] for r in rows]
     rho = [r["rho"] for r in rows]
-    summary = {"method": m.name, "teacher": cfg.teacher.preset, "pool_label": cfg.pool.label, "seed": cfg.seed, "pool": source,
+    summary = {"method": m.name, "teacher": cfg.teacher.preset, "pool_label": cfg.pool.label, "seed": cfg.seed,
+               "pool": source,
                "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(),
                "final_rho": rho[-1], "queries": q[-1],
                "queries_to_0.9": queries_to_threshold(q, rho, 0.9),

@@ -175,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
         pool = [] if exp.online else ["--pool", exp.pool]  # online runs are named by env, one env per dir
         subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(exp.runs_dir(base, name)),
                         "--out", str(base / name), *pool, "--teacher", exp.teacher,
-                        "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold), "--seeds", str(exp.seeds),
+                        "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold),
+                        "--seeds", str(exp.seeds),
                         "--title", exp.what], check=False)
     subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)
     if failed:

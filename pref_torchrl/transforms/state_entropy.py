@@ -31,7 +31,7 @@ def kth_neighbour_distance(
     k: int,
     *,
     exclude_self: bool = False,
-    chunk_size: int = 1024,
+    chunk_size: int = 256,
 ) -> torch.Tensor:
     """Euclidean distance from each query to its k-th nearest reference point, ``[N]`` float64.
 
@@ -142,7 +142,7 @@ class StateEntropyReward(Transform):
         reference: str = "batch",
         reference_buffer: Any = None,
         reference_size: int = 10000,
-        chunk_size: int = 1024,
+        chunk_size: int = 256,  # benchmarks/bench_knn_entropy.py: 1,024 x 100k states peak 715 MiB (1,045 at 1,024)
         normalize: bool = True,
         eps: float = 1e-6,
         *,

@@ -117,10 +117,12 @@ def plot_ablation_bars(runs: Sequence[dict], key: str = "final_rho", order: Sequ
         ax.bar(i - 0.18, vals.mean(), 0.36, color=colour, yerr=[[vals.mean() - lo], [hi - vals.mean()]], capsize=2,
                label="mean, 95% t-CI" if i == 0 else None)
         ax.bar(i + 0.18, iqm(vals), 0.36, color=colour, alpha=0.45,
-               yerr=[[iqm(vals) - ilo], [ihi - iqm(vals)]], capsize=2, label="IQM, 95% bootstrap CI" if i == 0 else None)
+               yerr=[[iqm(vals) - ilo], [ihi - iqm(vals)]], capsize=2,
+               label="IQM, 95% bootstrap CI" if i == 0 else None)
     ax.set_xticks(x, list(groups), rotation=35, ha="right", fontsize=8)
     vals_all = np.array([r[key] for g in groups.values() for r in g], dtype=float)
-    ax.set_ylim(max(0.0, np.nanmin(vals_all) - 0.1), min(1.0, np.nanmax(vals_all) + 0.05) if key.endswith("rho") else None)
+    top = min(1.0, np.nanmax(vals_all) + 0.05) if key.endswith("rho") else None
+    ax.set_ylim(max(0.0, np.nanmin(vals_all) - 0.1), top)
     ax.set(ylabel=key.replace("_", " "), title=title)
     ax.legend(fontsize=7)
     fig.tight_layout()
