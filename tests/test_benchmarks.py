@@ -1,0 +1,31 @@
+"""Every benchmark runs end to end at a tiny size and prints its ratio (no timing is asserted)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).parents[1] / "benchmarks"
+
+CASES = {
+    "bench_closure.py": (["--sizes", "60", "--max-recompute", "60"], "x"),
+    "bench_ensemble_training.py": (["--segments", "20", "--direct", "30", "--horizon", "5", "--batch", "16"], "ratio:"),
+    "bench_relabel.py": (["--transitions", "3000", "--chunk", "1000"], "of the plain forward's rate"),
+    "bench_knn_entropy.py": (["--batch", "32", "--reference", "500", "--chunks", "8", "--reps", "1"], "x"),
+    "bench_trainer_overhead.py": (["--updates", "2", "--blocks", "1"], "x the plain loop"),
+    "bench_query_round.py": (["--rounds", "3", "--transitions", "5000", "--candidates", "10"], "share"),
+}
+
+
+@pytest.mark.parametrize("script", sorted(CASES))
+def test_benchmark_runs_and_prints_its_ratio(script):
+    args, marker = CASES[script]
+    out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert marker in out.stdout, out.stdout
+
+
+def test_every_benchmark_has_a_case():
+    assert {p.name for p in BENCH.glob("bench_*.py")} == set(CASES)
