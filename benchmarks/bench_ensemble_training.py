@@ -99,9 +99,8 @@ def main(argv=None) -> None:
           f"{math.ceil(e / args.batch)} steps")
     t_ours = ours_epoch(segments, edges, args.members, args.batch)
     t_base = baseline_epoch(features, edges, args.members, args.batch)
-    rate = lambda t: e * args.members / t  # noqa: E731
-    print(f"{'per-member loop (thesis snippet)':>34}: {t_base:6.1f} s  {rate(t_base):8.0f} labelled pairs/s")
-    print(f"{'EnsembleTrainer (vmapped, unique)':>34}: {t_ours:6.1f} s  {rate(t_ours):8.0f} labelled pairs/s")
+    for name, t in (("per-member loop (thesis snippet)", t_base), ("EnsembleTrainer (vmapped, unique)", t_ours)):
+        print(f"{name:>34}: {t:6.1f} s  {e * args.members / t:8.0f} labelled pairs/s")
     print(f"ratio: {t_base / t_ours:.1f}x")
 
 

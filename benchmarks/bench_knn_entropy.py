@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import time
@@ -52,7 +51,6 @@ def main(argv=None) -> None:
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--chunks", type=int, nargs="+", default=[1024, 256, 64])
     args = p.parse_args(argv)
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss > 0
     base = run(0, args.batch, args.reference, args.dim, args.k, args.reps)
     print(f"{args.batch} queries x {args.reference} reference states, {args.dim}-D, k={args.k}")
     print(f"{'method':>34} {'ms per batch':>13} {'time vs plain':>14} {'peak added MiB':>15}")

@@ -91,7 +91,7 @@ def main(argv=None) -> None:
     parts = dict(TIMES)
     parts["rest of round()"] = whole - sum(v for k, v in parts.items() if k != "candidate sampling")
     print(f"{args.rounds} rounds of M={args.candidates} candidates, {n} transitions in the buffer, "
-          f"{collector.graph.__len__()} graph nodes at the end, {collector.counts()['auto']} auto labels")
+          f"{len(collector.graph)} graph nodes at the end, {collector.counts()['auto']} auto labels")
     print(f"{'part':>22} {'ms per round':>13} {'share':>7}")
     for part, t in sorted(parts.items(), key=lambda kv: -kv[1]):
         print(f"{part:>22} {t / args.rounds * 1e3:>13.2f} {t / total:>6.0%}")

@@ -39,7 +39,7 @@ def main(argv=None) -> None:
         for i in range(0, n, args.chunk):
             r = ensemble.member_rewards_from_features(
                 ensemble.features(data["observation"][i:i + args.chunk], data["action"][i:i + args.chunk]))
-            r.mean(0), r.std(0)
+            r.mean(0), r.std(0)  # what the transform writes; discarded here
     t_plain = time.perf_counter() - start
 
     eager = PreferenceReward(ensemble, mode="eager", chunk_size=args.chunk)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from pref_torchrl.metrics import bootstrap_ci, iqm, mean_ci
+from pref_torchrl.metrics import bootstrap_ci, iqm, mean_ci, queries_to_threshold
 from pref_torchrl.viz import plot_learning_curves, save_figure
 
 RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
@@ -70,18 +70,21 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
     return runs, skipped
 
 
+def base_method(name: str) -> str:
+    """``"hybrid"`` for a sweep variant ``"hybrid[method.beta=2]"`` (and for ``"hybrid"``)."""
+    return name.split("[")[0]
+
+
 def select_runs(runs: list[dict], pool: str | None, teacher: str | None, methods: list[str] | None) -> list[dict]:
     """Runs of ``pool`` and ``teacher`` whose method (or ``method[variant]``) is in ``methods``."""
     return [r for r in runs if (pool is None or r.get("pool_label") == pool)
             and (teacher is None or r.get("teacher") == teacher)
-            and (methods is None or r["method"] in methods or r["method"].split("[")[0] in methods)]
+            and (methods is None or r["method"] in methods or base_method(r["method"]) in methods)]
 
 
 def queries_to(curve: list[dict], threshold: float) -> float:
-    for row in curve:
-        if row["rho"] > threshold:
-            return row["queries"]
-    return math.inf
+    """Queries at the first evaluation with rho above ``threshold`` (inf if never)."""
+    return queries_to_threshold([row["queries"] for row in curve], [row["rho"] for row in curve], threshold)
 
 
 def summarize(runs: list[dict], threshold: float, reference: str, order: list[str] | None = None) -> list[dict]:
@@ -93,22 +96,23 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
     step = min(r["curve"][0]["queries"] for r in runs)
     censor = budget + step
 
+    crossing = {id(r): queries_to(r["curve"], threshold) for r in runs}  # inf: never reached
+
     def q_of(r):
-        q = queries_to(r["curve"], threshold)
-        return censor if math.isinf(q) else q
+        return censor if math.isinf(crossing[id(r)]) else crossing[id(r)]
 
     if reference not in by_method:  # a sweep's variants: "hybrid[budget=40]" stands for "hybrid"
-        same = [m for m in by_method if m.split("[")[0] == reference]
+        same = [m for m in by_method if base_method(m) == reference]
         reference = same[0] if len(same) == 1 else reference
     ref = by_method.get(reference, {})
+    order = order or []
     rows = []
-    names = sorted(by_method, key=lambda m: ((order or sorted(by_method)).index(m.split("[")[0])
-                                             if m.split("[")[0] in (order or []) else len(order or []), m))
-    for method in names:
+    for method in sorted(by_method, key=lambda m: (order.index(base_method(m)) if base_method(m) in order
+                                                    else len(order), m)):
         seeds = by_method[method]
         final = np.array([s["final_rho"] for s in seeds.values()])
         qs = np.array([q_of(s) for s in seeds.values()])
-        reached = int(sum(math.isfinite(queries_to(s["curve"], threshold)) for s in seeds.values()))
+        reached = int(sum(math.isfinite(crossing[id(s)]) for s in seeds.values()))
         lo, hi = mean_ci(final)
         ilo, ihi = bootstrap_ci(final, "iqm")
         prec = [s["auto_precision"] for s in seeds.values()
@@ -131,10 +135,10 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         if method != reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])
             b = np.array([seeds[s]["final_rho"] for s in common])
-            row[f"p_final_rho_vs_{reference.split('[')[0]}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
+            row[f"p_final_rho_vs_{base_method(reference)}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
             qa = np.array([q_of(ref[s]) for s in common])
             qb = np.array([q_of(seeds[s]) for s in common])
-            row[f"p_queries_vs_{reference.split('[')[0]}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
+            row[f"p_queries_vs_{base_method(reference)}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
         rows.append(row)
     return rows
 

@@ -42,9 +42,7 @@ def load_model_run(path: Path):
     state = torch.load(path, weights_only=False)
     graph = PreferenceGraph()
     graph.load_state_dict(state["graph"])
-    data = graph.store.data
-    ensemble = RewardEnsemble(data.get("observation").shape[-1], data.get("action").shape[-1],
-                              num_members=state["num_members"], num_actions=data.get("action").shape[-1])
+    ensemble = RewardEnsemble(**state["ensemble_args"])
     ensemble.load_state_dict(state["ensemble"])
     return ensemble, graph
 

@@ -51,7 +51,9 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     if p.name not in ("cartpole", "metaworld"):
         raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']")
     env = "cartpole" if p.name == "cartpole" else normalize_task_name(p.task)
-    cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
+    # every setting that changes the pool names its cache directory
+    random_part = f"-r{p.random_episodes}" if p.name == "metaworld" else ""
+    cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
                                  f"-b{p.max_per_bin}")
     if (cache / "pool.json").exists():
         return load_pool(cache, env=env), str(cache)
@@ -81,9 +83,9 @@ def main(cfg: DictConfig) -> float:
     settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
     if cfg.skip_done and Path("summary.json").exists():
         done = json.loads(Path("summary.json").read_text())
-        if result_settings(done.get("config") or {}) != settings:
-            old, new = result_settings(done.get("config") or {}), settings
-            differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        old = result_settings(done.get("config") or {})
+        if old != settings:
+            differ = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
             raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
                              "use another hydra.sweep.dir, or skip_done=false to overwrite it")
         log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
@@ -93,8 +95,9 @@ def main(cfg: DictConfig) -> float:
     obs_dim = pool.get("observation").shape[-1]
     act = pool.get("action")
     discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
-    ensemble = RewardEnsemble(obs_dim, act.shape[-1], num_members=cfg.method.num_members,
-                              num_actions=act.shape[-1] if discrete else None, seed=cfg.seed)
+    ensemble_args = {"observation_dim": obs_dim, "action_dim": act.shape[-1], "num_members": cfg.method.num_members,
+                     "num_actions": act.shape[-1] if discrete else None}
+    ensemble = RewardEnsemble(**ensemble_args, seed=cfg.seed)
     trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **OmegaConf.to_container(cfg.reward_model))
     m = cfg.method
     method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
@@ -108,8 +111,8 @@ def main(cfg: DictConfig) -> float:
                                eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
                                collector=collector)
     if cfg.save_model:  # for the report's decision-boundary and graph figures
-        torch.save({"ensemble": ensemble.state_dict(), "graph": collector.graph.state_dict(),
-                    "num_members": cfg.method.num_members, "pool": source}, "model.pt")
+        torch.save({"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
+                    "graph": collector.graph.state_dict(), "pool": source}, "model.pt")
     rows = [l.as_dict() for l in logs]
     with open("curve.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -154,9 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     base = args.out / args.scale
     extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
     failed = []
-    for name in names:
-        if args.skip_runs:
-            break
+    for name in [] if args.skip_runs else names:
         start = time.time()
         exp = experiments[name]
         codes = run_experiment(exp.runs_dir(base, name), exp, args.jobs, extra, args.dry_run)

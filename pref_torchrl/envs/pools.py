@@ -28,6 +28,12 @@ def true_returns(segments: TensorDictBase, reward_key: NestedKey = ("next", "rew
     return r.sum(-1)
 
 
+def _return_bins(returns: torch.Tensor, num_bins: int) -> torch.Tensor:
+    """The equal-width bin (0 .. num_bins - 1) of each return over the returns' range."""
+    lo, hi = returns.min(), returns.max()
+    return ((returns - lo) / (hi - lo).clamp_min(1e-12) * num_bins).long().clamp_max(num_bins - 1)
+
+
 def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
                      seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     """Splits indices into (train, eval) with eval spread evenly over the return range.
@@ -49,8 +55,7 @@ def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
     if num_bins < 1:
         raise ValueError(f"num_bins must be >= 1, got {num_bins}")
     gen = torch.Generator().manual_seed(seed)
-    lo, hi = returns.min(), returns.max()
-    bins = ((returns - lo) / (hi - lo).clamp_min(1e-12) * num_bins).long().clamp_max(num_bins - 1)
+    bins = _return_bins(returns, num_bins)
     per_bin = eval_size // num_bins
     chosen: list[torch.Tensor] = []
     for b in range(num_bins):
@@ -91,9 +96,7 @@ def balance_pool(pool: TensorDictBase, num_bins: int = 10, max_per_bin: int | No
         return pool
     if max_per_bin < 1 or num_bins < 1:
         raise ValueError(f"max_per_bin and num_bins must be >= 1, got {max_per_bin} and {num_bins}")
-    returns = true_returns(pool)
-    lo, hi = returns.min(), returns.max()
-    bins = ((returns - lo) / (hi - lo).clamp_min(1e-12) * num_bins).long().clamp_max(num_bins - 1)
+    bins = _return_bins(true_returns(pool), num_bins)
     gen = torch.Generator().manual_seed(seed)
     keep = []
     for b in range(num_bins):

@@ -197,11 +197,12 @@ def bootstrap_ci(values, statistic: str = "iqm", level: float = 0.95, num_resamp
     point = iqm(x) if statistic == "iqm" else float(x.mean())
     if x.size < 2 or np.all(x == x[0]):
         return point, point
+
     def fn(a, axis):
         return stats.trim_mean(a, 0.25, axis=axis) if statistic == "iqm" else np.mean(a, axis=axis)
 
     res = stats.bootstrap((x,), fn, confidence_level=level, n_resamples=num_resamples, method="percentile",
-                    random_state=np.random.default_rng(seed))
+                          random_state=np.random.default_rng(seed))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 

@@ -46,7 +46,7 @@ def _by_method(runs: Sequence[dict], order: Sequence[str] | None) -> dict[str, l
     if order is None:
         return {m: groups[m] for m in sorted(groups)}
     # "hybrid" in ``order`` also takes the variants of a sweep, "hybrid[method.beta=2]"
-    names = [g for m in order for g in sorted(groups) if g == m or g.split("[")[0] == m]
+    names = [g for m in order for g in sorted(groups) if g.split("[")[0] == m]
     return {m: groups[m] for m in dict.fromkeys(names)}
 
 

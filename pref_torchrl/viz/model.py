@@ -100,14 +100,15 @@ def plot_preference_graph(graph, true_return: dict[int, float] | None = None, ma
     rng = np.random.default_rng(0)
     pos = {n: (xs[n], rng.uniform()) for n in keep}
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
-    direct = {(w, l) for w, l, _, _ in graph.direct_edges()}
+    direct_edges = graph.direct_edges()
+    direct = {(w, l) for w, l, _, _ in direct_edges}
     trans = [(w, l) for w, l in graph.closure_edges() if (w, l) not in direct and w in keep_set and l in keep_set]
     colours = {"transitive": "#55a868", EdgeSource.AUTO: "#dd8452", EdgeSource.HUMAN: "#4c72b0"}
-    nx.draw_networkx_edges(g.__class__(trans), pos, ax=ax, edge_color=colours["transitive"], alpha=0.15,
+    nx.draw_networkx_edges(nx.DiGraph(trans), pos, ax=ax, edge_color=colours["transitive"], alpha=0.15,
                            arrows=False, width=0.5)
     for source in (EdgeSource.AUTO, EdgeSource.HUMAN):
-        edges = [(w, l) for w, l, s, _ in graph.direct_edges() if s == source and w in keep_set and l in keep_set]
-        nx.draw_networkx_edges(g.__class__(edges), pos, ax=ax, edge_color=colours[source], width=0.9,
+        edges = [(w, l) for w, l, s, _ in direct_edges if s == source and w in keep_set and l in keep_set]
+        nx.draw_networkx_edges(nx.DiGraph(edges), pos, ax=ax, edge_color=colours[source], width=0.9,
                                arrowsize=5, alpha=0.8)
     nx.draw_networkx_nodes(g.subgraph(keep), pos, ax=ax, node_size=8, node_color="black")
     from matplotlib.lines import Line2D

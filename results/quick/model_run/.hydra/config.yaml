@@ -23,7 +23,7 @@ pool:
   cache_dir: ${oc.env:HOME}/.cache/pref_torchrl/pools
 seed: 0
 save_model: true
-skip_done: true
+skip_done: false
 budget: 100
 update_every: 10
 num_candidates: 50

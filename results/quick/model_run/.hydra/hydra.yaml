@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/main/results/quick/model_run
+    dir: results/quick/model_run
   sweep:
     dir: multirun/reward_benchmark/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${pool.label}/${teacher.preset}/${method.name}/${hydra.job.override_dirname}/seed${seed}
@@ -110,13 +110,14 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/main/results/quick/model_run
+    - hydra.run.dir=results/quick/model_run
     - hydra.mode=RUN
     task:
     - pool=cartpole
     - method=hybrid
     - seed=0
     - save_model=true
+    - skip_done=false
   job:
     name: reward_benchmark
     chdir: true

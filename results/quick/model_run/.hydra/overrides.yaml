@@ -2,3 +2,4 @@
 - method=hybrid
 - seed=0
 - save_model=true
+- skip_done=false
