@@ -4,6 +4,7 @@ defaults:
   - method: hybrid
   - teacher: oracle
   - agent: sac
+  - graph: hard        # how answers become labels: hard | soft | depth2 | ratings | reask (conf/graph/)
   - _self_
   - preset: null        # an anchor's settings by name, over this file: conf/preset/ (e.g. preset=pebble_button_press_10k)
 
@@ -50,5 +51,8 @@ eval:
   heldout_segments: 200
 
 hydra:
+  callbacks:
+    job_status:   # job_status.json per job, <sweep dir>/jobs.jsonl per sweep: failed jobs are listed
+      _target_: pref_torchrl.hydra_callbacks.JobStatusCallback
   job:
     chdir: true

@@ -3,6 +3,7 @@ defaults:
   - method: hybrid
   - teacher: oracle
   - pool: cartpole
+  - graph: hard        # how answers become labels: hard | soft | depth2 | ratings | reask (conf/graph/)
   - _self_
 
 seed: 0
@@ -22,6 +23,9 @@ reward_model:
   target_accuracy: 0.97
 
 hydra:
+  callbacks:
+    job_status:   # job_status.json per job, <sweep dir>/jobs.jsonl per sweep: failed jobs are listed
+      _target_: pref_torchrl.hydra_callbacks.JobStatusCallback
   job:
     chdir: true
     config:

@@ -64,8 +64,14 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             if variant != summary.get("method") and "=" in variant:
                 summary["method"] = f"{summary['method']}[{variant}]"
             runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
+        failed = set()
+        for status_path in sorted(d.rglob("job_status.json")):  # written by the Hydra JobStatusCallback
+            status = json.loads(status_path.read_text())
+            if status.get("status") == "FAILED" and not (status_path.parent / "summary.json").exists():
+                failed.add(status_path.parent)
+                skipped.append(f"{status_path.parent}: failed ({status.get('error', 'no error recorded')})")
         for curve_path in sorted(d.rglob("curve.csv")):  # started but never finished
-            if not (curve_path.parent / "summary.json").exists():
+            if not (curve_path.parent / "summary.json").exists() and curve_path.parent not in failed:
                 skipped.append(f"{curve_path.parent}: incomplete (curve.csv without summary.json)")
     return runs, skipped
 

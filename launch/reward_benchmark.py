@@ -32,8 +32,9 @@ from pref_torchrl.envs.pools import (
 )
 from pref_torchrl.metrics import queries_to_threshold
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
-from pref_torchrl.teachers import ScriptedTeacher
+from pref_torchrl.teachers import LoggedTeacher, ScriptedTeacher
 from pref_torchrl.trainers import make_method, run_reward_learning
+from pref_torchrl.trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
 
 log = logging.getLogger("reward_benchmark")
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -78,8 +79,10 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
 @hydra.main(version_base=None, config_path=CONF, config_name="reward_benchmark")
 def main(cfg: DictConfig) -> float:
     def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
-        return {k: v for k, v in c.items() if k not in ("skip_done", "save_model")}
+        # runs from before the graph group existed used what is now its default
+        return {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
 
+    checked = check_benchmark_config(cfg)  # every key, before the pool is made or loaded
     settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
     if cfg.skip_done and Path("summary.json").exists():
         done = json.loads(Path("summary.json").read_text())
@@ -103,9 +106,12 @@ def main(cfg: DictConfig) -> float:
     method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
                          queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
     teacher_cfg = OmegaConf.to_container(cfg.teacher)
-    teacher = ScriptedTeacher(teacher_cfg.pop("preset"), seed=cfg.seed, **teacher_cfg)
-    collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=cfg.min_labels_for_auto,
-                                    calibration=cfg.calibration)
+    # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
+    teacher = LoggedTeacher(ScriptedTeacher(teacher_cfg.pop("preset"), seed=cfg.seed, **teacher_cfg),
+                            "preferences.jsonl", resume=True)
+    collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
+                                    min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
+                                    reask_contradictions=checked["graph"]["reask_contradictions"])
     logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
                                num_candidates=cfg.num_candidates, update_every=cfg.update_every,
                                eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
@@ -126,7 +132,9 @@ def main(cfg: DictConfig) -> float:
                "final_rho": rho[-1], "queries": q[-1],
                "queries_to_0.9": queries_to_threshold(q, rho, 0.9),
                "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
-               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision")},
+               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
+                "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
+               "replayed": teacher.num_replayed,
                "config": settings}
     # summary.json marks the job done (skip_done): write it last, atomically
     Path("summary.json.tmp").write_text(json.dumps(summary, indent=2, default=float))

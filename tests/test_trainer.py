@@ -111,8 +111,9 @@ def test_trainer_bad_input():
     segs = make_segments(4)
     ens = RewardEnsemble(3, 2, num_members=2, num_cells=[8], seed=0)
     t = EnsembleTrainer(ens)
-    with pytest.raises(ValueError, match="label"):
-        t.train(_prefs([0], [1], [0.3]), segs)
+    for bad in (1.3, -0.2, float("nan")):  # a label is a probability (soft labels from ratings are fine)
+        with pytest.raises(ValueError, match=r"label must be in \[0, 1\]"):
+            t.train(_prefs([0], [1], [bad]), segs)
     with pytest.raises(ValueError, match="empty"):
         t.train(_prefs([], [], []), segs)
     with pytest.raises(KeyError, match="42"):

@@ -16,8 +16,8 @@ from tensordict import TensorDictBase
 from ..acquisition import (AdaptiveBeta, DefenderChallengerAcquisition, TemperatureScaling, UCBLCBFilter,
                            delta_stats, segment_features)
 from ..envs.pools import true_returns
-from ..graph import PreferenceGraph, segment_ids_of
-from ..metrics import augmentation_ratio, expected_calibration_error
+from ..graph import SOURCE_CODES, AddOutcome, PreferenceGraph, segment_ids_of
+from ..metrics import augmentation_ratio, expected_calibration_error, label_errors
 from ..reward import RewardEnsemble
 from ..teachers import Teacher
 
@@ -40,6 +40,8 @@ class CollectorCounters:
     auto_checked: int = 0  # pseudo-labels compared with the ground truth
     auto_correct: int = 0
     stale_defenders: int = 0
+    reasked: int = 0  # contradicted answers asked again (each costs a query)
+    reask_changed: int = 0  # ... where the second answer agreed with the closure
 
     @property
     def auto_precision(self) -> float:
@@ -60,7 +62,11 @@ class PreferenceCollector:
             the same few labels).
         calibration (str): ``"none"``, ``"temperature"`` or ``"adaptive_beta"`` (thesis
             3.5.3), fitted prequentially in :meth:`before_update`.
-        reward_key: the ground-truth reward of the segments (for auto-label precision only).
+        reward_key: the ground-truth reward of the segments (for auto-label precision and
+            :meth:`label_errors` only).
+        reask_contradictions (bool): ask the teacher again about a pair whose answer
+            contradicted the closure (thesis 3.5.2), while the round's query allowance
+            lasts; the second answer is added if it agrees with the graph.
 
     Examples:
         >>> import torch
@@ -89,6 +95,7 @@ class PreferenceCollector:
         min_labels_for_auto: int = 10,
         calibration: str = "none",
         reward_key=("next", "reward"),
+        reask_contradictions: bool = False,
     ) -> None:
         if min_labels_for_auto < 0:
             raise ValueError(f"min_labels_for_auto must be >= 0, got {min_labels_for_auto}")
@@ -104,6 +111,7 @@ class PreferenceCollector:
         self.min_labels_for_auto = int(min_labels_for_auto)
         self.calibration = calibration
         self.reward_key = reward_key
+        self.reask_contradictions = bool(reask_contradictions)
         self.counters = CollectorCounters()
         self.ensemble_updates = 0
         self._window: list[tuple[int, int, float]] = []  # human labels since the last update
@@ -126,8 +134,8 @@ class PreferenceCollector:
         contradictions_before = len(graph.contradictions)
         d_id = defender.select(graph) if defender is not None else None
         if d_id is not None:
-            # a pair the graph already orders (directly or by closure) would waste a query
-            fresh = [j for j, c in enumerate(ids.tolist()) if c != d_id and not (graph.prefers(d_id, c) or graph.prefers(c, d_id))]
+            # a pair the graph already orders (directly or by closure) or holds as "equal" would waste a query
+            fresh = [j for j, c in enumerate(ids.tolist()) if c != d_id and not graph.compared(d_id, c)]
             if len(fresh) >= 1:
                 candidates, ids = candidates[torch.tensor(fresh)], ids[torch.tensor(fresh)]
             else:  # the graph already ranks the defender against the whole draw: start a new chain
@@ -169,14 +177,30 @@ class PreferenceCollector:
         asked = skipped = 0
         if sel.queries.batch_size[0]:
             q = sel.queries[:max_queries]
+            spare = max_queries - q.batch_size[0]  # queries left for re-asking contradicted answers
             answer = self.teacher(graph.store.get(q["seg_0"]), graph.store.get(q["seg_1"]))
             for s0, s1, lab, skip in zip(q["seg_0"].tolist(), q["seg_1"].tolist(),
                                          answer["label"].tolist(), answer["skipped"].tolist()):
                 asked += 1
                 if skip:
                     skipped += 1
+                    if defender is not None and defender.defender in (s0, s1):
+                        # "both segments are poor": a champion the teacher will not rank would
+                        # be skipped against every look-alike challenger; start a new chain
+                        defender.set_defender(None)
                     continue
-                graph.add_preference(s0, s1, lab, source="human")
+                outcome = graph.add_preference(s0, s1, lab, source="human")
+                if outcome is AddOutcome.CONTRADICTION and self.reask_contradictions and spare > 0:
+                    spare -= 1
+                    asked += 1
+                    self.counters.reasked += 1
+                    again = self.teacher(graph.store.get([s0]), graph.store.get([s1]))
+                    if bool(again["skipped"][0]):
+                        skipped += 1
+                        continue
+                    lab = float(again["label"][0])
+                    outcome = graph.add_preference(s0, s1, lab, source="human")
+                    self.counters.reask_changed += int(outcome is not AddOutcome.CONTRADICTION)
                 if lab == 0.5:
                     self.counters.equal += 1
                 else:
@@ -199,13 +223,32 @@ class PreferenceCollector:
         """The training preference batch (closure included when the method uses it)."""
         return self.graph.training_edges(include_transitive=self.method.include_transitive)
 
+    def label_errors(self, preferences: TensorDictBase | None = None) -> dict:
+        """Wrong labels in the training set by source, judged by the segments' true reward.
+
+        See :func:`pref_torchrl.metrics.label_errors` (``spread``: wrong transitive labels
+        per wrong direct label). ``preferences`` defaults to :meth:`preferences`.
+        """
+        prefs = self.preferences() if preferences is None else preferences
+        if prefs.batch_size[0] == 0:
+            return label_errors([], [], [], [], [])
+        ids = torch.cat([prefs["seg_0"], prefs["seg_1"]]).unique()
+        returns = true_returns(self.graph.store.get(ids), self.reward_key)
+        r0 = returns[torch.searchsorted(ids, prefs["seg_0"])]
+        r1 = returns[torch.searchsorted(ids, prefs["seg_1"])]
+        codes = {src.value: code for src, code in SOURCE_CODES.items()}
+        return label_errors(prefs["label"], prefs["source"], prefs["weight"], r0, r1, codes)
+
     def counts(self) -> dict:
         """Label counts by source, queries, augmentation ratio, precision and calibration."""
         counts = self.graph.counts()
         if not self.method.include_transitive:
             counts["transitive"] = 0
+        elif self.graph.max_depth is not None:  # what is trained on, not the whole closure
+            counts["transitive"] = self.graph.num_inferred()
         r_aug, parts = augmentation_ratio(counts)
         return {**counts, "queries": self.counters.queries, "skipped": self.counters.skipped,
+                "reasked": self.counters.reasked,
                 "r_aug": r_aug, "r_aug_auto": parts["auto"], "r_aug_transitive": parts["transitive"],
                 "auto_precision": self.counters.auto_precision, "stale_defenders": self.counters.stale_defenders,
                 "beta": getattr(self.filter, "beta", float("nan")),
@@ -266,7 +309,7 @@ class PreferenceCollector:
         acq.load_state_dict(state["acquisition"])
         if defender is not None:
             defender.load_state_dict(state["defender"])
-        self.counters = CollectorCounters(**state["counters"])
+        self.counters = CollectorCounters(**state["counters"])  # older checkpoints lack the re-ask fields
         self.ensemble_updates = state["ensemble_updates"]
         self._window = [tuple(w) for w in state["window"]]
         self._calib = list(state["calib"])

@@ -113,7 +113,8 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
 
     Returns:
         ``torchrl.envs.TransformedEnv``: ``GymWrapper`` + ``InitTracker``, ``StepCounter``,
-        ``DoubleToFloat``, ``RewardSum``. Discrete CartPole actions are one-hot.
+        ``DoubleToFloat``, ``RewardSum``, ``FiniteCheck`` (a NaN or inf observation or reward
+        stops the run where it enters). Discrete CartPole actions are one-hot.
 
     Raises:
         ValueError: Bad config (checked before anything is built).
@@ -154,8 +155,10 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
         )
         base = GymWrapper(gym_env, device=device)
         base.set_info_dict_reader(success_info_reader())
+    from ..transforms.finite_check import FiniteCheck
+
     env = TransformedEnv(base)
-    for t in (InitTracker(), StepCounter(), DoubleToFloat(), RewardSum()):
+    for t in (InitTracker(), StepCounter(), DoubleToFloat(), RewardSum(), FiniteCheck()):
         env.append_transform(t)
     env.set_seed(seed)
     logger.debug("built env %s (seed=%s, device=%s)", params, seed, device)

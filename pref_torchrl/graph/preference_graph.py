@@ -10,6 +10,13 @@ Why hand-written: ``networkx.transitive_closure`` recomputes the closure from sc
 descendants as Python ints, so inserting ``u -> v`` ORs ``desc(v) | {v}`` into every
 ancestor of ``u`` and ``anc(u) | {u}`` into every descendant of ``v``:
 O((|anc(u)| + |desc(v)|) * V / 64) word operations, and V^2 / 8 bytes per direction.
+
+Noisy teachers: the closure spreads a wrong answer to every pair it orders. The graph offers
+the thesis's mitigations (section 3.5.2) at export time, where they change the training set
+but not which answers are accepted: contradiction detection (always on), soft transitivity
+(``transitive_weight`` < 1), a cap on closure depth (``max_depth``) and a probabilistic
+alternative to hard closure (``propagation="ratings"``: Bradley-Terry ratings fitted on the
+direct answers, including the contradicted ones, give each inferred pair a soft label).
 """
 from __future__ import annotations
 
@@ -24,7 +31,10 @@ from tensordict import TensorDict, TensorDictBase
 
 from .segment_store import SegmentStore, segment_ids_of
 
-__all__ = ["PreferenceGraph", "EdgeSource", "AddOutcome", "Contradiction", "SOURCE_CODES"]
+__all__ = ["PreferenceGraph", "EdgeSource", "AddOutcome", "Contradiction", "SOURCE_CODES", "PROPAGATIONS"]
+
+#: how inferred pairs are labelled: hard closure labels, or soft Bradley-Terry rating labels
+PROPAGATIONS = ("closure", "ratings")
 
 logger = logging.getLogger(__name__)
 
@@ -89,6 +99,16 @@ class PreferenceGraph:
     Args:
         transitive_weight (float): weight of transitive labels in :meth:`training_edges`
             (``1.0`` = hard transitivity; the thesis's soft transitivity uses ``0.8``).
+        max_depth (int | None): export only inferred pairs joined by a path of at most this
+            many direct edges (``2``: one intermediate segment); ``None`` exports the whole
+            closure. Contradiction detection always uses the whole closure, so the graph
+            stays acyclic either way.
+        propagation (str): ``"closure"`` labels an inferred pair 0/1 like an answer;
+            ``"ratings"`` labels it ``P(loser > winner)`` under Bradley-Terry ratings fitted
+            (MAP, Gaussian prior) on the direct and contradicted answers, so a pair
+            inferred through a weakly supported chain gets a label near 0.5.
+        rating_prior (float): precision of the ratings' Gaussian prior (larger: softer
+            labels).
 
     Examples:
         >>> from pref_torchrl.graph import PreferenceGraph
@@ -105,10 +125,25 @@ class PreferenceGraph:
         [0.0, 0.0, 0.0]
     """
 
-    def __init__(self, transitive_weight: float = 1.0) -> None:
+    def __init__(
+        self,
+        transitive_weight: float = 1.0,
+        max_depth: int | None = None,
+        propagation: str = "closure",
+        rating_prior: float = 1.0,
+    ) -> None:
         if not 0.0 < transitive_weight <= 1.0:
             raise ValueError(f"transitive_weight must be in (0, 1], got {transitive_weight}")
+        if max_depth is not None and int(max_depth) < 1:
+            raise ValueError(f"max_depth must be >= 1 (1: direct labels only) or None, got {max_depth}")
+        if propagation not in PROPAGATIONS:
+            raise ValueError(f"propagation must be one of {list(PROPAGATIONS)}, got {propagation!r}")
+        if not rating_prior > 0:
+            raise ValueError(f"rating_prior must be > 0, got {rating_prior}")
         self.transitive_weight = float(transitive_weight)
+        self.max_depth = None if max_depth is None else int(max_depth)
+        self.propagation = propagation
+        self.rating_prior = float(rating_prior)
         self.store = SegmentStore()
         self._node_of: dict[int, int] = {}
         self._segment_of: list[int] = []
@@ -118,6 +153,7 @@ class PreferenceGraph:
         self._equal: dict[tuple[int, int], tuple[EdgeSource, float]] = {}
         self.contradictions: list[Contradiction] = []
         self.n_duplicates = 0
+        self.duplicates_by_source = {EdgeSource.HUMAN.value: 0, EdgeSource.AUTO.value: 0}
         self._n_closure = 0
 
     # ------------------------------------------------------------------ nodes
@@ -160,6 +196,14 @@ class PreferenceGraph:
             return False
         return bool((self._desc[a] >> b) & 1)
 
+    def compared(self, a: int, b: int) -> bool:
+        """True if the graph already has an answer for the pair: ordered (directly or by the
+        closure) or answered "equal". Asking about such a pair again would waste a query."""
+        if self.prefers(a, b) or self.prefers(b, a):
+            return True
+        u, v = self._node_of.get(int(a)), self._node_of.get(int(b))
+        return u is not None and v is not None and (min(u, v), max(u, v)) in self._equal
+
     def add_preference(
         self,
         seg_0: int,
@@ -186,6 +230,7 @@ class PreferenceGraph:
         key = (min(a, b), max(a, b))
         if key in self._equal:
             self.n_duplicates += 1
+            self.duplicates_by_source[src.value] += 1
             return AddOutcome.DUPLICATE
         self._equal[key] = (src, float(weight))
         return AddOutcome.EQUAL
@@ -206,6 +251,7 @@ class PreferenceGraph:
             return AddOutcome.CONTRADICTION
         if (u, v) in self._direct:
             self.n_duplicates += 1
+            self.duplicates_by_source[src.value] += 1
             return AddOutcome.DUPLICATE
         implied = bool((self._desc[u] >> v) & 1)
         self._direct[(u, v)] = (src, float(weight))
@@ -230,15 +276,80 @@ class PreferenceGraph:
         return [(ids[a], ids[b]) for a, losers in self._closure_pairs_by_node() for b in losers.tolist()]
 
     def _closure_pairs_by_node(self) -> Iterator[tuple[int, np.ndarray]]:
+        yield from self._unpack(self._desc)
+
+    def _unpack(self, masks: list[int]) -> Iterator[tuple[int, np.ndarray]]:
         n = len(self._segment_of)
         nbytes = max(1, (n + 7) // 8)
-        for a in range(n):
-            mask = self._desc[a]
+        for a, mask in enumerate(masks):
             if not mask:
                 yield a, np.empty(0, dtype=np.int64)
                 continue
             bits = np.unpackbits(np.frombuffer(mask.to_bytes(nbytes, "little"), dtype=np.uint8), bitorder="little")
             yield a, np.flatnonzero(bits[:n])
+
+    def _reach_within(self, depth: int) -> list[int]:
+        """Bitsets of the nodes each node beats through at most ``depth`` direct edges.
+
+        A breadth-first expansion over bitsets (the closure's bitsets cannot say how long
+        the shortest path is): O(depth * sum of frontier sizes * V / 64).
+        """
+        adj = [0] * len(self._segment_of)
+        for u, v in self._direct:
+            adj[u] |= 1 << v
+        reach, frontier = list(adj), list(adj)
+        for _ in range(depth - 1):
+            grown = False
+            for u, front in enumerate(frontier):
+                step = 0
+                for v in _bits(front):
+                    step |= adj[v]
+                step &= ~reach[u]
+                frontier[u] = step
+                if step:
+                    reach[u] |= step
+                    grown = True
+            if not grown:
+                break
+        return reach
+
+    def ratings(self) -> np.ndarray:
+        """Bradley-Terry ratings per node (insertion order), MAP under a Gaussian prior.
+
+        Fitted on the direct answers (human and auto, with their weights), the
+        contradicted answers (which the DAG rejected but which are evidence all the same)
+        and the "equal" answers (a 0.5 target). With the prior the ratings stay finite on a
+        DAG, where the unregularised maximum likelihood diverges.
+        """
+        from scipy.optimize import minimize
+
+        n = len(self._segment_of)
+        if n == 0:
+            return np.zeros(0)
+        win, lose, w, target = [], [], [], []
+        for (u, v), (_, wt) in self._direct.items():
+            win.append(u), lose.append(v), w.append(wt), target.append(1.0)
+        for c in self.contradictions:
+            win.append(self._node_of[c.winner]), lose.append(self._node_of[c.loser]), w.append(1.0), target.append(1.0)
+        for (a, b), (_, wt) in self._equal.items():
+            win.append(a), lose.append(b), w.append(wt), target.append(0.5)
+        if not win:
+            return np.zeros(n)
+        win_i, lose_i = np.asarray(win), np.asarray(lose)
+        w_a, t_a = np.asarray(w, dtype=np.float64), np.asarray(target)
+        prior = self.rating_prior
+
+        def nll(s: np.ndarray) -> tuple[float, np.ndarray]:
+            d = s[win_i] - s[lose_i]  # log-odds that the recorded winner wins
+            # BCE with target t on logit d: softplus(d) - t * d, written stably
+            loss = np.sum(w_a * (np.logaddexp(0.0, d) - t_a * d)) + 0.5 * prior * s @ s
+            g_d = w_a * (1.0 / (1.0 + np.exp(-d)) - t_a)
+            grad = prior * s
+            np.add.at(grad, win_i, g_d)
+            np.add.at(grad, lose_i, -g_d)
+            return float(loss), grad
+
+        return minimize(nll, np.zeros(n), jac=True, method="L-BFGS-B").x
 
     def direct_edges(self) -> list[tuple[int, int, EdgeSource, float]]:
         """``(winner, loser, source, weight)`` for every directly given (non-transitive) label."""
@@ -262,6 +373,15 @@ class PreferenceGraph:
             "duplicates": self.n_duplicates,
         }
 
+    def num_inferred(self) -> int:
+        """Inferred (transitive) pairs that :meth:`training_edges` exports: the closure's, or
+        with ``max_depth`` only those within that many direct edges."""
+        if self.max_depth is None:
+            return self._n_closure - len(self._direct)
+        if self.max_depth == 1:
+            return 0
+        return sum(m.bit_count() for m in self._reach_within(self.max_depth)) - len(self._direct)
+
     def num_edges(self) -> int:
         """Number of ordered pairs in the closure (direct + transitive)."""
         return self._n_closure
@@ -270,9 +390,11 @@ class PreferenceGraph:
         """The training label set as a preference batch ``[B]``.
 
         Keys: ``seg_0``, ``seg_1`` (segment ids), ``label`` (``0.`` = seg_0 preferred,
-        ``0.5`` = equal), ``source`` (int code, see ``SOURCE_CODES``) and ``weight``.
-        Ordered pairs are exported winner-first; the Bradley-Terry loss is symmetric in the
-        order.
+        ``0.5`` = equal; with ``propagation="ratings"`` an inferred pair's label is the
+        probability that seg_1 is preferred), ``source`` (int code, see ``SOURCE_CODES``)
+        and ``weight``. Ordered pairs are exported winner-first; the Bradley-Terry loss is
+        symmetric in the order. Inferred pairs are the closure's, or with ``max_depth`` those
+        within that many direct edges.
 
         Args:
             include_transitive: export the closure's inferred pairs too (``False`` gives the
@@ -285,24 +407,31 @@ class PreferenceGraph:
         weight: list[np.ndarray] = []
         label: list[np.ndarray] = []
         ids = np.asarray(self._segment_of, dtype=np.int64)
-        if include_transitive:
+        if include_transitive and self.max_depth != 1:
             direct_by_node: dict[int, list[tuple[int, EdgeSource, float]]] = {}
             for (u, v), (s, w) in self._direct.items():
                 direct_by_node.setdefault(u, []).append((v, s, w))
-            for a, losers in self._closure_pairs_by_node():
+            pairs = (self._closure_pairs_by_node() if self.max_depth is None
+                     else self._unpack(self._reach_within(self.max_depth)))
+            ratings = self.ratings() if self.propagation == "ratings" else None
+            for a, losers in pairs:
                 if not losers.size:
                     continue
                 src = np.full(losers.size, SOURCE_CODES[EdgeSource.TRANSITIVE], dtype=np.int64)
                 w = np.full(losers.size, self.transitive_weight, dtype=np.float32)
+                if ratings is None:
+                    lab = np.zeros(losers.size, dtype=np.float32)
+                else:  # P(seg_1 = loser preferred) under the ratings
+                    lab = (1.0 / (1.0 + np.exp(ratings[a] - ratings[losers]))).astype(np.float32)
                 # losers is sorted: locate this node's direct labels in it (O(direct edges))
                 for b, s, wt in direct_by_node.get(a, ()):
                     j = int(np.searchsorted(losers, b))
-                    src[j], w[j] = SOURCE_CODES[s], wt
+                    src[j], w[j], lab[j] = SOURCE_CODES[s], wt, 0.0
                 seg_0.append(np.full(losers.size, ids[a]))
                 seg_1.append(ids[losers])
                 source.append(src)
                 weight.append(w)
-                label.append(np.zeros(losers.size, dtype=np.float32))
+                label.append(lab)
         else:
             for (u, v), (s, w) in self._direct.items():
                 seg_0.append(ids[[u]])
@@ -363,20 +492,28 @@ class PreferenceGraph:
         return order[:k]
 
     # ------------------------------------------------------------------ checkpoint
+    def settings(self) -> dict:
+        """The constructor arguments (how inferred pairs are exported)."""
+        return {"transitive_weight": self.transitive_weight, "max_depth": self.max_depth,
+                "propagation": self.propagation, "rating_prior": self.rating_prior}
+
     def state_dict(self) -> dict:
         return {
-            "transitive_weight": self.transitive_weight,
+            **self.settings(),
             "segment_of": list(self._segment_of),
             "direct": [(u, v, s.value, w) for (u, v), (s, w) in self._direct.items()],
             "equal": [(a, b, s.value, w) for (a, b), (s, w) in self._equal.items()],
             "contradictions": [(c.winner, c.loser, c.source.value) for c in self.contradictions],
             "n_duplicates": self.n_duplicates,
+            "duplicates_by_source": dict(self.duplicates_by_source),
             "store": self.store.state_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
         """Rebuilds the graph (and its closure) from :meth:`state_dict`."""
-        self.__init__(transitive_weight=state["transitive_weight"])
+        # graphs saved before the export settings existed hold only transitive_weight
+        self.__init__(transitive_weight=state["transitive_weight"], max_depth=state.get("max_depth"),
+                      propagation=state.get("propagation", "closure"), rating_prior=state.get("rating_prior", 1.0))
         self.store.load_state_dict(state["store"])
         for sid in state["segment_of"]:
             self.add_node(sid)
@@ -386,3 +523,4 @@ class PreferenceGraph:
             self.add_equal(self._segment_of[a], self._segment_of[b], source=s, weight=w)
         self.contradictions = [Contradiction(w, l, EdgeSource(s)) for w, l, s in state["contradictions"]]
         self.n_duplicates = state["n_duplicates"]
+        self.duplicates_by_source = dict(state.get("duplicates_by_source", self.duplicates_by_source))

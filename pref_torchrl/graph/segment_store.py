@@ -40,15 +40,26 @@ def segment_ids_of(segments: TensorDictBase, key: str = SEGMENT_ID_KEY) -> torch
     return ids.long()
 
 
-def check_finite(segments: TensorDictBase, name: str = "segments") -> None:
-    """Raises ``ValueError`` naming the first floating entry that holds NaN or inf."""
-    for key, value in segments.items(include_nested=True, leaves_only=True):
+def check_finite(segments: TensorDictBase, name: str = "segments", keys=None, index_key=None) -> None:
+    """Raises ``ValueError`` naming the first floating entry that holds NaN or inf.
+
+    Args:
+        segments: any TensorDict (segments, a collected batch, a pool).
+        name: what the data is, for the message.
+        keys: the entries to check (default: every floating leaf).
+        index_key: an entry whose value at the first bad position is named in the message
+            (e.g. the env frame index of a collected batch).
+    """
+    items = (segments.items(include_nested=True, leaves_only=True) if keys is None
+             else ((k, segments.get(k)) for k in keys if k in segments.keys(include_nested=True)))
+    for key, value in items:
         if torch.is_floating_point(value) and not torch.isfinite(value).all():
             bad = (~torch.isfinite(value)).nonzero()[0].tolist()
-            raise ValueError(
-                f"{name}: entry {key!r} holds NaN or inf (first at index {bad}); "
-                "segments must be finite before they are stored or scored"
-            )
+            where = f"first at index {bad}"
+            if index_key is not None and index_key in segments.keys(include_nested=True):
+                where = f"first at {index_key}={segments.get(index_key)[tuple(bad[:segments.batch_dims])].item()}"
+            raise ValueError(f"{name}: entry {key!r} holds NaN or inf ({where}); the data must be finite "
+                             "before it is stored, scored or trained on")
 
 
 class SegmentStore:

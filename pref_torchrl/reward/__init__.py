@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from .ensemble import RewardEnsemble
 from .loss import bradley_terry_loss, check_preferences, preference_accuracy
-from .trainer import EnsembleTrainer, TrainResult
+from .trainer import EnsembleTrainer, RewardModelDiverged, TrainResult
 
-__all__ = ["RewardEnsemble", "EnsembleTrainer", "TrainResult", "bradley_terry_loss",
+__all__ = ["RewardEnsemble", "EnsembleTrainer", "TrainResult", "RewardModelDiverged", "bradley_terry_loss",
            "preference_accuracy", "check_preferences"]

@@ -6,26 +6,24 @@ from tensordict import TensorDictBase
 
 __all__ = ["bradley_terry_loss", "preference_accuracy", "check_preferences"]
 
-_LABELS = torch.tensor([0.0, 0.5, 1.0])
-
-
 def check_preferences(preferences: TensorDictBase) -> None:
     """Validates a preference batch ``[B]``: keys ``seg_0``, ``seg_1``, ``label`` (+ optional ``weight``).
 
     Raises:
         KeyError: a required key is missing.
-        ValueError: labels outside {0, 0.5, 1}, non-positive or non-finite weights, or a
-            segment compared with itself.
+        ValueError: labels outside [0, 1] (a label is the probability that seg_1 is
+            preferred: 0, 1, 0.5 for "equal", or a soft label from rating propagation),
+            non-positive or non-finite weights, or a segment compared with itself.
     """
     for key in ("seg_0", "seg_1", "label"):
         if key not in preferences.keys():
             raise KeyError(f"preference batch has no {key!r} entry (needs seg_0, seg_1, label[, weight])")
     label = preferences.get("label").float()
-    bad = ~torch.isin(label, _LABELS)
+    bad = ~((label >= 0) & (label <= 1))  # also catches NaN
     if bad.any():
         raise ValueError(
-            f"label must be 0 (seg_0 preferred), 0.5 (equal) or 1 (seg_1 preferred); "
-            f"got {label[bad][:5].tolist()}"
+            f"label must be in [0, 1]: 0 (seg_0 preferred), 0.5 (equal), 1 (seg_1 preferred) or a "
+            f"probability in between; got {label[bad][:5].tolist()}"
         )
     if (preferences.get("seg_0") == preferences.get("seg_1")).any():
         raise ValueError("a preference compares a segment with itself (seg_0 == seg_1)")

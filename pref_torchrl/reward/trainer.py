@@ -1,6 +1,7 @@
 """Trains a RewardEnsemble on a preference batch, PEBBLE style, with unique-segment batching."""
 from __future__ import annotations
 
+import copy
 import logging
 from dataclasses import dataclass
 
@@ -11,9 +12,18 @@ from ..graph.segment_store import segment_ids_of
 from .ensemble import RewardEnsemble
 from .loss import bradley_terry_loss, check_preferences, preference_accuracy
 
-__all__ = ["EnsembleTrainer", "TrainResult"]
+__all__ = ["EnsembleTrainer", "TrainResult", "RewardModelDiverged"]
 
 logger = logging.getLogger(__name__)
+
+
+class RewardModelDiverged(ValueError):
+    """The ensemble's loss or parameters became NaN or inf during an update.
+
+    :meth:`EnsembleTrainer.train` restores the ensemble and its optimizer to their state
+    before the update, then raises this: the preference graph and the last checkpoint stay
+    good, and the round can be retried with other settings.
+    """
 
 
 @dataclass
@@ -139,7 +149,9 @@ class EnsembleTrainer:
 
         Raises:
             ValueError: on an empty or malformed preference batch (see
-                :func:`~pref_torchrl.reward.loss.check_preferences`), or a diverging loss.
+                :func:`~pref_torchrl.reward.loss.check_preferences`).
+            RewardModelDiverged: the loss or the parameters became NaN or inf; the ensemble
+                and the optimizer are restored to their state before this call.
         """
         if preferences.batch_size[0] == 0:
             raise ValueError("cannot train the reward ensemble on an empty preference batch")
@@ -153,6 +165,9 @@ class EnsembleTrainer:
         label = preferences.get("label").float()
         weight = preferences.get("weight").float() if "weight" in preferences.keys() else torch.ones_like(label)
 
+        # the state to go back to if this update diverges (a few MB at most; cheap next to training)
+        before = ({k: v.clone() for k, v in self.ensemble.state_dict().items()},
+                  copy.deepcopy(self.optimizer.state_dict()), self.generator.get_state(), self.total_steps)
         n = label.shape[0]
         b = min(self.batch_size, n)
         steps = epochs = 0
@@ -170,9 +185,11 @@ class EnsembleTrainer:
                 r0, r1 = r[:, : idx.shape[1]], r[:, idx.shape[1] :]
                 loss = bradley_terry_loss(r0, r1, label[idx], weight[idx])
                 if not torch.isfinite(loss):
-                    raise ValueError(
-                        f"reward ensemble loss diverged (loss={loss.item()}) at step {self.total_steps}; "
-                        "lower the learning rate or check the segments"
+                    self._restore(before)
+                    raise RewardModelDiverged(
+                        f"reward ensemble loss diverged (loss={loss.item()}) at step {steps} of this update "
+                        f"({n} preferences); the ensemble was restored to its state before the update. "
+                        "Lower reward_model.lr or check the segments"
                     )
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -194,8 +211,20 @@ class EnsembleTrainer:
                 stopped_early = True
                 break
         self.ensemble.eval()
+        if not all(torch.isfinite(p).all() for p in self.ensemble.parameters()):
+            self._restore(before)
+            raise RewardModelDiverged(f"reward ensemble parameters became NaN or inf after {steps} steps; the "
+                                      "ensemble was restored to its state before the update. Lower reward_model.lr")
         logger.debug("ensemble trained: %d steps, %d epochs, acc %.3f", steps, epochs, accuracy)
         return TrainResult(steps=steps, epochs=epochs, loss=loss_value, accuracy=accuracy, stopped_early=stopped_early)
+
+    def _restore(self, before) -> None:
+        weights, optimizer, generator, total_steps = before
+        self.ensemble.load_state_dict(weights)
+        self.optimizer.load_state_dict(optimizer)
+        self.generator.set_state(generator)
+        self.total_steps = total_steps
+        self.ensemble.eval()
 
     def state_dict(self) -> dict:
         return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(),

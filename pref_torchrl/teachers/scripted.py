@@ -77,7 +77,8 @@ class ScriptedTeacher:
 
     ``eps_skip`` and ``eps_equal`` are scaled, as in B-Pref, by ``return_scale`` = mean
     episode return x segment length / episode length; set it with :meth:`set_return_scale`
-    (default 1).
+    (default 1). The equal margin uses ``|return_scale|``; the skip rule ("both returns at
+    most ``eps_skip * return_scale``") is B-Pref's and assumes positive returns.
 
     Args:
         config (TeacherConfig | str): the knobs, or the name of a preset in
@@ -157,7 +158,8 @@ class ScriptedTeacher:
         skipped = torch.zeros(batch, dtype=torch.bool)
         if cfg.eps_skip > 0:
             skipped = torch.maximum(ret_0, ret_1) <= cfg.eps_skip * self.return_scale
-        equal = (ret_0 - ret_1).abs() < cfg.eps_equal * self.return_scale if cfg.eps_equal > 0 else skipped & False
+        # a margin is a magnitude: |scale| keeps "equal" working on tasks with negative returns
+        equal = (ret_0 - ret_1).abs() < cfg.eps_equal * abs(self.return_scale) if cfg.eps_equal > 0 else skipped & False
         if cfg.gamma < 1.0:
             discount = cfg.gamma ** torch.arange(horizon - 1, -1, -1, dtype=rewards_0.dtype)
             ret_0, ret_1 = (rewards_0 * discount).sum(-1), (rewards_1 * discount).sum(-1)
@@ -175,6 +177,11 @@ class ScriptedTeacher:
         label = torch.where(equal, torch.full_like(label, 0.5), label)
         label = torch.where(skipped, torch.full_like(label, float("nan")), label)
         return TensorDict({"label": label, "skipped": skipped}, batch_size=[batch])
+
+    def replayed(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:
+        """Answers as if asked, for a query whose logged answer is being replayed: the random
+        stream advances exactly as it would have (see :class:`~pref_torchrl.teachers.LoggedTeacher`)."""
+        return self(seg_0, seg_1)
 
     def state_dict(self) -> dict:
         return {"generator": self.generator.get_state(), "return_scale": self.return_scale}

@@ -9,7 +9,17 @@ from ..collectors import CALIBRATIONS
 from ..teachers import TEACHER_PRESETS, TeacherConfig
 from .methods import METHODS
 
-__all__ = ["TrainConfig", "parse_config", "DEFAULTS"]
+__all__ = ["TrainConfig", "parse_config", "DEFAULTS", "GRAPH_DEFAULTS", "check_method", "check_teacher",
+           "check_graph", "check_reward_model", "check_benchmark_config", "make_graph"]
+
+#: how the preference graph turns answers into training labels (thesis 3.5.2 mitigations)
+GRAPH_DEFAULTS: dict[str, Any] = {
+    "transitive_weight": 1.0,  # soft transitivity: lambda < 1 (the thesis's example: 0.8)
+    "max_depth": None,  # cap on closure depth in direct edges (null: whole closure)
+    "propagation": "closure",  # closure | ratings (Bradley-Terry ratings give soft labels)
+    "rating_prior": 1.0,  # precision of the ratings' Gaussian prior
+    "reask_contradictions": False,  # ask a contradicted answer again (costs a query)
+}
 
 DEFAULTS: dict[str, Any] = {
     "seed": 0,
@@ -37,9 +47,10 @@ DEFAULTS: dict[str, Any] = {
                  "num_candidates": 50, "min_labels_for_auto": 10, "calibration": "none"},
     "entropy": {"k": 5, "reference_size": 10_000},
     "eval": {"every": 2_000, "heldout_segments": 200},
+    "graph": dict(GRAPH_DEFAULTS),
 }
 
-_GROUPS = ("env", "method", "teacher", "agent", "reward_model", "feedback", "entropy", "eval")
+_GROUPS = ("env", "method", "teacher", "agent", "reward_model", "feedback", "entropy", "eval", "graph")
 
 
 @dataclass
@@ -66,6 +77,7 @@ class TrainConfig:
     feedback: dict = field(default_factory=dict)
     entropy: dict = field(default_factory=dict)
     eval: dict = field(default_factory=dict)
+    graph: dict = field(default_factory=dict)
 
     @property
     def episode_length(self) -> int:
@@ -105,6 +117,144 @@ def _require(cond: bool, key: str, value: Any, allowed: str) -> None:
         raise ValueError(f"{key}={value!r} is not allowed: {allowed}")
 
 
+def _number(group: dict, key: str, where: str, kind: type = float) -> float | int:
+    """``group[key]`` as a number, or an error naming ``where.key`` (a string or a list is not one)."""
+    value = group.get(key)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is int:
+        ok = ok and float(value) == int(value)
+    _require(ok, f"{where}{key}", value, "must be an integer" if kind is int else "must be a number")
+    return kind(value)
+
+
+def _int_at_least(group: dict, key: str, where: str, low: int, why: str = "") -> None:
+    value = _number(group, key, where, int)
+    _require(value >= low, f"{where}{key}", group[key], f"must be >= {low}{why}")
+
+
+def check_method(m: dict, where: str = "method.") -> None:
+    """Checks a method group: name, K, beta, epsilon, resets, the threshold margin, PEBBLE batches."""
+    _require(m.get("name") in METHODS, f"{where}name", m.get("name"), f"one of {list(METHODS)}")
+    _int_at_least(m, "num_members", where, 2, " (K, the ensemble size)")
+    _require(_number(m, "beta", where) > 0, f"{where}beta", m["beta"], "must be > 0")
+    _require(0.0 <= _number(m, "epsilon", where) <= 1.0, f"{where}epsilon", m["epsilon"], "must be in [0, 1]")
+    _int_at_least(m, "reset_every", where, 0, " (0 disables the defender reset)")
+    _require(_number(m, "gamma", where) >= 0, f"{where}gamma", m["gamma"], "must be >= 0 (the threshold margin)")
+    _int_at_least(m, "queries_per_round", where, 1)
+    _int_at_least(m, "oversample", where, 1)
+
+
+def check_teacher(t: dict, where: str = "teacher.") -> dict:
+    """Checks a teacher group (a preset name plus overrides of its knobs); returns it with the preset first."""
+    t = dict(t)
+    preset = t.pop("preset", "oracle")
+    _require(preset in TEACHER_PRESETS, f"{where}preset", preset, f"one of {sorted(TEACHER_PRESETS)}")
+    allowed = {f.name for f in fields(TeacherConfig)}
+    bad = sorted(set(t) - allowed)
+    _require(not bad, where.rstrip("."), bad, f"teacher overrides must be among {sorted(allowed)}")
+    for key, value in t.items():
+        _number(t, key, where)
+    try:
+        TeacherConfig(**{**asdict(TEACHER_PRESETS[preset]), **t}).validate()
+    except ValueError as err:  # "teacher eps_mistake must be in [0, 1], got 1.5" -> name the key
+        raise ValueError(f"{where.rstrip('.')}: {err}") from None
+    return {"preset": preset, **t}
+
+
+def check_graph(g: dict, where: str = "graph.") -> None:
+    """Checks the graph group (:data:`GRAPH_DEFAULTS`)."""
+    from ..graph import PROPAGATIONS
+
+    _require(0 < _number(g, "transitive_weight", where) <= 1, f"{where}transitive_weight", g["transitive_weight"],
+             "must be in (0, 1] (the thesis's soft transitivity uses 0.8)")
+    if g.get("max_depth") is not None:
+        _int_at_least(g, "max_depth", where, 1, " (1: direct labels only), or null for the whole closure")
+    _require(g.get("propagation") in PROPAGATIONS, f"{where}propagation", g.get("propagation"),
+             f"one of {list(PROPAGATIONS)}")
+    _require(_number(g, "rating_prior", where) > 0, f"{where}rating_prior", g["rating_prior"], "must be > 0")
+    _require(isinstance(g.get("reask_contradictions"), bool), f"{where}reask_contradictions",
+             g.get("reask_contradictions"), "must be true or false")
+
+
+def check_reward_model(r: dict, where: str = "reward_model.") -> None:
+    """Checks the reward-model trainer group (lr, batch_size, max_steps, target_accuracy)."""
+    _require(_number(r, "lr", where) > 0, f"{where}lr", r["lr"], "must be > 0")
+    _int_at_least(r, "batch_size", where, 1)
+    _int_at_least(r, "max_steps", where, 1)
+    _require(r.get("target_accuracy") is None or 0 < _number(r, "target_accuracy", where) <= 1,
+             f"{where}target_accuracy", r.get("target_accuracy"), "must be in (0, 1] or null")
+
+
+def make_graph(g: dict):
+    """A :class:`~pref_torchrl.graph.PreferenceGraph` with the graph group's export settings."""
+    from ..graph import PreferenceGraph
+
+    return PreferenceGraph(transitive_weight=g["transitive_weight"], max_depth=g["max_depth"],
+                           propagation=g["propagation"], rating_prior=g["rating_prior"])
+
+
+_POOL_NAMES = ("cartpole", "metaworld", "navigation", "path")
+
+
+def check_benchmark_config(cfg: Any) -> dict:
+    """Checks the reward-benchmark config (``conf/reward_benchmark.yaml``) before any pool is made.
+
+    Returns the config as a plain dict. Raises ``ValueError`` naming the offending key.
+
+    Examples:
+        >>> from pref_torchrl.trainers.config import check_benchmark_config
+        >>> check_benchmark_config({"budget": 0})
+        Traceback (most recent call last):
+        ...
+        ValueError: budget=0 is not allowed: must be >= 1
+    """
+    c = _plain(cfg or {})
+    c.pop("hydra", None)
+    full = {"seed": 0, "budget": 100, "update_every": 10, "num_candidates": 50, "eval_size": 100, "eval_bins": 10,
+            "min_labels_for_auto": 10, "calibration": "none", "method": dict(DEFAULTS["method"]),
+            "teacher": {"preset": "oracle"}, "reward_model": {"lr": 3e-4, "batch_size": 512, "max_steps": 50,
+                                                               "target_accuracy": 0.97},
+            "graph": dict(GRAPH_DEFAULTS), "pool": {"name": "navigation", "segment_length": 10, "horizon": 200}}
+    for key, value in c.items():
+        if isinstance(value, dict) and isinstance(full.get(key), dict) and key != "teacher":
+            full[key] = {**full[key], **value}
+        else:
+            full[key] = value
+    _number(full, "seed", "", int)
+    _int_at_least(full, "budget", "", 1)
+    _int_at_least(full, "update_every", "", 1)
+    _int_at_least(full, "num_candidates", "", 2, " (M)")
+    _int_at_least(full, "eval_size", "", 10)
+    _int_at_least(full, "eval_bins", "", 1)
+    _int_at_least(full, "min_labels_for_auto", "", 0)
+    _require(full["calibration"] in CALIBRATIONS, "calibration", full["calibration"], f"one of {list(CALIBRATIONS)}")
+    check_method(full["method"])
+    full["teacher"] = check_teacher(full["teacher"])
+    check_reward_model(full["reward_model"])
+    check_graph(full["graph"])
+    p = full["pool"]
+    _require(p.get("name") in _POOL_NAMES, "pool.name", p.get("name"), f"one of {list(_POOL_NAMES)}")
+    if p["name"] == "path":
+        _require(bool(p.get("path")), "pool.path", p.get("path"), "pool.name=path needs a directory written by save_pool")
+        from pathlib import Path
+
+        _require(Path(str(p["path"])).is_dir(), "pool.path", p["path"], "no such directory")
+    else:
+        _int_at_least(p, "horizon", "pool.", 1)
+        _int_at_least(p, "segment_length", "pool.", 1)
+        _require(int(p["segment_length"]) <= int(p["horizon"]), "pool.segment_length", p["segment_length"],
+                 f"must be in [1, pool.horizon={p['horizon']}] (a segment lies within one episode)")
+        for key in ("episodes", "stride"):
+            if key in p:
+                _int_at_least(p, key, "pool.", 1)
+    if p["name"] == "metaworld":
+        from ..envs.metaworld import normalize_task_name
+
+        _require(bool(p.get("task")), "pool.task", p.get("task"), "a MetaWorld task name, e.g. door-open-v3")
+        normalize_task_name(p["task"])  # names the unknown task and where the allowed ones are listed
+    return full
+
+
 def parse_config(cfg: Any) -> TrainConfig:
     """Merges ``cfg`` over :data:`DEFAULTS` and checks every value, naming the offending key.
 
@@ -128,37 +278,28 @@ def parse_config(cfg: Any) -> TrainConfig:
             groups[g] = _merge(DEFAULTS[g], dict(given.get(g) or {}), f"{g}.")
     c = TrainConfig(**{k: top[k] for k in DEFAULTS if k not in _GROUPS}, **groups)
 
+    _number(vars(c), "seed", "", int)
     for key in ("total_frames", "buffer_size", "checkpoint_every_queries"):
-        _require(int(getattr(c, key)) >= 1, key, getattr(c, key), "must be >= 1")
+        _int_at_least(vars(c), key, "", 1)
     for key in ("random_steps", "warmup_steps"):
-        _require(int(getattr(c, key)) >= 0, key, getattr(c, key), "must be >= 0")
+        _int_at_least(vars(c), key, "", 0)
     _require(c.relabel in ("eager", "sample"), "relabel", c.relabel, "one of ['eager', 'sample']")
     _require(c.logger in ("", "csv", "tensorboard", "wandb", "mlflow"), "logger", c.logger,
              "one of ['', 'csv', 'tensorboard', 'wandb', 'mlflow']")
-    _require(c.device == "auto" or c.device == "cpu" or c.device.startswith("cuda"), "device", c.device,
+    _require(isinstance(c.device, str) and (c.device in ("auto", "cpu") or c.device.startswith("cuda")), "device", c.device,
              "'auto', 'cpu' or 'cuda[:N]'")
     from ..envs.make import parse_env_cfg
 
     c.env = parse_env_cfg(c.env)  # names the offending env key and the allowed values
-    m = c.method
-    _require(m["name"] in METHODS, "method.name", m["name"], f"one of {list(METHODS)}")
-    _require(int(m["num_members"]) >= 2, "method.num_members", m["num_members"], "K must be >= 2")
-    _require(float(m["beta"]) > 0, "method.beta", m["beta"], "must be > 0")
-    _require(0.0 <= float(m["epsilon"]) <= 1.0, "method.epsilon", m["epsilon"], "must be in [0, 1]")
-    _require(int(m["reset_every"]) >= 0, "method.reset_every", m["reset_every"], "must be >= 0 (0 disables)")
-    t = dict(c.teacher)
-    _require(t.get("preset", "oracle") in TEACHER_PRESETS, "teacher.preset", t.get("preset"),
-             f"one of {sorted(TEACHER_PRESETS)}")
-    c.teacher = {"preset": t.pop("preset", "oracle"), **t}
-    allowed_teacher = {f.name for f in fields(TeacherConfig)}
-    bad = set(t) - allowed_teacher
-    _require(not bad, "teacher", sorted(bad), f"teacher overrides must be among {sorted(allowed_teacher)}")
-    TeacherConfig(**{**asdict(TEACHER_PRESETS[c.teacher["preset"]]), **t}).validate()
+    check_method(c.method)
+    c.teacher = check_teacher(c.teacher)
+    check_graph(c.graph)
+    check_reward_model(c.reward_model)
     f = c.feedback
-    _require(int(f["budget"]) >= 1, "feedback.budget", f["budget"], "must be >= 1")
-    _require(int(f["query_every"]) >= 1, "feedback.query_every", f["query_every"], "must be >= 1")
-    _require(int(f["queries_per_session"]) >= 1, "feedback.queries_per_session", f["queries_per_session"], "must be >= 1")
-    _require(int(f["num_candidates"]) >= 2, "feedback.num_candidates", f["num_candidates"], "M must be >= 2")
+    for key in ("budget", "query_every", "queries_per_session"):
+        _int_at_least(f, key, "feedback.", 1)
+    _int_at_least(f, "num_candidates", "feedback.", 2, " (M)")
+    _int_at_least(f, "segment_length", "feedback.", 1)
     _require(f["calibration"] in CALIBRATIONS, "feedback.calibration", f["calibration"], f"one of {list(CALIBRATIONS)}")
     _require(1 <= int(f["segment_length"]) <= c.episode_length, "feedback.segment_length", f["segment_length"],
              f"must be in [1, episode length {c.episode_length}]")
@@ -167,11 +308,11 @@ def parse_config(cfg: Any) -> TrainConfig:
     # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole episodes
     _require(int(c.frames_per_batch) >= 1 and c.frames_per_batch % c.episode_length == 0, "frames_per_batch",
              c.frames_per_batch, f"must be a multiple of the episode length {c.episode_length} (or null for one episode)")
-    _require(int(c.entropy["k"]) >= 1, "entropy.k", c.entropy["k"], "must be >= 1")
-    _require(int(c.eval["every"]) >= 1, "eval.every", c.eval["every"], "must be >= 1")
-    _require(int(c.eval["heldout_segments"]) >= 10, "eval.heldout_segments", c.eval["heldout_segments"], "must be >= 10")
-    _require(c.reward_model["target_accuracy"] is None or 0 < float(c.reward_model["target_accuracy"]) <= 1,
-             "reward_model.target_accuracy", c.reward_model["target_accuracy"], "must be in (0, 1] or null")
+    _int_at_least(c.entropy, "k", "entropy.", 1)
+    _int_at_least(c.eval, "every", "eval.", 1)
+    _int_at_least(c.eval, "heldout_segments", "eval.", 10)
+    _int_at_least(c.entropy, "reference_size", "entropy.", 1)
+    _int_at_least(c.feedback, "min_labels_for_auto", "feedback.", 0)
     from .agent import AgentConfig
 
     c.agent["hidden"] = tuple(c.agent["hidden"])

@@ -31,13 +31,14 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector
 from ..envs import env_dims, make_env
 from ..envs.pools import true_returns
+from ..graph import check_finite
 from ..metrics import spearman_rho
 from ..reward import EnsembleTrainer, RewardEnsemble
-from ..teachers import ScriptedTeacher
+from ..teachers import LoggedTeacher, ScriptedTeacher
 from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
-from .config import TrainConfig, parse_config
+from .config import TrainConfig, make_graph, parse_config
 from .heldout import make_heldout_segments
 from .methods import make_method
 
@@ -86,6 +87,10 @@ def _sac_update(loss, optimizers, target, batch) -> dict[str, float]:
             "alpha": out["alpha"].item()}
 
 
+#: entries of every collected batch that must be finite (the frame index is named on failure)
+_CHECKED_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"))
+
+
 def train(cfg: Any) -> dict:
     """Runs one PbRL training job; returns its summary (also written to ``summary.json``)."""
     c: TrainConfig = parse_config(cfg)  # every setting checked before anything is built
@@ -113,9 +118,13 @@ def train(cfg: Any) -> dict:
                          queries_per_round=c.method["queries_per_round"], oversample=c.method["oversample"],
                          seed=c.seed)
     teacher_cfg = dict(c.teacher)
-    teacher = ScriptedTeacher(teacher_cfg.pop("preset"), seed=c.seed, **teacher_cfg)
-    prefs = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=c.feedback["min_labels_for_auto"],
-                                calibration=c.feedback["calibration"])
+    # every answer reaches preferences.jsonl before it is used; a resume replays the ones after the checkpoint
+    teacher = LoggedTeacher(ScriptedTeacher(teacher_cfg.pop("preset"), seed=c.seed, **teacher_cfg),
+                            run_dir / "preferences.jsonl", resume=c.resume)
+    prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
+                                min_labels_for_auto=c.feedback["min_labels_for_auto"],
+                                calibration=c.feedback["calibration"],
+                                reask_contradictions=c.graph["reask_contradictions"])
 
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
                                 batch_size=agent_cfg.batch_size)
@@ -173,6 +182,8 @@ def train(cfg: Any) -> dict:
         n = batch.numel()
         batch = batch.reshape(-1)
         batch.set(STEP_ID_KEY, torch.arange(state["frames"], state["frames"] + n, device=batch.device))
+        # a NaN that reaches the buffer poisons the entropy reward, the segments and the ensemble: stop here
+        check_finite(batch, f"env {c.env['name']} (collected batch)", keys=_CHECKED_KEYS, index_key=STEP_ID_KEY)
         pref_reward.add_placeholder(batch)
         rb.extend(batch)
         state["frames"] += n
@@ -288,6 +299,7 @@ def _finish(c, run_dir: Path, prefs, history, state, start_time) -> dict:
         "frames": state["frames"], "queries": prefs.counters.queries,
         "final_true_return": last.get("true_return", float("nan")), "final_rho": last.get("rho", float("nan")),
         "success": last.get("success", float("nan")), **{k: v for k, v in prefs.counts().items()},
+        "replayed": getattr(prefs.teacher, "num_replayed", 0),  # answers taken from preferences.jsonl
         "wall_time_s": round(time.perf_counter() - start_time, 1),
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))

@@ -47,6 +47,13 @@ class RoundLog:
     beta: float = float("nan")  # the UCB/LCB filter's beta after this update
     std_scale: float = 1.0  # the temperature applied to ensemble stds
     ece: float = float("nan")  # ECE of P(win) on labels the ensemble had not seen yet
+    reasked: int = 0  # contradicted answers asked again
+    # wrong labels in the training set, judged by the true reward (PreferenceCollector.label_errors)
+    wrong_human: int = 0
+    wrong_auto: int = 0
+    wrong_transitive: int = 0
+    wrong_transitive_mass: float = 0.0  # sum of weight x |label - truth|: soft labels count for less
+    spread: float = float("nan")  # wrong transitive labels per wrong direct label
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -109,6 +116,10 @@ def run_reward_learning(
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
     returns_true = true_returns(pool)
+    if hasattr(teacher, "set_return_scale"):
+        # B-Pref scales eps_skip / eps_equal by mean episode return x H / episode length, the
+        # expected return of a segment: on a fixed pool that is the pool's mean segment return
+        teacher.set_return_scale(float(returns_true.mean()), 1, 1)
     train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
     if num_candidates > train_idx.numel():
         raise ValueError(f"num_candidates={num_candidates} exceeds the {train_idx.numel()} training segments")
@@ -136,13 +147,17 @@ def run_reward_learning(
         with torch.no_grad():
             mu, _ = ensemble.segment_stats(eval_pool)
         c = collector.counts()
+        errors = collector.label_errors(edges)
         log = RoundLog(
             queries=c["queries"], rho=spearman_rho(mu, eval_true), pearson=pearson_r(mu, eval_true),
             human=c["human"], auto=c["auto"], transitive=c["transitive"], equal=c["equal"], skipped=c["skipped"],
             contradictions=c["contradictions"], r_aug=c["r_aug"], auto_precision=c["auto_precision"],
             n_auto_checked=collector.counters.auto_checked, train_accuracy=result.accuracy,
             train_steps=result.steps, stale_defenders=c["stale_defenders"], beta=c["beta"],
-            std_scale=c["std_scale"], ece=c["ece"],
+            std_scale=c["std_scale"], ece=c["ece"], reasked=c["reasked"],
+            wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
+            wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
+            spread=errors["spread"],
         )
         logs.append(log)
         logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",

@@ -12,6 +12,9 @@
 
 Both keep the env's ``("next", "reward")`` untouched (the ground truth).
 
+- :class:`FiniteCheck`: an env transform that raises, naming the frame and the entry, when
+  the env returns a NaN or inf observation or reward (``make_env`` appends it).
+
 Using the transforms in your own TorchRL SAC loop
 -------------------------------------------------
 
@@ -76,7 +79,8 @@ For PEBBLE's eager relabeling use ``PreferenceReward(ens, mode="eager")`` and ca
 """
 from __future__ import annotations
 
+from .finite_check import FiniteCheck
 from .preference_reward import PreferenceReward
 from .state_entropy import StateEntropyReward
 
-__all__ = ["PreferenceReward", "StateEntropyReward"]
+__all__ = ["PreferenceReward", "StateEntropyReward", "FiniteCheck"]

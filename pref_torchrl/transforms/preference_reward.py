@@ -272,11 +272,23 @@ class PreferenceReward(Transform):
         for start in range(0, n, self.chunk_size):
             stop = min(start + self.chunk_size, n)
             rewards = ens.member_rewards_from_features(ens.features(obs[start:stop], act[start:stop]))
+            if not torch.isfinite(rewards).all():  # never hand SAC a silent NaN reward
+                self._explain_nonfinite(obs[start:stop], act[start:stop], start)
             means.append(rewards.mean(0))
             stds.append(rewards.std(0))
         mean = torch.cat(means).to(device=device, dtype=torch.float32).reshape(*batch, 1)
         std = torch.cat(stds).to(device=device, dtype=torch.float32).reshape(*batch, 1)
         return mean, std
+
+    def _explain_nonfinite(self, obs: torch.Tensor, act: torch.Tensor, offset: int) -> None:
+        for key, value in zip(self.in_keys, (obs, act)):
+            if torch.is_floating_point(value) and not torch.isfinite(value).all():
+                row = int((~torch.isfinite(value)).reshape(value.shape[0], -1).any(-1).nonzero()[0]) + offset
+                raise ValueError(f"PreferenceReward: input {key!r} holds NaN or inf (row {row}); "
+                                 "the reward of a non-finite observation or action is undefined")
+        raise FloatingPointError(
+            "PreferenceReward: the reward ensemble returned NaN or inf for finite inputs: its parameters "
+            "have diverged (check reward_model.lr); refusing to write NaN rewards for SAC")
 
     def _label(self, tensordict: TensorDictBase, where: str = "tensordict") -> TensorDictBase:
         obs = _require(tensordict, self.in_keys[0], "PreferenceReward", where)

@@ -1,0 +1,222 @@
+"""The preference log: every teacher answer on disk before it is used, replayed after a crash.
+
+A checkpoint is written every few queries; answers given after it would be lost with the
+process (and a human would be asked again). :class:`LoggedTeacher` wraps any teacher and
+appends each answer to a JSONL file, flushed and fsynced, before returning it. After a
+restart it hands the logged answers back, in order, for the queries the resumed run asks
+again (a seeded run asks the same ones), instead of asking the teacher.
+
+One JSON object per line::
+
+    {"q": 12, "seg_0": 4031, "seg_1": 977, "label": 0.0, "skipped": false, "time": 1765611234.5}
+
+``q`` is the 1-based query number; ``label`` is ``P(seg_1 preferred)`` (0, 0.5 or 1; ``null``
+when skipped).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from ..graph.segment_store import segment_ids_of
+
+__all__ = ["PreferenceLog", "LoggedTeacher"]
+
+logger = logging.getLogger(__name__)
+
+
+class PreferenceLog:
+    """An append-only JSONL file of teacher answers (see the module docstring for the format).
+
+    Args:
+        path: the file (created on the first append).
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> from pref_torchrl.teachers import PreferenceLog
+        >>> log = PreferenceLog(pathlib.Path(tempfile.mkdtemp()) / "preferences.jsonl")
+        >>> log.append([{"q": 1, "seg_0": 3, "seg_1": 5, "label": 1.0, "skipped": False}])
+        >>> [(r["q"], r["label"]) for r in log.read()]
+        [(1, 1.0)]
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+
+    def read(self) -> list[dict]:
+        """All complete records; a last line cut short by a crash is dropped with a warning."""
+        if not self.path.exists():
+            return []
+        records = []
+        lines = self.path.read_text().splitlines()
+        for i, line in enumerate(lines):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                if i == len(lines) - 1:  # the write the crash interrupted
+                    logger.warning("%s: dropping a truncated last line", self.path)
+                    break
+                raise ValueError(f"{self.path}, line {i + 1}: not a JSON record: {line[:80]!r}") from None
+            missing = {"q", "seg_0", "seg_1", "label", "skipped"} - set(rec)
+            if missing:
+                raise ValueError(f"{self.path}, line {i + 1}: record lacks {sorted(missing)}")
+            records.append(rec)
+        return records
+
+    def append(self, records: list[dict]) -> None:
+        """Appends records and forces them to disk (flush + fsync) before returning."""
+        if not records:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a") as f:
+            for rec in records:
+                f.write(json.dumps(rec) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+    def set_aside(self, keep: int, reason: str) -> Path | None:
+        """Keeps the first ``keep`` records; moves the rest to a ``.stale-N.jsonl`` file beside it.
+
+        Nothing is deleted: the moved answers stay on disk. The log is rewritten atomically.
+        """
+        records = self.read()
+        if len(records) <= keep:
+            return None
+        n = 0
+        while (stale := self.path.with_name(f"{self.path.stem}.stale-{n}.jsonl")).exists():
+            n += 1
+        stale.write_text("".join(json.dumps(r) + "\n" for r in records[keep:]))
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in records[:keep]))
+        os.replace(tmp, self.path)
+        logger.warning("%s: %d answers moved to %s (%s)", self.path, len(records) - keep, stale, reason)
+        return stale
+
+
+class LoggedTeacher:
+    """Wraps a teacher: answers are logged before they are returned, and replayed after a restart.
+
+    On :meth:`load_state_dict` (a resume) the answers logged after the checkpoint's query
+    count become a replay queue. Each later query whose pair matches the head of the queue
+    gets the logged answer without asking the teacher; a teacher that defines
+    ``replayed(seg_0, seg_1)`` (scripted teachers do) is told, so its random stream stays
+    where an uninterrupted run would have it. A query that does not match (the resumed run
+    took another path) ends the replay: the unused answers are set aside in a stale file
+    and the teacher is asked.
+
+    Args:
+        teacher: the teacher to ask (any :class:`~pref_torchrl.teachers.Teacher`).
+        log (PreferenceLog | str | Path): where answers go.
+        resume (bool): replay the log from its start (a run that restarts without a
+            checkpoint); otherwise a non-empty log is set aside and a fresh one begun.
+
+    Examples:
+        >>> import tempfile, pathlib, torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.teachers import LoggedTeacher, ScriptedTeacher
+        >>> def segs(ids, r):  # one-step segments with ids and true rewards
+        ...     return TensorDict({"segment_id": torch.tensor(ids)[:, None],
+        ...                        ("next", "reward"): torch.tensor(r)[:, None, None]}, [len(ids), 1])
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "preferences.jsonl"
+        >>> teacher = LoggedTeacher(ScriptedTeacher("oracle"), path)
+        >>> teacher(segs([1, 2], [0.0, 5.0]), segs([3, 4], [1.0, 2.0]))["label"].tolist()
+        [1.0, 0.0]
+        >>> again = LoggedTeacher(ScriptedTeacher("oracle"), path, resume=True)   # after a crash
+        >>> again(segs([1], [0.0]), segs([3], [1.0]))["label"].tolist(), again.num_replayed
+        ([1.0], 1)
+    """
+
+    def __init__(self, teacher: Any, log: PreferenceLog | str | Path, *, resume: bool = False) -> None:
+        self.teacher = teacher
+        self.log = log if isinstance(log, PreferenceLog) else PreferenceLog(log)
+        self.answered = 0
+        self.num_replayed = 0
+        self.replay_mismatches = 0  # replayed answers a scripted teacher would now give differently
+        self._queue: list[dict] = []
+        if resume:
+            self._queue = self.log.read()
+        elif self.log.read():
+            self.log.set_aside(0, "a new run started in this directory")
+
+    def __getattr__(self, name: str) -> Any:  # set_return_scale, config, ... of the wrapped teacher
+        if name == "teacher":
+            raise AttributeError(name)
+        return getattr(self.teacher, name)
+
+    @property
+    def pending(self) -> int:
+        """Logged answers still waiting to be replayed."""
+        return len(self._queue)
+
+    def __call__(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:
+        ids_0 = segment_ids_of(seg_0).tolist()
+        ids_1 = segment_ids_of(seg_1).tolist()
+        n = len(ids_0)
+        k = 0
+        while k < n and k < len(self._queue):
+            rec = self._queue[k]
+            if (rec["q"], rec["seg_0"], rec["seg_1"]) != (self.answered + k + 1, ids_0[k], ids_1[k]):
+                break
+            k += 1
+        labels = torch.full((n,), float("nan"))
+        skipped = torch.zeros(n, dtype=torch.bool)
+        if k:
+            replay, self._queue = self._queue[:k], self._queue[k:]
+            for i, rec in enumerate(replay):
+                skipped[i] = bool(rec["skipped"])
+                labels[i] = float("nan") if rec["skipped"] else float(rec["label"])
+            if hasattr(self.teacher, "replayed"):
+                now = self.teacher.replayed(seg_0[:k], seg_1[:k])
+                same = torch.isclose(now["label"], labels[:k], equal_nan=True) & (now["skipped"] == skipped[:k])
+                self.replay_mismatches += int((~same).sum())
+            self.num_replayed += k
+        if k < n and self._queue:
+            # the resumed run asks something else: the rest of the log answers other questions
+            self.log.set_aside(self.answered + k, f"query {self.answered + k + 1} differs from the logged one")
+            self._queue = []
+        if k < n:
+            fresh = self.teacher(seg_0[k:], seg_1[k:])
+            labels[k:] = fresh["label"].float()
+            skipped[k:] = fresh["skipped"].bool()
+            now = time.time()
+            self.log.append([
+                {"q": self.answered + i + 1, "seg_0": ids_0[i], "seg_1": ids_1[i],
+                 "label": None if bool(skipped[i]) else float(labels[i]), "skipped": bool(skipped[i]),
+                 "time": round(now, 3)}
+                for i in range(k, n)
+            ])
+        self.answered += n
+        return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
+
+    def state_dict(self) -> dict:
+        inner = self.teacher.state_dict() if hasattr(self.teacher, "state_dict") else None
+        return {"teacher": inner, "answered": self.answered, "num_replayed": self.num_replayed}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restores a checkpoint; the answers logged after it become the replay queue."""
+        if "answered" not in state:  # a checkpoint of the bare teacher, from before the log existed
+            state = {"teacher": state, "answered": 0}
+        if state.get("teacher") is not None and hasattr(self.teacher, "load_state_dict"):
+            self.teacher.load_state_dict(state["teacher"])
+        self.answered = int(state["answered"])
+        self.num_replayed = int(state.get("num_replayed", 0))
+        records = self.log.read()
+        logged = [r["q"] for r in records[: self.answered]]
+        if logged != list(range(1, min(len(records), self.answered) + 1)):
+            raise ValueError(f"{self.log.path}: the records before query {self.answered} are not numbered 1.."
+                             f"{self.answered}; this log does not belong to the checkpoint")
+        if len(records) < self.answered:
+            logger.warning("%s holds %d answers but the checkpoint counts %d: the log was truncated or replaced",
+                           self.log.path, len(records), self.answered)
+        self._queue = records[self.answered:]
+        if self._queue:
+            logger.info("replaying %d answers logged after the checkpoint", len(self._queue))

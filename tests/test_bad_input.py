@@ -1,0 +1,98 @@
+"""Bad input gets a clear error naming the setting, before any expensive work.
+
+Every case here is listed, with its message, in the README's Reliability section.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException, MissingConfigException
+
+from pref_torchrl.trainers.config import check_benchmark_config, parse_config
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+@pytest.mark.parametrize("config_name,override,message", [
+    ("config", "method=rlhf", "Could not find 'method/rlhf'"),
+    ("config", "env=pong", "Could not find 'env/pong'"),
+    ("config", "teacher=expert", "Could not find 'teacher/expert'"),
+    ("config", "graph=fuzzy", "Could not find 'graph/fuzzy'"),
+    ("reward_benchmark", "pool=atari", "Could not find 'pool/atari'"),
+    ("reward_benchmark", "method=rlhf", "Could not find 'method/rlhf'"),
+])
+def test_unknown_group_option_lists_the_allowed_ones(config_name, override, message):
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        with pytest.raises(MissingConfigException) as err:
+            compose(config_name, overrides=[override])
+    text = str(err.value)
+    assert message in text and "Available options" in text
+    assert "hybrid" in text if override.startswith("method") else True
+
+
+def test_unknown_key_is_refused_by_hydra():
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        with pytest.raises(ConfigCompositionException, match="bugdet"):
+            compose("config", overrides=["feedback.bugdet=10"])
+
+
+@pytest.mark.parametrize("over,message", [
+    ({"method": {"num_members": 1}}, "method.num_members=1 is not allowed: must be >= 2 (K, the ensemble size)"),
+    ({"method": {"beta": -1}}, "method.beta=-1 is not allowed: must be > 0"),
+    ({"method": {"beta": "wide"}}, "method.beta='wide' is not allowed: must be a number"),
+    ({"method": {"epsilon": 1.5}}, "method.epsilon=1.5 is not allowed: must be in [0, 1]"),
+    ({"feedback": {"budget": 0}}, "feedback.budget=0 is not allowed: must be >= 1"),
+    ({"feedback": {"budget": 2.5}}, "feedback.budget=2.5 is not allowed: must be an integer"),
+    ({"feedback": {"segment_length": 0}}, "feedback.segment_length=0 is not allowed: must be >= 1"),
+    ({"feedback": {"segment_length": 250}}, "feedback.segment_length=250 is not allowed: must be in [1, episode length 200]"),
+    ({"teacher": {"preset": "mistake", "eps_mistake": 1.2}}, "teacher: teacher eps_mistake must be in [0, 1], got 1.2"),
+    ({"teacher": {"preset": "oracle", "eps_equal": -0.1}}, "teacher: teacher eps_equal must be in [0, 1], got -0.1"),
+    ({"teacher": {"preset": "oracle", "temperature": 2}}, "teacher=['temperature'] is not allowed"),
+    ({"graph": {"transitive_weight": 0.0}}, "graph.transitive_weight=0.0 is not allowed: must be in (0, 1]"),
+    ({"graph": {"max_depth": 0}}, "graph.max_depth=0 is not allowed: must be >= 1"),
+    ({"graph": {"propagation": "trueskill"}}, "graph.propagation='trueskill' is not allowed: one of ['closure', 'ratings']"),
+    ({"graph": {"reask_contradictions": "yes"}}, "graph.reask_contradictions='yes' is not allowed: must be true or false"),
+    ({"reward_model": {"lr": 0}}, "reward_model.lr=0 is not allowed: must be > 0"),
+    ({"reward_model": {"max_steps": 0}}, "reward_model.max_steps=0 is not allowed: must be >= 1"),
+    ({"entropy": {"k": 0}}, "entropy.k=0 is not allowed: must be >= 1"),
+    ({"seed": "zero"}, "seed='zero' is not allowed: must be an integer"),
+    ({"device": "tpu"}, "device='tpu' is not allowed: 'auto', 'cpu' or 'cuda[:N]'"),
+    ({"env": {"name": "metaworld", "task": "fly-v3"}}, "fly-v3"),
+    ({"env": {"name": "cartpole", "horizon": 0}}, "env cfg key 'horizon' must be an int >= 1, got 0"),
+])
+def test_training_config_errors_name_the_key(over, message):
+    with pytest.raises(ValueError) as err:
+        parse_config(over)
+    assert message in str(err.value)
+
+
+@pytest.mark.parametrize("over,message", [
+    ({"budget": 0}, "budget=0 is not allowed: must be >= 1"),
+    ({"num_candidates": 1}, "num_candidates=1 is not allowed: must be >= 2 (M)"),
+    ({"update_every": 0}, "update_every=0 is not allowed: must be >= 1"),
+    ({"method": {"name": "rlhf"}}, "method.name='rlhf' is not allowed: one of ['hybrid'"),
+    ({"method": {"num_members": 1}}, "method.num_members=1 is not allowed"),
+    ({"teacher": {"preset": "mistake", "eps_mistake": -0.5}}, "teacher eps_mistake must be in [0, 1], got -0.5"),
+    ({"graph": {"transitive_weight": 1.5}}, "graph.transitive_weight=1.5 is not allowed"),
+    ({"calibration": "platt"}, "calibration='platt' is not allowed: one of ['none', 'temperature', 'adaptive_beta']"),
+    ({"pool": {"name": "atari"}}, "pool.name='atari' is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']"),
+    ({"pool": {"name": "cartpole", "horizon": 200, "segment_length": 300}},
+     "pool.segment_length=300 is not allowed: must be in [1, pool.horizon=200]"),
+    ({"pool": {"name": "path", "path": "/no/such/pool"}}, "pool.path='/no/such/pool' is not allowed: no such directory"),
+    ({"pool": {"name": "metaworld", "task": "fly-v3", "horizon": 150, "segment_length": 50}}, "fly-v3"),
+])
+def test_benchmark_config_errors_name_the_key(over, message):
+    with pytest.raises(ValueError) as err:
+        check_benchmark_config(over)
+    assert message in str(err.value)
+
+
+def test_the_shipped_configs_pass_the_checks():
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        for graph in ("hard", "soft", "depth2", "ratings", "reask"):
+            assert parse_config(compose("config", overrides=[f"graph={graph}"])).graph["transitive_weight"] > 0
+            check_benchmark_config(compose("reward_benchmark", overrides=[f"graph={graph}"]))
+        for pool in ("cartpole", "door_open", "drawer_open", "button_press", "navigation"):
+            check_benchmark_config(compose("reward_benchmark", overrides=[f"pool={pool}"]))
