@@ -34,7 +34,8 @@ from pref_torchrl.metrics import bootstrap_ci, iqm, mean_ci, queries_to_threshol
 from pref_torchrl.viz import plot_learning_curves, save_figure
 
 RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
-              "equal", "skipped", "contradictions", "r_aug", "auto_precision")
+              "equal", "skipped", "contradictions", "r_aug", "auto_precision", "wrong_human", "wrong_transitive",
+              "wrong_transitive_mass", "spread")
 
 
 def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
@@ -133,6 +134,12 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
                "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
+        # noisy teachers: wrong labels by source and how far the closure spread them (runs that record them)
+        for key in ("skipped", "equal", "reasked", "wrong_human", "wrong_transitive", "wrong_transitive_mass",
+                    "spread"):
+            vals = [s[key] for s in seeds.values() if isinstance(s.get(key), (int, float)) and s[key] == s[key]]
+            if vals and (key not in ("skipped", "equal", "reasked") or any(vals)):
+                row[f"{key}_mean"] = float(np.mean(vals))
         for key in ("final_true_return", "success", "wall_time_s"):  # online runs
             vals = [s[key] for s in seeds.values() if isinstance(s.get(key), (int, float)) and s[key] == s[key]]
             if vals:

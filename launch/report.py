@@ -14,7 +14,9 @@ Writes ``<dir>/figures/fig{0..7}_*.pdf`` (vector) and ``.png``:
 5. the CartPole decision boundary of the model run (``<dir>/model_run/model.pt``, written by
    ``reward_benchmark.py save_model=true``), queried pairs marked;
 6. the calibration scatter of checkpoint 1 (uncertainty vs held-out pair error, regression line);
-7. the model run's preference graph, edges coloured by source.
+7. the model run's preference graph, edges coloured by source;
+8. the closure mitigations under the mistake teacher (``runs_mitigation_mistake``): final rho
+   (``fig8a``) and wrong transitive labels per wrong answer (``fig8b``) per graph setting.
 
 A figure whose runs are missing is skipped with a message, never drawn from nothing.
 """
@@ -99,6 +101,18 @@ def main(argv: list[str] | None = None) -> int:
              "fig7_preference_graph")
     else:
         missing.append(f"fig5, fig7: {model} missing (run reward_benchmark.py save_model=true)")
+    mitigation = select_runs(load_runs([args.results / "runs_mitigation_mistake"])[0], "cartpole", "mistake", None)
+    if mitigation:
+        for r in mitigation:  # "hybrid[+teacher.eps_mistake=0.3,graph=soft]" -> "eps 0.3, soft"
+            parts = dict(kv.split("=") for kv in r["method"].split("[", 1)[-1].rstrip("]").split(",") if "=" in kv)
+            r["method"] = f"eps {parts.get('+teacher.eps_mistake', '0.1')}, {parts.get('graph', 'hard')}"
+        order = sorted({r["method"] for r in mitigation})
+        save(viz.plot_ablation_bars(mitigation, "final_rho", order, reference=None,
+                                    title="hybrid, mistake teacher: final rho by graph setting"), "fig8a_mitigation_rho")
+        save(viz.plot_ablation_bars(mitigation, "spread", order, reference=None,
+                                    title="wrong transitive labels per wrong direct label"), "fig8b_mitigation_spread")
+    else:
+        missing.append("fig8: no runs_mitigation_mistake runs")
     from pref_torchrl.validation import calibration_check
 
     cal = calibration_check(seed=0, return_data=True)

@@ -79,9 +79,9 @@ SCALES: dict[str, dict[str, Experiment]] = {
         # reliability: the other B-Pref teachers, and the thesis's mitigations of closure spreading mistakes
         "noise_mistake_03": _e("cartpole", "mistake", H1, 3, 0.9, "B-Pref mistake teacher, eps 0.3",
                                ("+teacher.eps_mistake=0.3",)),
-        "noise_skip": _e("cartpole", "skip", H1, 2, 0.9, "B-Pref skip teacher"),
-        "noise_equal": _e("cartpole", "equal", H1, 2, 0.9, "B-Pref equal teacher"),
-        "noise_myopic": _e("cartpole", "myopic", H1, 2, 0.9, "B-Pref myopic teacher"),
+        "noise_skip": _e("cartpole", "skip", H1, 1, 0.9, "B-Pref skip teacher"),
+        "noise_equal": _e("cartpole", "equal", H1, 1, 0.9, "B-Pref equal teacher"),
+        "noise_myopic": _e("cartpole", "myopic", H1, 1, 0.9, "B-Pref myopic teacher"),
         "mitigation_mistake": _e("cartpole", "mistake", ["hybrid"], 3, 0.9,
                                  "closure mitigations under the mistake teacher",
                                  ("graph=hard,soft,depth2,ratings", "+teacher.eps_mistake=0.1,0.3")),

@@ -1,6 +1,7 @@
 """Noisy and intransitive teachers: the closure's mitigations, mistake spread, and counters that add up."""
 from __future__ import annotations
 
+import json
 import random
 
 import networkx as nx
@@ -194,3 +195,23 @@ def test_label_errors_ignore_ties_and_equal_labels():
     assert np.isnan(e["spread"])  # no wrong direct label to blame
     with pytest.raises(ValueError, match="differ in length"):
         label_errors([0.0], [0, 1], [1], [1.0], [2.0])
+
+
+@pytest.mark.parametrize("preset,method,graph", [
+    ("mistake", "hybrid", {"transitive_weight": 0.8}), ("mistake", "pebble_uniform", {"reask_contradictions": True}),
+    ("stoc", "seqrank_root", {"max_depth": 2}), ("skip", "hybrid", {}), ("equal", "pebble_uniform", {}),
+    ("myopic", "hybrid", {"propagation": "ratings"}),
+])
+def test_sac_training_runs_end_to_end_with_every_noisy_teacher(tmp_path, preset, method, graph):
+    from pref_torchrl.trainers.pbrl import train
+
+    from test_pbrl import _cfg
+
+    teacher = {"preset": preset, **({"eps_skip": 0.5} if preset == "skip" else {})}
+    summary = train(_cfg(tmp_path, teacher=teacher, method={"name": method}, graph=graph))
+    assert summary["queries"] == 12 and summary["frames"] == 800
+    log = [json.loads(line) for line in (tmp_path / "preferences.jsonl").read_text().splitlines()]
+    assert [r["q"] for r in log] == list(range(1, 13))  # every answer on disk, in order
+    assert sum(r["skipped"] for r in log) == summary["skipped"]
+    answered = summary["human"] + summary["equal"] + summary["skipped"] + summary["contradictions"]
+    assert answered <= summary["queries"]  # the rest are duplicates

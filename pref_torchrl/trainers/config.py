@@ -152,12 +152,16 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
     allowed = {f.name for f in fields(TeacherConfig)}
     bad = sorted(set(t) - allowed)
     _require(not bad, where.rstrip("."), bad, f"teacher overrides must be among {sorted(allowed)}")
-    for key, value in t.items():
+    for key in t:
         _number(t, key, where)
-    try:
-        TeacherConfig(**{**asdict(TEACHER_PRESETS[preset]), **t}).validate()
-    except ValueError as err:  # "teacher eps_mistake must be in [0, 1], got 1.5" -> name the key
-        raise ValueError(f"{where.rstrip('.')}: {err}") from None
+    for key in ("eps_mistake", "eps_skip", "eps_equal"):
+        if key in t:
+            _require(0 <= t[key] <= 1, f"{where}{key}", t[key], "must be in [0, 1] (a probability or a share)")
+    if "gamma" in t:
+        _require(0 < t["gamma"] <= 1, f"{where}gamma", t["gamma"], "must be in (0, 1] (the myopic discount)")
+    if "noise_std" in t:
+        _require(t["noise_std"] >= 0, f"{where}noise_std", t["noise_std"], "must be >= 0")
+    TeacherConfig(**{**asdict(TEACHER_PRESETS[preset]), **t}).validate()  # the presets themselves
     return {"preset": preset, **t}
 
 
