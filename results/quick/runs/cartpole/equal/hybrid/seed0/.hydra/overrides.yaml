@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=equal
+- method=hybrid
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=equal
+- method=pebble_uniform
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=equal
+- method=seqrank_root
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=myopic
+- method=hybrid
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=myopic
+- method=pebble_uniform
+- seed=0

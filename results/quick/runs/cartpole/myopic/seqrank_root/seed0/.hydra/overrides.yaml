@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=myopic
+- method=seqrank_root
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=skip
+- method=hybrid
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=skip
+- method=pebble_uniform
+- seed=0

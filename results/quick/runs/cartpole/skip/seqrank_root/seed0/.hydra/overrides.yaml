@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=skip
+- method=seqrank_root
+- seed=0

@@ -1,0 +1,6 @@
+- pool=cartpole
+- teacher=mistake
+- method=hybrid
+- seed=2
+- graph=hard
+- +teacher.eps_mistake=0.1

@@ -1,0 +1,6 @@
+- pool=cartpole
+- teacher=mistake
+- method=hybrid
+- seed=0
+- graph=soft
+- +teacher.eps_mistake=0.1

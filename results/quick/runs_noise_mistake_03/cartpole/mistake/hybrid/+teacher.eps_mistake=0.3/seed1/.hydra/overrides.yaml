@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=mistake
+- method=hybrid
+- seed=1
+- +teacher.eps_mistake=0.3

@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=mistake
+- method=hybrid
+- seed=2
+- +teacher.eps_mistake=0.3

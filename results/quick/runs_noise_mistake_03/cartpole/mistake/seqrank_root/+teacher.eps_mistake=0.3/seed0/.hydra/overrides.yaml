@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=mistake
+- method=seqrank_root
+- seed=0
+- +teacher.eps_mistake=0.3

@@ -1,0 +1,6 @@
+- pool=cartpole
+- teacher=mistake
+- method=pebble_uniform
+- seed=0
+- graph=hard
+- +teacher.eps_mistake=0.3
