@@ -74,7 +74,38 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
         for curve_path in sorted(d.rglob("curve.csv")):  # started but never finished
             if not (curve_path.parent / "summary.json").exists() and curve_path.parent not in failed:
                 skipped.append(f"{curve_path.parent}: incomplete (curve.csv without summary.json)")
-    return runs, skipped
+    return _drop_repeats(runs, skipped)
+
+
+def _settings(run: dict) -> dict:
+    config = dict(run.get("config") or {})
+    if isinstance(config.get("pool"), dict):  # where a machine caches its pools is not a setting
+        config["pool"] = {k: v for k, v in config["pool"].items() if k != "cache_dir"}
+    return config
+
+
+def _drop_repeats(runs: list[dict], skipped: list[str]) -> tuple[list[dict], list[str]]:
+    """One run per (pool, teacher, method, seed): sweeps from several machines may share runs.
+
+    The same settings twice (a job rerun elsewhere) counts once; the same method and seed with
+    other settings that no sweep variant tells apart would be silently mixed, so it is left out.
+    """
+    first: dict[tuple, dict] = {}
+    kept = []
+    for r in runs:
+        key = (r.get("pool_label"), r.get("teacher"), r["method"], int(r["seed"]))
+        if key not in first:
+            first[key] = r
+            kept.append(r)
+            continue
+        a, b = _settings(first[key]), _settings(r)
+        if a == b:
+            skipped.append(f"{r['dir']}: duplicate of {first[key]['dir']} (same settings and seed), counted once")
+        else:
+            diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            skipped.append(f"{r['dir']}: same method and seed as {first[key]['dir']} but other settings {diff}; "
+                           f"left out (aggregate them separately)")
+    return kept, skipped
 
 
 def base_method(name: str) -> str:

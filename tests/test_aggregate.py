@@ -145,3 +145,18 @@ def test_run_all_dry_run_lists_one_hydra_multirun_per_experiment_shard(tmp_path)
     assert not list(tmp_path.iterdir())  # a dry run writes nothing
     bad = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--only", "h4"], capture_output=True, text=True)
     assert bad.returncode != 0 and "unknown experiment(s) ['h4']" in bad.stderr
+
+
+def test_runs_repeated_across_machines_count_once_and_other_settings_are_not_mixed(tmp_path):
+    a, b = tmp_path / "machine_a", tmp_path / "machine_b"
+    for root in (a, b):
+        _run(root, "hybrid", 0, [0.5, 0.7])
+    _run(a, "hybrid", 1, [0.4, 0.6])
+    _run(b, "hybrid", 1, [0.4, 0.9])
+    for root, budget in ((a, 20), (b, 40)):  # seed 1 of machine B ran with another budget
+        path = root / "cartpole" / "oracle" / "hybrid" / "seed1" / "summary.json"
+        path.write_text(json.dumps({**json.loads(path.read_text()), "config": {"budget": budget}}))
+    runs, skipped = aggregate.load_runs([a, b])
+    assert sorted((r["seed"], r["final_rho"]) for r in runs) == [(0, 0.7), (1, 0.6)]
+    assert any("duplicate of" in s and "machine_b" in s and "seed0" in s for s in skipped)
+    assert any("other settings ['budget']" in s and "machine_b" in s for s in skipped)

@@ -19,7 +19,7 @@ import logging
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["ENV_DEFAULTS", "env_dims", "make_env", "parse_env_cfg"]
+__all__ = ["ENV_DEFAULTS", "env_dims", "make_env", "make_parallel_env", "parse_env_cfg"]
 
 logger = logging.getLogger(__name__)
 
@@ -163,6 +163,41 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
     env.set_seed(seed)
     logger.debug("built env %s (seed=%s, device=%s)", params, seed, device)
     return env
+
+
+def make_parallel_env(cfg: Any, num_envs: int = 1, *, seed: int = 0, device: Any = "cpu"):
+    """``num_envs`` copies of :func:`make_env`, each stepped in its own process (``ParallelEnv``).
+
+    The collector then gets ``[num_envs, T]`` batches; flattened row by row (as the trainer
+    does) each env's episode stays contiguous, so segments never straddle two envs. One env is
+    plain :func:`make_env` (no worker process). Worth it where the simulator, not the network,
+    is the cost: the README's "Scale out" has frames/s for 1, 2 and 4 envs.
+
+    Args:
+        cfg: the env config, as for :func:`make_env`.
+        num_envs (int): envs stepped in parallel; >= 1.
+        seed: the first env's seed; env ``i`` is built with ``seed + i`` (a collector's
+            ``set_seed`` then reseeds them all).
+        device: device of the env's output tensors.
+
+    Examples:
+        >>> from pref_torchrl.envs.make import make_parallel_env
+        >>> env = make_parallel_env({"name": "cartpole", "horizon": 5}, 1)
+        >>> env.batch_size
+        torch.Size([])
+    """
+    if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+        raise ValueError(f"num_envs={num_envs!r} is not allowed: must be an integer >= 1")
+    if num_envs == 1:
+        return make_env(cfg, seed=seed, device=device)
+    import functools
+
+    from torchrl.envs import ParallelEnv
+
+    parse_env_cfg(cfg)  # a bad config fails here, not in a worker
+    plain = dict(cfg)  # workers get a picklable dict, not a DictConfig
+    return ParallelEnv(num_envs, [functools.partial(make_env, plain, seed=seed + i, device="cpu")
+                                  for i in range(num_envs)], device=device)
 
 
 def env_dims(env) -> dict[str, Any]:

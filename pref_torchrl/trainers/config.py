@@ -29,7 +29,8 @@ DEFAULTS: dict[str, Any] = {
     "progress": True,
     "logger": "csv",
     "total_frames": 15_000,
-    "frames_per_batch": None,  # None: one episode per batch
+    "frames_per_batch": None,  # None: one episode per env per batch
+    "num_envs": 1,  # training envs stepped in parallel processes (ParallelEnv); 1: no worker process
     "random_steps": 1_000,
     "warmup_steps": 2_000,
     "buffer_size": 100_000,
@@ -63,6 +64,7 @@ class TrainConfig:
     logger: str
     total_frames: int
     frames_per_batch: int | None
+    num_envs: int
     random_steps: int
     warmup_steps: int
     buffer_size: int
@@ -88,6 +90,8 @@ class TrainConfig:
         d = asdict(self)
         for k in ("run_dir", "resume", "progress", "stop_after_checkpoint", "device"):
             d.pop(k)
+        if d["num_envs"] == 1:  # checkpoints written before num_envs existed still resume
+            d.pop("num_envs")
         return d
 
 
@@ -307,11 +311,15 @@ def parse_config(cfg: Any) -> TrainConfig:
     _require(f["calibration"] in CALIBRATIONS, "feedback.calibration", f["calibration"], f"one of {list(CALIBRATIONS)}")
     _require(1 <= int(f["segment_length"]) <= c.episode_length, "feedback.segment_length", f["segment_length"],
              f"must be in [1, episode length {c.episode_length}]")
+    _int_at_least(vars(c), "num_envs", "", 1)
+    per_batch = c.num_envs * c.episode_length
     if c.frames_per_batch is None:
-        c.frames_per_batch = c.episode_length
-    # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole episodes
-    _require(int(c.frames_per_batch) >= 1 and c.frames_per_batch % c.episode_length == 0, "frames_per_batch",
-             c.frames_per_batch, f"must be a multiple of the episode length {c.episode_length} (or null for one episode)")
+        c.frames_per_batch = per_batch
+    # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole
+    # episodes of every env
+    _require(int(c.frames_per_batch) >= 1 and c.frames_per_batch % per_batch == 0, "frames_per_batch",
+             c.frames_per_batch, f"must be a multiple of num_envs x episode length = {c.num_envs} x "
+                                 f"{c.episode_length} (or null for one episode per env)")
     _int_at_least(c.entropy, "k", "entropy.", 1)
     _int_at_least(c.eval, "every", "eval.", 1)
     _int_at_least(c.eval, "heldout_segments", "eval.", 10)

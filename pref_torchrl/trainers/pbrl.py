@@ -29,7 +29,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector
-from ..envs import env_dims, make_env
+from ..envs import env_dims, make_env, make_parallel_env
 from ..envs.pools import true_returns
 from ..graph import check_finite
 from ..metrics import spearman_rho
@@ -101,11 +101,13 @@ def train(cfg: Any) -> dict:
     start_time = time.perf_counter()
 
     # ---------------------------------------------------------------- build
-    env = make_env(c.env, seed=c.seed, device=device)
+    # num_envs > 1: ParallelEnv workers, [num_envs, T] batches
+    env = (make_env(c.env, seed=c.seed, device=device) if c.num_envs == 1
+           else make_parallel_env(c.env, c.num_envs, seed=c.seed, device=device))
     eval_env = make_env(c.env, seed=c.seed + 10_000, device=device)
     dims = env_dims(env)
     agent_cfg = AgentConfig(**c.agent)
-    actor = make_agent(agent_cfg, env.action_spec, dims, device=device)
+    actor = make_agent(agent_cfg, env.action_spec_unbatched, dims, device=device)
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
     optimizers = make_optimizers(agent_cfg, loss)
@@ -180,7 +182,7 @@ def train(cfg: Any) -> dict:
     bar = tqdm(total=c.total_frames, initial=state["frames"], disable=not c.progress, desc="frames")
     for batch in collector:
         n = batch.numel()
-        batch = batch.reshape(-1)
+        batch = batch.reshape(-1)  # [num_envs, T] -> row by row: each env's episodes stay contiguous
         batch.set(STEP_ID_KEY, torch.arange(state["frames"], state["frames"] + n, device=batch.device))
         # a NaN that reaches the buffer poisons the entropy reward, the segments and the ensemble: stop here
         check_finite(batch, f"env {c.env['name']} (collected batch)", keys=_CHECKED_KEYS, index_key=STEP_ID_KEY)
