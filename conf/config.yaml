@@ -16,7 +16,8 @@ progress: true
 logger: csv             # csv | tensorboard | wandb | mlflow | "" (none)
 
 total_frames: 15000
-frames_per_batch: null  # null: one episode per batch; else a multiple of the episode length
+frames_per_batch: null  # null: one episode per env per batch; else a multiple of num_envs x episode length
+num_envs: 1             # training envs stepped in parallel worker processes (torchrl ParallelEnv)
 random_steps: 1000      # PEBBLE: random actions first
 warmup_steps: 2000      # then SAC on the kNN state entropy (PEBBLE 9000; thesis 2000 for CartPole)
 buffer_size: 100000

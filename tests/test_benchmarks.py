@@ -15,6 +15,8 @@ CASES = {
     "bench_relabel.py": (["--transitions", "3000", "--chunk", "1000"], "of the plain forward's rate"),
     "bench_knn_entropy.py": (["--batch", "32", "--reference", "500", "--chunks", "8", "--reps", "1"], "x"),
     "bench_trainer_overhead.py": (["--updates", "2", "--blocks", "1"], "x the plain loop"),
+    "bench_vector_envs.py": (["--env", "cartpole", "--num-envs", "1", "2", "--batches", "1", "--blocks", "1",
+                              "--updates", "2"], "x num_envs=1"),
     "bench_query_round.py": (["--rounds", "3", "--transitions", "5000", "--candidates", "10"], "share"),
 }
 

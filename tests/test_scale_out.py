@@ -133,3 +133,32 @@ def test_slurm_launcher_configs_carry_the_cluster_settings():
     assert (cpu.hydra.launcher.partition, cpu.hydra.launcher.timeout_min, cpu.hydra.launcher.gpus_per_node) == ("cpu", 30, 0)
     assert (gpu.hydra.launcher.gpus_per_node, gpu.hydra.launcher.mem_gb, gpu.hydra.launcher.timeout_min) == (1, 32, 1440)
     assert local.hydra.launcher._target_.endswith("JoblibLauncher") and local.hydra.launcher.n_jobs == 2
+
+
+def test_gpu_check_script_runs_on_the_cpu_and_reports_its_figures(tmp_path):
+    out = tmp_path / "check.json"
+    cmd = [sys.executable, str(ROOT / "launch" / "gpu_check.py"), "--device", "cpu", "--frames", "1000",
+           "--random-steps", "500", "--warmup-steps", "0", "--query-every", "500", "--queries", "2", "--updates", "3",
+           "--out", str(out)]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert run.returncode == 0, run.stderr[-3000:]
+    report = json.loads(out.read_text())
+    assert report["device"] == "cpu" and report["short_run_frames"] == 1000 and report["short_run_queries"] >= 2
+    for key in ("sac_updates_per_s", "collect_frames_per_s", "ensemble_steps_per_s", "relabel_s", "estimate_hours"):
+        assert report[key] > 0, key
+    assert report["estimate_sessions"] == 100  # door_open_10k: 10,000 queries in sessions of 100
+    assert "estimate for door_open_10k" in run.stdout
+
+
+@pytest.mark.parametrize("preset,task,budget", [
+    ("door_open_2k", "door-open-v3", 2000), ("door_open_4k", "door-open-v3", 4000),
+    ("door_open_10k", "door-open-v3", 10000), ("drawer_open_5k", "drawer-open-v3", 5000),
+    ("drawer_open_10k", "drawer-open-v3", 10000), ("drawer_open_20k", "drawer-open-v3", 20000),
+    ("button_press_10k", "button-press-v3", 10000), ("button_press_20k", "button-press-v3", 20000),
+])
+def test_metaworld_budget_presets(preset, task, budget):
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        cfg = parse_config(compose("config", overrides=[f"preset={preset}", "method=seqrank_root"]))
+    assert (cfg.env["task"], cfg.feedback["budget"], cfg.total_frames) == (task, budget, 1_000_000)
+    assert cfg.feedback["segment_length"] == 50 and cfg.feedback["queries_per_session"] == 100
+    assert cfg.method["name"] == "seqrank_root" and cfg.agent["hidden"] == (256, 256, 256)

@@ -263,6 +263,7 @@ def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_
     if state["episode_returns"]:
         teacher.set_return_scale(float(np.mean(state["episode_returns"])), c.feedback["segment_length"],
                                  c.episode_length)
+    start = time.perf_counter()
     want = min(c.feedback["queries_per_session"], budget_left)
     asked = auto = 0
     for _ in range(50 * want):  # rounds can be pseudo-labels only; bounded
@@ -278,7 +279,8 @@ def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_
     return {"queries": counts["queries"], "asked": asked, "auto_this_session": auto, "human": counts["human"],
             "auto": counts["auto"], "transitive": counts["transitive"], "r_aug": counts["r_aug"],
             "contradictions": counts["contradictions"], "skipped": counts["skipped"],
-            "ensemble_loss": result.loss, "ensemble_accuracy": result.accuracy, "ensemble_steps": result.steps}
+            "ensemble_loss": result.loss, "ensemble_accuracy": result.accuracy, "ensemble_steps": result.steps,
+            "seconds": round(time.perf_counter() - start, 3)}  # queries + ensemble update (relabel not included)
 
 
 def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info) -> dict:
