@@ -1,7 +1,8 @@
 """Runs every experiment of the report (the thesis's ``run_all``), then aggregates and draws it.
 
     python launch/run_all.py --scale quick --jobs 2     # ~100 min of sweeps + ~40 min online on our 2-core machine
-    python launch/run_all.py --scale full --jobs 32     # a cluster node (or see issue 7's launchers)
+    python launch/run_all.py --scale full --jobs 32     # one big node
+    python launch/run_all.py --scale full --launcher slurm --launcher-override hydra.launcher.partition=cpu
     python launch/run_all.py --scale quick --dry-run    # print the Hydra commands only
     python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there
 
@@ -11,7 +12,9 @@ on one pool and teacher. Those with the default settings write into one sweep di
 experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once; an experiment
 with its own overrides writes into ``results/<scale>/runs_<name>/``. A killed
 ``run_all`` resumes where it stopped (jobs with a ``summary.json`` are skipped). ``--jobs N``
-splits each multirun's seeds over N processes with one thread each.
+splits each multirun's seeds over N processes with one thread each; ``--launcher NAME`` instead
+sends each experiment as one multirun through a Hydra launcher (``conf/hydra/launcher/``:
+``local`` (joblib, ``--jobs`` workers), ``submitit_local``, ``slurm``, ``slurm_gpu``).
 
 Then ``launch/aggregate.py`` writes one table per experiment under ``results/<scale>/<name>/``
 and ``launch/report.py`` draws the report figures into ``results/<scale>/figures/``.
@@ -122,19 +125,27 @@ SCALES: dict[str, dict[str, Experiment]] = {
 FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
 
 
-def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str]) -> list[str]:
+def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str],
+                     launcher: list[str] = ()) -> list[str]:
     sweep = [f"teacher={exp.teacher}", f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}",
              f"hydra.sweep.dir={runs_dir}"]
     if exp.online:  # the reward-benchmark --override settings do not apply to SAC runs
         return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
-                "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides]
+                "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides,
+                *launcher]
     return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", *sweep,
-            *exp.overrides, *extra]
+            *exp.overrides, *extra, *launcher]
 
 
-def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str], dry_run: bool) -> list[int]:
-    shards = [list(range(j, exp.seeds, jobs)) for j in range(min(jobs, exp.seeds))]
-    cmds = [multirun_command(runs_dir, exp, seeds, extra) for seeds in shards]
+def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str], dry_run: bool,
+                   launcher: str | None = None, launcher_overrides: list[str] = ()) -> list[int]:
+    if launcher:  # one multirun of every seed; the Hydra launcher runs the jobs (locally, or on Slurm)
+        over = [f"hydra/launcher={launcher}", *([f"hydra.launcher.n_jobs={jobs}"] if launcher == "local" else []),
+                *launcher_overrides]
+        cmds = [multirun_command(runs_dir, exp, list(range(exp.seeds)), extra, over)]
+    else:  # the seeds split over `jobs` processes, each a sequential multirun
+        shards = [list(range(j, exp.seeds, jobs)) for j in range(min(jobs, exp.seeds))]
+        cmds = [multirun_command(runs_dir, exp, seeds, extra) for seeds in shards]
     if dry_run:
         for c in cmds:
             print("python " + " ".join(map(str, c[1:])), flush=True)
@@ -148,6 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scale", choices=sorted(SCALES), default="quick")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes per experiment")
+    p.add_argument("--launcher", default=None,
+                   help="run each experiment as one multirun through this Hydra launcher (conf/hydra/launcher/); "
+                        "cluster settings by --launcher-override")
+    p.add_argument("--launcher-override", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="launcher settings for every sweep, e.g. hydra.launcher.partition=gpu hydra.launcher.timeout_min=600")
     p.add_argument("--only", nargs="*", default=None, help="run only these experiments")
     p.add_argument("--skip-online", action="store_true", help="leave out the SAC (online) experiments")
     p.add_argument("--out", type=Path, default=ROOT / "results")
@@ -158,6 +174,16 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.jobs < 1:
         p.error(f"--jobs must be >= 1, got {args.jobs}")
+    launchers = sorted({f.stem for f in (ROOT / "conf" / "hydra" / "launcher").glob("*.yaml")}
+                       | {"joblib", "submitit_local", "submitit_slurm"})  # ours, and the plugins' own
+    if args.launcher is not None and args.launcher not in launchers:
+        p.error(f"--launcher {args.launcher!r} is not a launcher config; allowed: {launchers} "
+                f"(add yours as conf/hydra/launcher/<name>.yaml)")
+    if args.launcher_override and not args.launcher:
+        p.error("--launcher-override needs --launcher")
+    bad = [o for o in args.launcher_override if not o.startswith("hydra.launcher.")]
+    if bad:
+        p.error(f"--launcher-override takes hydra.launcher.KEY=VALUE settings, got {bad}")
     experiments = SCALES[args.scale]
     unknown = sorted(set(args.only or []) - set(experiments))
     if unknown:
@@ -169,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in [] if args.skip_runs else names:
         start = time.time()
         exp = experiments[name]
-        codes = run_experiment(exp.runs_dir(base, name), exp, args.jobs, extra, args.dry_run)
+        codes = run_experiment(exp.runs_dir(base, name), exp, args.jobs, extra, args.dry_run, args.launcher,
+                               args.launcher_override)
         if any(codes):
             failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
         print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)

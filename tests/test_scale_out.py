@@ -162,3 +162,25 @@ def test_metaworld_budget_presets(preset, task, budget):
     assert (cfg.env["task"], cfg.feedback["budget"], cfg.total_frames) == (task, budget, 1_000_000)
     assert cfg.feedback["segment_length"] == 50 and cfg.feedback["queries_per_session"] == 100
     assert cfg.method["name"] == "seqrank_root" and cfg.agent["hidden"] == (256, 256, 256)
+
+
+def test_run_all_sends_each_experiment_through_a_launcher(tmp_path):
+    run_all = [sys.executable, str(ROOT / "launch" / "run_all.py"), "--scale", "quick", "--dry-run", "--out", str(tmp_path)]
+    out = subprocess.run([*run_all, "--only", "h3_cartpole", "online_cartpole", "--launcher", "slurm",
+                          "--launcher-override", "hydra.launcher.partition=gpu"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ")]
+    sweeps = [c for c in cmds if " -m " in c]
+    assert len(sweeps) == 2  # one multirun per experiment, every seed in it: the launcher spreads the jobs
+    assert all("hydra/launcher=slurm hydra.launcher.partition=gpu" in c for c in sweeps)
+    assert "seed=" + ",".join(map(str, range(20))) in sweeps[0]
+    assert "hydra.launcher" not in cmds[-1]  # the single model run uses no launcher
+    local = subprocess.run([*run_all, "--only", "h1_cartpole", "--launcher", "local", "--jobs", "4"],
+                           capture_output=True, text=True, timeout=120)
+    assert "hydra/launcher=local hydra.launcher.n_jobs=4" in local.stdout
+    bad = subprocess.run([*run_all, "--launcher", "slurm", "--launcher-override", "partition=gpu"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "hydra.launcher.KEY=VALUE" in bad.stderr
+    unknown = subprocess.run([*run_all, "--launcher", "pbs"], capture_output=True, text=True, timeout=120)
+    assert unknown.returncode != 0 and "--launcher 'pbs' is not a launcher config; allowed: ['joblib', 'local'" in unknown.stderr
+    assert not list(tmp_path.iterdir())
