@@ -32,7 +32,7 @@ from pref_torchrl.envs.pools import (
 )
 from pref_torchrl.metrics import queries_to_threshold
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
-from pref_torchrl.teachers import LoggedTeacher, ScriptedTeacher
+from pref_torchrl.teachers import LoggedTeacher, make_teacher
 from pref_torchrl.trainers import make_method, run_reward_learning
 from pref_torchrl.trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
 
@@ -105,10 +105,10 @@ def main(cfg: DictConfig) -> float:
     m = cfg.method
     method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
                          queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
-    teacher_cfg = OmegaConf.to_container(cfg.teacher)
     # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
-    teacher = LoggedTeacher(ScriptedTeacher(teacher_cfg.pop("preset"), seed=cfg.seed, **teacher_cfg),
-                            "preferences.jsonl", resume=True)
+    answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=Path("preferences.jsonl").resolve(),
+                            env_name=cfg.pool.name, budget=cfg.budget)
+    teacher = LoggedTeacher(answerer, "preferences.jsonl", resume=True)
     collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
                                     min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
                                     reask_contradictions=checked["graph"]["reask_contradictions"])
@@ -116,6 +116,8 @@ def main(cfg: DictConfig) -> float:
                                num_candidates=cfg.num_candidates, update_every=cfg.update_every,
                                eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
                                collector=collector)
+    if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
+        answerer.close()
     if cfg.save_model:  # for the report's decision-boundary and graph figures
         torch.save({"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
                     "graph": collector.graph.state_dict(), "pool": source}, "model.pt")

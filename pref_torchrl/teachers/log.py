@@ -109,7 +109,9 @@ class LoggedTeacher:
     count become a replay queue. Each later query whose pair matches the head of the queue
     gets the logged answer without asking the teacher; a teacher that defines
     ``replayed(seg_0, seg_1)`` (scripted teachers do) is told, so its random stream stays
-    where an uninterrupted run would have it. A query that does not match (the resumed run
+    where an uninterrupted run would have it. A teacher with ``logs_itself`` (the human
+    labeler, which writes each answer before the browser hears it was saved) is not logged
+    twice. A query that does not match (the resumed run
     took another path) ends the replay: the unused answers are set aside in a stale file
     and the teacher is asked.
 
@@ -184,10 +186,15 @@ class LoggedTeacher:
             self.log.set_aside(self.answered + k, f"query {self.answered + k + 1} differs from the logged one")
             self._queue = []
         if k < n:
+            if hasattr(self.teacher, "first_query"):  # a teacher that numbers its own log records
+                self.teacher.first_query = self.answered + k + 1
             fresh = self.teacher(seg_0[k:], seg_1[k:])
             labels[k:] = fresh["label"].float()
             skipped[k:] = fresh["skipped"].bool()
             now = time.time()
+            if getattr(self.teacher, "logs_itself", False):  # the human labeler wrote each before acknowledging it
+                self.answered += n
+                return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
             self.log.append([
                 {"q": self.answered + i + 1, "seg_0": ids_0[i], "seg_1": ids_1[i],
                  "label": None if bool(skipped[i]) else float(labels[i]), "skipped": bool(skipped[i]),

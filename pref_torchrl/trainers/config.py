@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from ..collectors import CALIBRATIONS
@@ -152,7 +153,9 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
     """Checks a teacher group (a preset name plus overrides of its knobs); returns it with the preset first."""
     t = dict(t)
     preset = t.pop("preset", "oracle")
-    _require(preset in TEACHER_PRESETS, f"{where}preset", preset, f"one of {sorted(TEACHER_PRESETS)}")
+    if preset in HUMAN_TEACHERS:
+        return _check_human_teacher(preset, t, where)
+    _require(preset in TEACHER_PRESETS, f"{where}preset", preset, f"one of {sorted([*TEACHER_PRESETS, *HUMAN_TEACHERS])}")
     allowed = {f.name for f in fields(TeacherConfig)}
     bad = sorted(set(t) - allowed)
     _require(not bad, where.rstrip("."), bad, f"teacher overrides must be among {sorted(allowed)}")
@@ -166,6 +169,33 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
     if "noise_std" in t:
         _require(t["noise_std"] >= 0, f"{where}noise_std", t["noise_std"], "must be >= 0")
     TeacherConfig(**{**asdict(TEACHER_PRESETS[preset]), **t}).validate()  # the presets themselves
+    return {"preset": preset, **t}
+
+
+#: teachers that are not B-Pref presets, with their keys and defaults
+HUMAN_TEACHERS: dict[str, dict] = {
+    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": 2, "render_width": 300},
+    "replay": {"path": None, "missing": "error"},
+}
+
+
+def _check_human_teacher(preset: str, t: dict, where: str) -> dict:
+    allowed = HUMAN_TEACHERS[preset]
+    bad = sorted(set(t) - set(allowed))
+    _require(not bad, where.rstrip("."), bad, f"teacher={preset} takes only {sorted(allowed)}")
+    t = {**allowed, **t}
+    if preset == "human":
+        _require(isinstance(t["host"], str) and t["host"], f"{where}host", t["host"], "must be a host name or address")
+        _require(isinstance(t["port"], int) and not isinstance(t["port"], bool) and 0 <= t["port"] <= 65535,
+                 f"{where}port", t["port"], "must be an integer in [0, 65535] (0: any free port)")
+        if t["timeout"] is not None:
+            _require(_number(t, "timeout", where) > 0, f"{where}timeout", t["timeout"], "must be > 0 seconds, or null")
+        _int_at_least(t, "render_stride", where, 1)
+        _int_at_least(t, "render_width", where, 16)
+    else:
+        _require(isinstance(t["path"], str) and Path(t["path"]).is_file(), f"{where}path", t["path"],
+                 "must be an existing preference log (preferences.jsonl)")
+        _require(t["missing"] in ("error", "skip"), f"{where}missing", t["missing"], "one of ['error', 'skip']")
     return {"preset": preset, **t}
 
 
@@ -244,8 +274,6 @@ def check_benchmark_config(cfg: Any) -> dict:
     _require(p.get("name") in _POOL_NAMES, "pool.name", p.get("name"), f"one of {list(_POOL_NAMES)}")
     if p["name"] == "path":
         _require(bool(p.get("path")), "pool.path", p.get("path"), "pool.name=path needs a directory written by save_pool")
-        from pathlib import Path
-
         _require(Path(str(p["path"])).is_dir(), "pool.path", p["path"], "no such directory")
     else:
         _int_at_least(p, "horizon", "pool.", 1)
@@ -301,6 +329,9 @@ def parse_config(cfg: Any) -> TrainConfig:
     c.env = parse_env_cfg(c.env)  # names the offending env key and the allowed values
     check_method(c.method)
     c.teacher = check_teacher(c.teacher)
+    _require(c.teacher["preset"] != "human" or c.env["name"] == "cartpole", "teacher", "human",
+             f"the labeler renders CartPole segments only (env.name={c.env['name']!r}: MetaWorld's simulator "
+             f"states are not recorded, see the README)")
     check_graph(c.graph)
     check_reward_model(c.reward_model)
     f = c.feedback

@@ -34,7 +34,7 @@ from ..envs.pools import true_returns
 from ..graph import check_finite
 from ..metrics import spearman_rho
 from ..reward import EnsembleTrainer, RewardEnsemble
-from ..teachers import LoggedTeacher, ScriptedTeacher
+from ..teachers import LoggedTeacher, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
@@ -119,14 +119,18 @@ def train(cfg: Any) -> dict:
                          reset_every=c.method["reset_every"], gamma=c.method["gamma"],
                          queries_per_round=c.method["queries_per_round"], oversample=c.method["oversample"],
                          seed=c.seed)
-    teacher_cfg = dict(c.teacher)
     # every answer reaches preferences.jsonl before it is used; a resume replays the ones after the checkpoint
-    teacher = LoggedTeacher(ScriptedTeacher(teacher_cfg.pop("preset"), seed=c.seed, **teacher_cfg),
-                            run_dir / "preferences.jsonl", resume=c.resume)
+    # (teacher=human: the web labeler writes each answer there before the browser hears "saved")
+    log_path = run_dir / "preferences.jsonl"
+    answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
+                            budget=c.feedback["budget"])
+    teacher = LoggedTeacher(answerer, log_path, resume=c.resume)
     prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
                                 min_labels_for_auto=c.feedback["min_labels_for_auto"],
                                 calibration=c.feedback["calibration"],
                                 reask_contradictions=c.graph["reask_contradictions"])
+    if hasattr(answerer, "attach"):  # the labeler page shows the augmentation counters
+        answerer.attach(prefs.counts)
 
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
                                 batch_size=agent_cfg.batch_size)
@@ -254,6 +258,8 @@ def train(cfg: Any) -> dict:
                 break
     bar.close()
     collector.shutdown()
+    if hasattr(answerer, "close"):  # the labeler's web server
+        answerer.close()
     return _finish(c, run_dir, prefs, history, state, start_time)
 
 

@@ -1,0 +1,7 @@
+"""A human teacher's tools: segments rendered to animated images and a local web labeler."""
+from __future__ import annotations
+
+from .render import SegmentRenderer, render_cartpole_frames
+from .server import CHOICES, LabelServer
+
+__all__ = ["CHOICES", "LabelServer", "SegmentRenderer", "render_cartpole_frames"]

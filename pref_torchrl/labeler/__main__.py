@@ -1,0 +1,98 @@
+"""Label a saved segment pool in the browser: ``python -m pref_torchrl.labeler --pool DIR``.
+
+    python -m pref_torchrl.labeler --pool ~/.cache/pref_torchrl/pools/cartpole-e60-h200-l50-s10-b40 --budget 30
+    # then open http://127.0.0.1:8765/ ; answers go to preferences.jsonl (--log), fsynced one by one
+
+Pairs of distinct segments are drawn at random from the pool (seeded by ``--seed``, never the
+same pair twice). Run the same command again after closing the tab or a crash and it resumes at
+the next unanswered pair: the log's pairs must be the ones this seed draws, else it stops and
+says so. The log is a human preference dataset: ``teacher=replay teacher.path=...`` answers
+from it, and ``PreferenceLog(path).read()`` reads it.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import random
+import sys
+from pathlib import Path
+
+
+def pairs_for(num_segments: int, budget: int, seed: int) -> list[tuple[int, int]]:
+    """``budget`` distinct unordered pairs of pool rows, in a seeded random order and side."""
+    if num_segments < 2:
+        raise ValueError(f"a pool of {num_segments} segments has no pairs")
+    total = num_segments * (num_segments - 1) // 2
+    if budget > total:
+        raise ValueError(f"--budget {budget} exceeds the {total} distinct pairs of {num_segments} segments")
+    rng, seen, out = random.Random(seed), set(), []
+    while len(out) < budget:
+        a, b = rng.sample(range(num_segments), 2)
+        if (min(a, b), max(a, b)) not in seen:
+            seen.add((min(a, b), max(a, b)))
+            out.append((a, b))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--pool", type=Path, required=True, help="a pool directory (pool.json + data), see load_pool")
+    p.add_argument("--budget", type=int, default=20, help="pairs to label")
+    p.add_argument("--log", type=Path, default=Path("preferences.jsonl"), help="the preference log to write")
+    p.add_argument("--media", type=Path, default=None, help="rendered segments (default: <log dir>/media)")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8765, help="0: any free port")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.budget < 1:
+        p.error(f"--budget must be >= 1, got {args.budget}")
+    if not 0 <= args.port <= 65535:
+        p.error(f"--port must be in [0, 65535], got {args.port}")
+
+    import json
+
+    from ..envs.pools import load_pool
+    from ..teachers import HumanTeacher, PreferenceLog
+    from . import SegmentRenderer
+
+    info = json.loads((args.pool / "pool.json").read_text()) if (args.pool / "pool.json").exists() else {}
+    env = str(info.get("env", "?"))
+    if env != "cartpole":
+        p.error(f"--pool {args.pool}: its env is {env!r}; the labeler renders CartPole pools only")
+    pool = load_pool(args.pool)
+    pairs = pairs_for(pool.batch_size[0], args.budget, args.seed)
+    seg_id = pool.get("segment_id")[:, 0].tolist()
+    done = PreferenceLog(args.log).read()
+    for rec, (a, b) in zip(done, pairs):
+        if (rec["seg_0"], rec["seg_1"]) != (seg_id[a], seg_id[b]):
+            p.error(f"{args.log} answers other pairs than --pool/--seed draw (query {rec['q']}: "
+                    f"{rec['seg_0']} vs {rec['seg_1']}); use another --log or the seed it was made with")
+    if len(done) >= args.budget:
+        print(f"{args.log}: all {args.budget} pairs are answered")
+        return 0
+    renderer = SegmentRenderer("cartpole", args.media or args.log.resolve().parent / "media")
+    teacher = HumanTeacher(args.log, renderer, host=args.host, port=args.port, budget=args.budget)
+    log = PreferenceLog(args.log)
+
+    def tally() -> dict:  # shown beside each query: the answers so far, by kind
+        choices = [r.get("choice", "skip" if r["skipped"] else {0.0: "left", 1.0: "right"}.get(r["label"], "equal"))
+                   for r in log.read()]
+        return {k: choices.count(k) for k in ("left", "right", "equal", "skip")}
+
+    teacher.attach(tally)
+    teacher.start()
+    print(f"labeling {args.budget - len(done)} pairs of {args.pool} at {teacher.url} (answers: {args.log})", flush=True)
+    try:
+        for q in range(len(done) + 1, args.budget + 1):
+            a, b = pairs[q - 1]
+            teacher.first_query = q
+            teacher(pool[a:a + 1], pool[b:b + 1])
+    finally:
+        teacher.close()
+    print(f"done: {args.budget} answers in {args.log}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

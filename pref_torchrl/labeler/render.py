@@ -1,0 +1,109 @@
+"""Segments as short animated images for a human labeler, rendered once and cached by segment id.
+
+CartPole segments are drawn by gymnasium's own CartPole renderer (``render_mode="rgb_array"``,
+pygame, no display needed) from each step's observation, which is the full cart-pole state.
+MetaWorld segments would need the simulator state of every step (qpos, qvel and the episode's
+object placement), which neither the pools nor the replay buffer record yet: asking for them
+raises a clear error rather than showing the wrong scene.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = ["SegmentRenderer", "render_cartpole_frames"]
+
+logger = logging.getLogger(__name__)
+
+
+def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 300) -> list[np.ndarray]:
+    """RGB frames ``[h, w, 3]`` of a CartPole segment, one per ``stride`` steps.
+
+    Args:
+        observation: ``[H, 4]`` states (x, x_dot, theta, theta_dot), as in the segments.
+        stride: draw every ``stride``-th step (a 50-step segment at stride 2 is 25 frames).
+        width: frame width in pixels (gymnasium draws 600x400; frames are scaled down).
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.labeler.render import render_cartpole_frames
+        >>> frames = render_cartpole_frames(torch.zeros(6, 4), stride=3, width=150)
+        >>> len(frames), frames[0].shape
+        (2, (100, 150, 3))
+    """
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # pygame draws off screen
+    try:
+        import pygame  # noqa: F401  (gymnasium's CartPole renderer needs it)
+    except ImportError as err:
+        raise ImportError("rendering CartPole segments needs pygame: pip install 'pref_torchrl[human]'") from err
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+    from PIL import Image
+
+    env = CartPoleEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    states = torch.as_tensor(observation).reshape(-1, 4).double().numpy()
+    frames = []
+    for state in states[::stride]:
+        env.state = state.copy()
+        img = Image.fromarray(env.render())
+        height = round(img.height * width / img.width)
+        frames.append(np.asarray(img.resize((width, height), Image.BILINEAR)))
+    env.close()
+    return frames
+
+
+class SegmentRenderer:
+    """Renders segments to animated GIFs in ``cache_dir``, once per segment id.
+
+    Args:
+        env_name (str): ``"cartpole"`` (MetaWorld segments are refused, see the module docstring).
+        cache_dir: where ``<segment_id>.gif`` files go; a rendered id is never drawn again.
+        stride (int): draw every ``stride``-th step.
+        width (int): frame width in pixels.
+        fps (int): playback speed of the GIF.
+        observation_key: the segment entry holding the states.
+
+    Examples:
+        >>> import tempfile, torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.labeler import SegmentRenderer
+        >>> seg = TensorDict({"observation": torch.zeros(4, 4), "segment_id": torch.full((4,), 7)}, [4])
+        >>> r = SegmentRenderer("cartpole", tempfile.mkdtemp(), stride=2, width=120)
+        >>> r.path(seg).name
+        '7.gif'
+    """
+
+    def __init__(self, env_name: str = "cartpole", cache_dir: str | Path = ".", *, stride: int = 2,
+                 width: int = 300, fps: int = 25, observation_key: Any = "observation") -> None:
+        if env_name != "cartpole":
+            raise ValueError(f"rendering {env_name!r} segments is not supported: only 'cartpole' is, because "
+                             f"the pools and the replay buffer do not record MetaWorld's simulator states")
+        if stride < 1 or width < 16 or fps < 1:
+            raise ValueError(f"stride={stride}, width={width}, fps={fps}: need stride >= 1, width >= 16, fps >= 1")
+        self.env_name = env_name
+        self.cache_dir = Path(cache_dir)
+        self.stride, self.width, self.fps = int(stride), int(width), int(fps)
+        self.observation_key = observation_key
+
+    def path(self, segment) -> Path:
+        """The GIF of one segment (``[H]`` TensorDict with ``segment_id``), rendered if not cached."""
+        segment_id = int(torch.as_tensor(segment.get("segment_id")).reshape(-1)[0])
+        out = self.cache_dir / f"{segment_id}.gif"
+        if out.exists():
+            return out
+        frames = render_cartpole_frames(segment.get(self.observation_key), stride=self.stride, width=self.width)
+        from PIL import Image
+
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 * self.stride / self.fps),
+                       loop=0)
+        os.replace(tmp, out)  # a half-written GIF is never served
+        logger.debug("rendered segment %d (%d frames) to %s", segment_id, len(frames), out)
+        return out

@@ -1,0 +1,104 @@
+"""A person as a teacher: each query shown in the local web labeler, answered in the browser."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from ..graph.segment_store import segment_ids_of
+from .log import PreferenceLog
+
+__all__ = ["HumanTeacher"]
+
+logger = logging.getLogger(__name__)
+
+
+class HumanTeacher:
+    """Asks a person through :class:`~pref_torchrl.labeler.LabelServer`, one pair at a time.
+
+    Behind the same interface as :class:`~pref_torchrl.teachers.ScriptedTeacher`: a call with
+    ``[B, H]`` segment batches returns ``label`` / ``skipped`` for each pair, blocking until the
+    person has answered all ``B``. Each answer is written to the preference log by the server
+    before the browser hears "saved" (``logs_itself``: a wrapping
+    :class:`~pref_torchrl.teachers.LoggedTeacher` does not write it again, and after a restart
+    replays it instead of asking).
+
+    Args:
+        log (PreferenceLog | str | Path): the run's preference log.
+        renderer: a :class:`~pref_torchrl.labeler.SegmentRenderer` (segments to GIFs, cached).
+        host (str): interface of the labeler (``127.0.0.1``: this machine only).
+        port (int): its port (0: any free one; see :attr:`url`).
+        budget (int | None): shown as progress.
+        timeout (float | None): seconds to wait for each answer (None: for ever).
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> from pref_torchrl.labeler import SegmentRenderer
+        >>> from pref_torchrl.teachers import HumanTeacher
+        >>> d = pathlib.Path(tempfile.mkdtemp())
+        >>> teacher = HumanTeacher(d / "preferences.jsonl", SegmentRenderer("cartpole", d / "media"), port=0)
+        >>> teacher.first_query   # the next query's number in the log
+        1
+    """
+
+    logs_itself = True
+
+    def __init__(self, log: PreferenceLog | str | Path, renderer: Any, *, host: str = "127.0.0.1", port: int = 8765,
+                 budget: int | None = None, timeout: float | None = None) -> None:
+        from ..labeler import LabelServer
+
+        self.server = LabelServer(log, host=host, port=port, budget=budget)
+        self.renderer = renderer
+        self.timeout = timeout
+        self.first_query = 1  # LoggedTeacher sets it before each call (replayed answers count too)
+        self._running = False
+
+    @property
+    def url(self) -> str:
+        return self.server.url
+
+    def attach(self, status: Callable[[], dict]) -> None:
+        """Shows these counters beside each query (the trainer passes the collector's counts)."""
+        self.server.status = status
+
+    def set_return_scale(self, *args: Any) -> None:
+        """A person needs no return scale (scripted teachers' skip/equal thresholds)."""
+
+    def start(self) -> HumanTeacher:
+        if not self._running:
+            self.server.start()
+            self._running = True
+        return self
+
+    def close(self) -> None:
+        if self._running:
+            self.server.stop()
+            self._running = False
+
+    def __call__(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:
+        self.start()
+        ids_0, ids_1 = segment_ids_of(seg_0).tolist(), segment_ids_of(seg_1).tolist()
+        n = len(ids_0)
+        labels = torch.full((n,), float("nan"))
+        skipped = torch.zeros(n, dtype=torch.bool)
+        for i in range(n):
+            q = self.first_query + i
+            media = self.renderer.path(seg_0[i]), self.renderer.path(seg_1[i])  # rendered before it is shown
+            self.server.answered = q - 1
+            rec = self.server.ask(q, ids_0[i], ids_1[i], *media, timeout=self.timeout)
+            skipped[i] = bool(rec["skipped"])
+            if not rec["skipped"]:
+                labels[i] = float(rec["label"])
+            logger.info("query %d: segment %d vs %d -> %s", q, ids_0[i], ids_1[i], rec["choice"])
+        self.first_query += n
+        self.server.answered = self.first_query - 1
+        return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
+
+    def state_dict(self) -> dict:
+        return {"first_query": self.first_query}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.first_query = int(state.get("first_query", 1))

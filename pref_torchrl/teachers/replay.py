@@ -1,0 +1,73 @@
+"""A saved preference log as a teacher: rerun an experiment without asking anyone again."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from ..graph.segment_store import segment_ids_of
+from .log import PreferenceLog
+
+__all__ = ["ReplayTeacher"]
+
+
+class ReplayTeacher:
+    """Answers each pair as the log answered it (by segment ids, in either order).
+
+    A run with the same seed and settings asks the same pairs, so it is answered exactly as the
+    person answered before. A pair the log never saw is an error naming it (``missing="error"``)
+    or a skipped query (``missing="skip"``). A pair answered twice keeps its last answer.
+
+    Args:
+        path: a preference log (``preferences.jsonl`` of a run, or of the standalone labeler).
+        missing (str): ``"error"`` or ``"skip"``.
+
+    Examples:
+        >>> import tempfile, pathlib, torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.teachers import PreferenceLog, ReplayTeacher
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "preferences.jsonl"
+        >>> PreferenceLog(path).append([{"q": 1, "seg_0": 3, "seg_1": 5, "label": 1.0, "skipped": False}])
+        >>> segs = lambda ids: TensorDict({"segment_id": torch.tensor(ids)[:, None]}, [len(ids), 1])
+        >>> ReplayTeacher(path)(segs([5]), segs([3]))["label"].tolist()   # the same pair, swapped
+        [0.0]
+    """
+
+    def __init__(self, path: str | Path, missing: str = "error") -> None:
+        if missing not in ("error", "skip"):
+            raise ValueError(f"missing={missing!r} is not allowed: one of ['error', 'skip']")
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"teacher.path={str(path)!r}: no such preference log")
+        self.missing = missing
+        self.answers: dict[tuple[int, int], float | None] = {}
+        for rec in PreferenceLog(self.path).read():
+            label = None if rec["skipped"] else float(rec["label"])
+            self.answers[(int(rec["seg_0"]), int(rec["seg_1"]))] = label
+            self.answers[(int(rec["seg_1"]), int(rec["seg_0"]))] = None if label is None else 1.0 - label
+        self.keys = {(a, b) for a, b in self.answers}
+        self.missed = 0
+
+    def set_return_scale(self, *args) -> None:
+        """Not needed: the answers are given."""
+
+    def __call__(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:
+        ids_0, ids_1 = segment_ids_of(seg_0).tolist(), segment_ids_of(seg_1).tolist()
+        n = len(ids_0)
+        labels = torch.full((n,), float("nan"))
+        skipped = torch.zeros(n, dtype=torch.bool)
+        for i, pair in enumerate(zip(ids_0, ids_1)):
+            if pair not in self.answers:
+                if self.missing == "error":
+                    raise KeyError(f"{self.path} has no answer for segments {pair}: the run asks another pair than "
+                                   f"the logged one (other seed or settings?); teacher.missing=skip skips such pairs")
+                self.missed += 1
+                skipped[i] = True
+                continue
+            label = self.answers[pair]
+            if label is None:
+                skipped[i] = True
+            else:
+                labels[i] = label
+        return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])

@@ -1,0 +1,271 @@
+"""The human teacher: rendering, the web labeler's protocol, replaying a saved log, and a real
+browser (Debian's chromium driven by Playwright) answering a CartPole training run's queries."""
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from pref_torchrl.labeler import LabelServer, SegmentRenderer, render_cartpole_frames
+from pref_torchrl.teachers import PreferenceLog, ReplayTeacher
+from pref_torchrl.trainers.checkpoint import load_checkpoint
+from pref_torchrl.trainers.config import parse_config
+from pref_torchrl.trainers.pbrl import train
+
+from test_pbrl import _cfg
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _post(url: str, body) -> tuple[int, dict]:
+    data = body if isinstance(body, bytes) else json.dumps(body).encode()
+    req = urllib.request.Request(url + "api/answer", data=data, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def _get(url: str) -> dict:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return json.loads(r.read())
+
+
+def _segment(seg_id: int, horizon: int = 6) -> TensorDict:
+    obs = torch.zeros(horizon, 4)
+    obs[:, 2] = torch.linspace(-0.2, 0.2, horizon)  # the pole swings
+    return TensorDict({"observation": obs, "segment_id": torch.full((horizon,), seg_id)}, [horizon])
+
+
+def test_cartpole_frames_show_the_pole_where_the_state_puts_it():
+    upright, tilted = render_cartpole_frames(torch.tensor([[0.0, 0, 0, 0], [0.0, 0, 0.5, 0]]), stride=1, width=300)
+    assert upright.shape == (200, 300, 3)
+    diff = abs(upright.astype(int) - tilted.astype(int)).sum(-1) > 0
+    assert 100 < diff.sum() < 0.2 * diff.size  # the pole moved, the track and cart did not
+
+
+def test_renderer_caches_by_segment_id_and_refuses_metaworld(tmp_path):
+    r = SegmentRenderer("cartpole", tmp_path, stride=2, width=120)
+    path = r.path(_segment(4))
+    stamp = path.stat().st_mtime_ns
+    assert path.read_bytes()[:6] == b"GIF89a" and r.path(_segment(4)).stat().st_mtime_ns == stamp
+    from PIL import Image
+
+    assert Image.open(path).n_frames == 3  # 6 steps at stride 2
+    with pytest.raises(ValueError, match="only 'cartpole' is, because the pools and the replay buffer do not record"):
+        SegmentRenderer("metaworld", tmp_path)
+
+
+def test_label_server_logs_before_it_acknowledges_and_refuses_bad_or_replayed_requests(tmp_path):
+    log = PreferenceLog(tmp_path / "prefs.jsonl")
+    media = SegmentRenderer("cartpole", tmp_path / "media", width=60)
+    server = LabelServer(log, port=0, budget=2, status=lambda: {"human": 3, "r_aug": 2.5}).start()
+    url = server.url
+    answers: list = []
+    asker = threading.Thread(target=lambda: answers.append(
+        server.ask(1, 10, 11, media.path(_segment(10)), media.path(_segment(11)), timeout=30)))
+    asker.start()
+    deadline = time.time() + 20
+    while _get(url + "api/query")["query"] is None and time.time() < deadline:
+        time.sleep(0.05)
+    state = _get(url + "api/query")
+    assert state["query"]["query"] == 1 and state["budget"] == 2 and state["counters"] == {"human": 3, "r_aug": 2.5}
+    with urllib.request.urlopen(url + state["query"]["media"][0]) as r:
+        assert r.headers["Content-Type"] == "image/gif" and r.read()[:3] == b"GIF"
+    for bad, code, message in [
+        (b"{not json", 400, "Expecting"),
+        ({"query": 1, "choice": "up"}, 400, "'choice' must be one of ['equal', 'left', 'right', 'skip']"),
+        ({"query": "1", "choice": "left"}, 400, "'query' must be the pending query's number"),
+        ([1, 2], 400, "the body must be a JSON object"),
+        ({"query": 7, "choice": "left"}, 409, "query 7 is not the pending one (pending: 1); nothing changed"),
+    ]:
+        status, body = _post(url, bad)
+        assert (status, message in body["error"]) == (code, True), body
+    assert log.read() == []  # nothing changed
+    status, body = _post(url, {"query": 1, "choice": "right"})
+    assert status == 200 and body["saved"]["label"] == 1.0
+    assert [(r["q"], r["seg_0"], r["seg_1"], r["label"]) for r in log.read()] == [(1, 10, 11, 1.0)]  # on disk first
+    status, body = _post(url, {"query": 1, "choice": "left"})  # the same request replayed, changed
+    assert status == 409 and len(log.read()) == 1 and log.read()[0]["label"] == 1.0
+    asker.join(10)
+    assert answers[0]["choice"] == "right"
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(url + "media/999.gif")
+    assert err.value.code == 404
+    server.stop()
+
+
+def test_replay_teacher_reruns_a_run_without_asking(tmp_path):
+    first = train(_cfg(tmp_path / "asked", teacher={"preset": "mistake", "eps_mistake": 0.2}))
+    log = tmp_path / "asked" / "preferences.jsonl"
+    again = train(_cfg(tmp_path / "replayed", teacher={"preset": "replay", "path": str(log)}))
+    for key in ("queries", "human", "auto", "transitive", "equal", "contradictions", "skipped"):
+        assert again[key] == first[key], key
+    assert again["final_rho"] == pytest.approx(first["final_rho"], abs=1e-5)
+    g = [load_checkpoint(d / "checkpoint.pt")["collector"]["graph"]["direct"] for d in
+         (tmp_path / "asked", tmp_path / "replayed")]
+    assert g[0] == g[1]  # the same edges, mistakes included
+    with pytest.raises(KeyError, match=r"has no answer for segments \(1, 2\).*teacher.missing=skip"):
+        ReplayTeacher(log)(_segment(1)[None], _segment(2)[None])
+    skipping = ReplayTeacher(log, missing="skip")(_segment(1)[None], _segment(2)[None])
+    assert bool(skipping["skipped"][0]) and skipping["label"].isnan().all()
+
+
+@pytest.mark.parametrize("teacher,message", [
+    ({"preset": "replay", "path": "/no/such/log.jsonl"}, "teacher.path='/no/such/log.jsonl' is not allowed: must be an existing preference log"),
+    ({"preset": "replay", "path": None}, "teacher.path=None is not allowed"),
+    ({"preset": "human", "port": 70000}, "teacher.port=70000 is not allowed: must be an integer in [0, 65535]"),
+    ({"preset": "human", "eps_mistake": 0.1}, "teacher=['eps_mistake'] is not allowed: teacher=human takes only"),
+    ({"preset": "human", "timeout": -1}, "teacher.timeout=-1 is not allowed: must be > 0 seconds"),
+    ({"preset": "robot"}, "teacher.preset='robot' is not allowed: one of ["),
+])
+def test_human_and_replay_settings_are_checked(teacher, message):
+    with pytest.raises(ValueError) as err:
+        parse_config({"teacher": teacher})
+    assert message in str(err.value)
+
+
+def test_human_teacher_on_metaworld_is_refused_at_start_up():
+    with pytest.raises(ValueError) as err:
+        parse_config({"teacher": {"preset": "human"}, "env": {"name": "metaworld", "task": "door-open"}})
+    assert "teacher='human' is not allowed: the labeler renders CartPole segments only (env.name='metaworld'" in str(err.value)
+
+
+# ---------------------------------------------------------------------------- a real browser
+ANSWERS = ["left", "right", "equal", "skip", "right", "left", "left", "right", "equal"]  # one per query
+
+
+def test_a_browser_answers_a_cartpole_training_run_through_the_page(tmp_path):
+    assert Path(CHROMIUM).exists(), ("the browser test needs Debian's chromium: apt-get install chromium "
+                                     "(.ci/run and the README's set-up install it)")
+    from playwright.sync_api import sync_playwright
+
+    port = _free_port()
+    run_dir = tmp_path / "run"
+    cfg = _cfg(run_dir, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 150},
+               feedback={"budget": len(ANSWERS)})
+    result: dict = {}
+
+    def run():
+        try:
+            result["summary"] = train(cfg)
+        except BaseException as err:  # reported by the assertion below
+            result["error"] = err
+
+    trainer = threading.Thread(target=run, daemon=True)
+    trainer.start()
+    url = f"http://127.0.0.1:{port}/"
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page()
+        deadline = time.time() + 120
+        while time.time() < deadline:  # the server starts with the first query session
+            try:
+                page.goto(url, timeout=2000)
+                break
+            except Exception:
+                time.sleep(0.3)
+        for q, choice in enumerate(ANSWERS, start=1):
+            page.wait_for_selector(f"body[data-query='{q}']", timeout=120_000)
+            page.wait_for_function("document.getElementById('left-img').complete && "
+                                   "document.getElementById('left-img').naturalWidth > 0")
+            if q == 1:
+                page.screenshot(path=str(tmp_path / "labeler.png"))
+            if q % 2:  # half by the buttons, half by the keyboard shortcuts
+                page.click(f"#{choice}")
+            else:
+                page.keyboard.press({"left": "ArrowLeft", "right": "ArrowRight", "equal": "e", "skip": "s"}[choice])
+            page.wait_for_function(f"document.getElementById('status').textContent.startsWith('saved query {q}')")
+        browser.close()
+    trainer.join(300)
+    assert "error" not in result, repr(result.get("error"))
+    summary = result["summary"]
+    records = PreferenceLog(run_dir / "preferences.jsonl").read()
+    assert [r["choice"] for r in records] == ANSWERS and [r["q"] for r in records] == list(range(1, 10))
+    assert all(r["source"] == "human" for r in records)
+    label = {"left": 0.0, "right": 1.0, "equal": 0.5, "skip": None}
+    assert [r["label"] for r in records] == [label[c] for c in ANSWERS]
+    # the answers reached the graph: skips add no edge, equal answers are 0.5 labels
+    assert summary["queries"] == 9 and summary["skipped"] == ANSWERS.count("skip")
+    assert summary["equal"] == ANSWERS.count("equal")
+    graph = load_checkpoint(run_dir / "checkpoint.pt")["collector"]["graph"]
+    decided = [(r["seg_0"], r["seg_1"], r["label"]) for r in records if r["label"] in (0.0, 1.0)]
+    seg = graph["segment_of"]
+    edges = {(seg[u], seg[v]) for u, v, _source, _w in graph["direct"]}
+    rejected = {(w, l) for w, l, source in graph["contradictions"] if source == "human"}
+    for s0, s1, lab in decided:  # a winner -> loser edge, or recorded as contradicting the closure
+        winner, loser = (s1, s0) if lab == 1.0 else (s0, s1)
+        assert (winner, loser) in edges or (winner, loser) in rejected, (winner, loser)
+    equal_pairs = {frozenset((seg[a], seg[b])) for a, b, *_ in graph["equal"]}
+    assert equal_pairs == {frozenset((r["seg_0"], r["seg_1"])) for r in records if r["choice"] == "equal"}
+    assert (tmp_path / "labeler.png").stat().st_size > 10_000
+
+
+def test_standalone_labeler_resumes_at_the_next_unanswered_pair(tmp_path):
+    from pref_torchrl.envs.pools import make_cartpole_pool, save_pool
+
+    pool_dir = tmp_path / "pool"
+    save_pool(make_cartpole_pool(episodes=3, horizon=40, segment_length=10, stride=10), pool_dir, env="cartpole")
+    from pref_torchrl.labeler.__main__ import pairs_for
+
+    log = tmp_path / "prefs.jsonl"
+    port = _free_port()
+    cmd = [sys.executable, "-m", "pref_torchrl.labeler", "--pool", str(pool_dir), "--budget", "3", "--log", str(log),
+           "--port", str(port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = f"http://127.0.0.1:{port}/"
+
+    def answer(q, choice):
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            try:
+                pending = _get(url + "api/query")["query"]
+                if pending and pending["query"] == q:
+                    return _post(url, {"query": q, "choice": choice})
+            except (urllib.error.URLError, ConnectionError):
+                pass
+            time.sleep(0.1)
+        raise AssertionError(f"query {q} never came: {proc.stderr.read() if proc.poll() is not None else ''}")
+
+    assert answer(1, "left")[0] == 200
+    proc.kill()  # the tab closed, the process died: answer 1 is on disk
+    proc.wait()
+    assert len(PreferenceLog(log).read()) == 1
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert answer(2, "right")[0] == 200 and answer(3, "equal")[0] == 200
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err[-2000:]
+    records = PreferenceLog(log).read()
+    assert [r["q"] for r in records] == [1, 2, 3] and [r["choice"] for r in records] == ["left", "right", "equal"]
+    # the pairs are the seeded draw, so a third start finds nothing left to ask
+    assert [(r["seg_0"], r["seg_1"]) for r in records] == [
+        tuple(int(i) for i in pair) for pair in _pool_pair_ids(pool_dir, pairs_for)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "all 3 pairs are answered" in done.stdout
+
+
+def _pool_pair_ids(pool_dir, pairs_for):
+    from pref_torchrl.envs.pools import load_pool
+
+    pool = load_pool(pool_dir)
+    ids = pool.get("segment_id")[:, 0].tolist()
+    return [(ids[a], ids[b]) for a, b in pairs_for(pool.batch_size[0], 3, 0)]
