@@ -17,7 +17,6 @@ measured here (the trainer's ``_sac_update``, batch 256) into frames/s of a trai
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
 
