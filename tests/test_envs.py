@@ -142,6 +142,7 @@ def test_parse_env_cfg_defaults_and_task_suffix():
     assert parse_env_cfg({"name": "cartpole"}) == {"name": "cartpole", "horizon": 200, "continuous": False}
     assert parse_env_cfg({"name": "metaworld", "task": "drawer-open"}) == {
         "name": "metaworld", "task": "drawer-open-v3", "max_episode_steps": 500, "render": False,
+        "record_sim_state": False,
     }
 
 

@@ -71,8 +71,42 @@ def test_renderer_caches_by_segment_id_and_refuses_metaworld(tmp_path):
     from PIL import Image
 
     assert Image.open(path).n_frames == 3  # 6 steps at stride 2
-    with pytest.raises(ValueError, match="only 'cartpole' is, because the pools and the replay buffer do not record"):
+    with pytest.raises(ValueError, match="rendering MetaWorld segments needs the task"):
         SegmentRenderer("metaworld", tmp_path)
+    mw = SegmentRenderer("metaworld", tmp_path, task="door-open-v3")
+    with pytest.raises(KeyError, match="has no .*sim_state.*collect with env.record_sim_state=true"):
+        mw.path(_segment(5))
+
+
+# MetaWorld frames drawn from recorded scenes must show what the live env showed at that step.
+# Run in a fresh interpreter: MuJoCo picks its GL backend (OSMesa, no display) once per process.
+FIDELITY = """
+import numpy as np
+from pref_torchrl.envs.metaworld import make_metaworld_env
+from pref_torchrl.labeler.render import render_metaworld_frames
+live = make_metaworld_env("door-open", seed=3, render_mode="rgb_array", width=64, height=64, record_sim_state=True)
+live.reset(seed=3)
+rng, states, frames = np.random.default_rng(0), [], []
+for t in range(20):
+    obs, r, term, trunc, info = live.step(rng.uniform(-1, 1, 4))
+    states.append(info["sim_state"]); frames.append(live.render().astype(int))
+again = [f.astype(int) for f in render_metaworld_frames("door-open", np.stack(states), stride=1, width=64)]
+other = make_metaworld_env("door-open", seed=99, render_mode="rgb_array", width=64, height=64)
+other.reset(seed=99)
+print("same", max(float(np.abs(a - b).mean()) for a, b in zip(frames, again)))
+print("moved", float(np.abs(frames[0] - frames[-1]).mean()))
+print("other", float(np.abs(other.render().astype(int) - again[0]).mean()))
+"""
+
+
+def test_metaworld_segments_render_from_their_recorded_scenes():
+    env = {k: v for k, v in __import__("os").environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    out = subprocess.run([sys.executable, "-c", FIDELITY], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    got = dict(line.split() for line in out.stdout.splitlines() if line.split()[0] in ("same", "moved", "other"))
+    same, moved, other = float(got["same"]), float(got["moved"]), float(got["other"])
+    assert same < 0.5  # mean |pixel difference| of the redrawn frames (0-255): the same picture
+    assert moved > max(20 * same, 0.1) and other > max(20 * same, 0.1)  # the arm moved; another reset looks other
 
 
 def test_label_server_logs_before_it_acknowledges_and_refuses_bad_or_replayed_requests(tmp_path):
@@ -144,10 +178,10 @@ def test_human_and_replay_settings_are_checked(teacher, message):
     assert message in str(err.value)
 
 
-def test_human_teacher_on_metaworld_is_refused_at_start_up():
-    with pytest.raises(ValueError) as err:
-        parse_config({"teacher": {"preset": "human"}, "env": {"name": "metaworld", "task": "door-open"}})
-    assert "teacher='human' is not allowed: the labeler renders CartPole segments only (env.name='metaworld'" in str(err.value)
+def test_human_teacher_on_metaworld_records_each_steps_scene():
+    c = parse_config({"teacher": {"preset": "human"}, "env": {"name": "metaworld", "task": "door-open"}})
+    assert c.env["record_sim_state"] is True
+    assert parse_config({"env": {"name": "metaworld", "task": "door-open"}}).env["record_sim_state"] is False
 
 
 # ---------------------------------------------------------------------------- a real browser
@@ -269,3 +303,39 @@ def _pool_pair_ids(pool_dir, pairs_for):
     pool = load_pool(pool_dir)
     ids = pool.get("segment_id")[:, 0].tolist()
     return [(ids[a], ids[b]) for a, b in pairs_for(pool.batch_size[0], 3, 0)]
+
+
+def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_on_the_answers(tmp_path):
+    port = _free_port()
+    cfg = _cfg(tmp_path, total_frames=300, frames_per_batch=50, random_steps=100, warmup_steps=50,
+               teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 48, "render_stride": 5},
+               feedback={"budget": 4, "queries_per_session": 2, "query_every": 50, "segment_length": 10,
+                         "num_candidates": 6, "min_labels_for_auto": 2},
+               eval={"every": 300, "heldout_segments": 10})
+    cfg["env"] = {"name": "metaworld", "task": "door-open", "max_episode_steps": 50}
+    result: dict = {}
+    trainer = threading.Thread(target=lambda: result.update(summary=train(cfg)), daemon=True)
+    trainer.start()
+    url = f"http://127.0.0.1:{port}/"
+    for q, choice in enumerate(["left", "right", "equal", "left"], start=1):
+        deadline = time.time() + 180
+        pending = None
+        while time.time() < deadline and trainer.is_alive():
+            try:
+                pending = _get(url + "api/query")["query"]
+            except (urllib.error.URLError, ConnectionError):
+                pending = None
+            if pending and pending["query"] == q:
+                break
+            time.sleep(0.1)
+        assert pending and pending["query"] == q, f"query {q} never came"
+        with urllib.request.urlopen(url + pending["media"][0].lstrip("/")) as r:
+            from PIL import Image
+            import io
+
+            gif = Image.open(io.BytesIO(r.read()))
+            assert gif.size == (48, 48) and gif.n_frames == 2  # 10 steps at stride 5
+        assert _post(url, {"query": q, "choice": choice})[0] == 200
+    trainer.join(300)
+    assert result["summary"]["queries"] == 4 and result["summary"]["equal"] == 1
+    assert [r["choice"] for r in PreferenceLog(tmp_path / "preferences.jsonl").read()] == ["left", "right", "equal", "left"]

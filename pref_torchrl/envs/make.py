@@ -11,7 +11,9 @@ Config keys (a Mapping or an omegaconf ``DictConfig``):
   False). See :class:`~pref_torchrl.envs.cartpole.FixedHorizonCartPole`.
 * ``name: metaworld`` -- ``task`` (str, default ``"door-open-v3"``, ``-v3`` optional),
   ``max_episode_steps`` (int in [1, 500], default 500), ``render`` (bool, default False:
-  ``True`` passes ``render_mode="rgb_array"``). Adds ``("next", "success")`` (bool).
+  ``True`` passes ``render_mode="rgb_array"``), ``record_sim_state`` (bool, default False: adds
+  ``("next", "sim_state")``, the scene of each step, which the human labeler renders from). Adds
+  ``("next", "success")`` (bool).
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ logger = logging.getLogger(__name__)
 
 ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     "cartpole": {"horizon": 200, "continuous": False},
-    "metaworld": {"task": "door-open-v3", "max_episode_steps": 500, "render": False},
+    "metaworld": {"task": "door-open-v3", "max_episode_steps": 500, "render": False, "record_sim_state": False},
 }
 """Allowed ``name`` values and, for each, its allowed keys with their defaults."""
 
@@ -99,6 +101,7 @@ def parse_env_cfg(cfg: Any) -> dict[str, Any]:
 
         _check_int("max_episode_steps", out["max_episode_steps"], 1, MAX_PATH_LENGTH)
         _check_bool("render", out["render"])
+        _check_bool("record_sim_state", out["record_sim_state"])
         out["task"] = normalize_task_name(out["task"])
     return out
 
@@ -145,16 +148,18 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
         gym_env = FixedHorizonCartPole(horizon=params["horizon"], continuous=params["continuous"])
         base = GymWrapper(gym_env, device=device)
     else:
-        from .metaworld import make_metaworld_env, success_info_reader
+        from .metaworld import make_metaworld_env, sim_state_of, success_info_reader
 
         gym_env = make_metaworld_env(
             params["task"],
             seed=seed,
             max_episode_steps=params["max_episode_steps"],
             render_mode="rgb_array" if params["render"] else None,
+            record_sim_state=params["record_sim_state"],
         )
         base = GymWrapper(gym_env, device=device)
-        base.set_info_dict_reader(success_info_reader())
+        size = int(sim_state_of(gym_env.unwrapped).size) if params["record_sim_state"] else None
+        base.set_info_dict_reader(success_info_reader(size))
     from ..transforms.finite_check import FiniteCheck
 
     env = TransformedEnv(base)

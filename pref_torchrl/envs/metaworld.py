@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import difflib
 import logging
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -100,8 +101,14 @@ class MetaWorldWrapper(gym.Wrapper):
     ``info["success"]`` becomes ``np.array([bool])`` on step and reset (``False`` on
     reset). Everything else passes through unchanged.
 
+    With ``record_sim_state``, ``info["sim_state"]`` also holds what it takes to draw the scene
+    again later (:func:`sim_state_of`): the joint positions and velocities, the mocap pose, and
+    the body and site positions that a reset randomises (where the door or the goal is). The
+    human labeler renders MetaWorld segments from it.
+
     Args:
         env: A gymnasium env from ``gymnasium.make("Meta-World/MT1", ...)``.
+        record_sim_state (bool): add ``info["sim_state"]`` (float32) on reset and step.
 
     Examples:
         >>> import numpy as np
@@ -114,8 +121,9 @@ class MetaWorldWrapper(gym.Wrapper):
         ((39,), array([False]))
     """
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, record_sim_state: bool = False) -> None:
         super().__init__(env)
+        self.record_sim_state = bool(record_sim_state)
         space = env.observation_space
         if not isinstance(space, gym.spaces.Box):
             raise TypeError(f"expected a Box observation space, got {space}")
@@ -126,10 +134,11 @@ class MetaWorldWrapper(gym.Wrapper):
         if fixed.any():
             logger.debug("relaxed observation dims %s (declared low == high)", np.flatnonzero(fixed))
 
-    @staticmethod
-    def _cast(info: dict) -> dict:
+    def _cast(self, info: dict) -> dict:
         info = dict(info)
         info["success"] = np.array([bool(info.get("success", False))], dtype=np.bool_)
+        if self.record_sim_state:
+            info["sim_state"] = sim_state_of(self.env.unwrapped)
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -143,12 +152,43 @@ class MetaWorldWrapper(gym.Wrapper):
         return obs, reward, terminated, truncated, self._cast(info)
 
 
+def sim_state_of(env) -> np.ndarray:
+    """A MetaWorld env's scene as one float32 vector: qpos, qvel, mocap pose, body and site positions.
+
+    :func:`set_sim_state` puts it back (on an env of the same task), for rendering.
+    """
+    m, d = env.model, env.data
+    return np.concatenate([d.qpos, d.qvel, d.mocap_pos.ravel(), d.mocap_quat.ravel(), m.body_pos.ravel(),
+                           m.site_pos.ravel()]).astype(np.float32)
+
+
+def set_sim_state(env, state) -> None:
+    """Restores :func:`sim_state_of` into ``env`` (same task) and recomputes the scene (``mj_forward``)."""
+    import mujoco
+
+    m, d = env.model, env.data
+    state = np.asarray(state, dtype=np.float64).reshape(-1)
+    sizes = [d.qpos.size, d.qvel.size, d.mocap_pos.size, d.mocap_quat.size, m.body_pos.size, m.site_pos.size]
+    if state.size != sum(sizes):
+        raise ValueError(f"a sim_state of {state.size} values does not fit this env ({sum(sizes)}: another task?)")
+    parts = np.split(state, np.cumsum(sizes)[:-1])
+    d.qpos[:], d.qvel[:] = parts[0], parts[1]
+    d.mocap_pos[:] = parts[2].reshape(d.mocap_pos.shape)
+    d.mocap_quat[:] = parts[3].reshape(d.mocap_quat.shape)
+    m.body_pos[:] = parts[4].reshape(m.body_pos.shape)
+    m.site_pos[:] = parts[5].reshape(m.site_pos.shape)
+    mujoco.mj_forward(m, d)
+
+
 def make_metaworld_env(
     task: str = "door-open-v3",
     *,
     seed: int = 0,
     max_episode_steps: int = MAX_PATH_LENGTH,
     render_mode: str | None = None,
+    record_sim_state: bool = False,
+    width: int | None = None,
+    height: int | None = None,
 ) -> MetaWorldWrapper:
     """Build one MetaWorld v3 MT1 task as a gymnasium env ready for ``GymWrapper``.
 
@@ -157,6 +197,8 @@ def make_metaworld_env(
         seed: Passed to ``gymnasium.make`` (goal-variation sampling and the simulator).
         max_episode_steps: Episode length, 1 to 500 (MetaWorld's own cap).
         render_mode: ``None`` or e.g. ``"rgb_array"``, passed through to MetaWorld.
+        record_sim_state: add ``info["sim_state"]`` (see :class:`MetaWorldWrapper`).
+        width, height: rendered frame size (MetaWorld's default 480x480).
 
     Returns:
         The env wrapped in :class:`MetaWorldWrapper`.
@@ -184,15 +226,23 @@ def make_metaworld_env(
     kwargs = {"env_name": name, "seed": seed, "disable_env_checker": True}
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
+        if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+            # no screen: MuJoCo's software renderer (Debian's libosmesa6); EGL failed on our machines
+            os.environ["MUJOCO_GL"] = "osmesa"
+            os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        kwargs.update({k: int(v) for k, v in (("width", width), ("height", height)) if v is not None})
     if max_episode_steps < MAX_PATH_LENGTH:
         kwargs["max_episode_steps"] = int(max_episode_steps)
     env = gym.make("Meta-World/MT1", **kwargs)
     logger.debug("built MetaWorld %s (seed=%s, max_episode_steps=%s)", name, seed, max_episode_steps)
-    return MetaWorldWrapper(env)
+    return MetaWorldWrapper(env, record_sim_state=record_sim_state)
 
 
-def success_info_reader():
+def success_info_reader(sim_state_size: int | None = None):
     """A TorchRL info reader that writes ``info["success"]`` as a bool ``(1,)`` entry.
+
+    Args:
+        sim_state_size: also read ``info["sim_state"]`` of this many values.
 
     Returns:
         ``torchrl.envs.default_info_dict_reader(["success"], spec=...)``; pass it to
@@ -208,4 +258,8 @@ def success_info_reader():
     from torchrl.envs import default_info_dict_reader
 
     spec = {"success": Categorical(2, shape=(1,), dtype=torch.bool)}
-    return default_info_dict_reader(["success"], spec=spec)
+    if sim_state_size:  # the scene of each step, for rendering (MetaWorldWrapper(record_sim_state=True))
+        from torchrl.data import Unbounded
+
+        spec["sim_state"] = Unbounded(shape=(sim_state_size,), dtype=torch.float32)
+    return default_info_dict_reader(list(spec), spec=spec)

@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     info = json.loads((args.pool / "pool.json").read_text()) if (args.pool / "pool.json").exists() else {}
     env = str(info.get("env", "?"))
     if env != "cartpole":
-        p.error(f"--pool {args.pool}: its env is {env!r}; the labeler renders CartPole pools only")
+        p.error(f"--pool {args.pool}: its env is {env!r}; only CartPole pools can be labelled here (a MetaWorld "
+                f"pool does not record the scenes its segments are drawn from; teacher=human in a run does)")
     pool = load_pool(args.pool)
     pairs = pairs_for(pool.batch_size[0], args.budget, args.seed)
     seg_id = pool.get("segment_id")[:, 0].tolist()

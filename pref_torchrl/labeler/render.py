@@ -2,9 +2,11 @@
 
 CartPole segments are drawn by gymnasium's own CartPole renderer (``render_mode="rgb_array"``,
 pygame, no display needed) from each step's observation, which is the full cart-pole state.
-MetaWorld segments would need the simulator state of every step (qpos, qvel and the episode's
-object placement), which neither the pools nor the replay buffer record yet: asking for them
-raises a clear error rather than showing the wrong scene.
+MetaWorld segments are drawn by MuJoCo's offscreen renderer from each step's recorded scene
+(``("next", "sim_state")``: joints, mocap, and the body and site positions a reset randomises;
+``env.record_sim_state=true``, which ``teacher=human`` turns on). With no display, OSMesa
+(``MUJOCO_GL=osmesa``, Debian's ``libosmesa6``) renders about 4 frames of 96x96 per second
+here, so segments are drawn small, every few steps, and once (cached by segment id).
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["SegmentRenderer", "render_cartpole_frames"]
+__all__ = ["SegmentRenderer", "render_cartpole_frames", "render_metaworld_frames"]
 
 logger = logging.getLogger(__name__)
 
@@ -57,16 +59,42 @@ def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 30
     return frames
 
 
+def render_metaworld_frames(task: str, sim_states: Any, *, stride: int = 5, width: int = 96, env=None
+                            ) -> list[np.ndarray]:
+    """RGB frames of a MetaWorld segment from its recorded scenes (``[H, D]`` ``sim_state``).
+
+    Args:
+        task: the MT1 task the states come from.
+        sim_states: ``[H, D]`` from ``("next", "sim_state")``.
+        stride: draw every ``stride``-th step.
+        width: square frame size in pixels.
+        env: a render env to reuse (``make_metaworld_env(task, render_mode="rgb_array", ...)``).
+    """
+    from ..envs.metaworld import make_metaworld_env, set_sim_state  # (it picks OSMesa when there is no display)
+
+    if env is None:
+        env = make_metaworld_env(task, render_mode="rgb_array", width=width, height=width)
+        env.reset(seed=0)
+    states = torch.as_tensor(sim_states).reshape(torch.as_tensor(sim_states).shape[0], -1).double().numpy()
+    frames = []
+    for state in states[::stride]:
+        set_sim_state(env.unwrapped, state)
+        frames.append(np.ascontiguousarray(env.render()))
+    return frames
+
+
 class SegmentRenderer:
     """Renders segments to animated GIFs in ``cache_dir``, once per segment id.
 
     Args:
-        env_name (str): ``"cartpole"`` (MetaWorld segments are refused, see the module docstring).
+        env_name (str): ``"cartpole"`` or ``"metaworld"`` (then give ``task``).
         cache_dir: where ``<segment_id>.gif`` files go; a rendered id is never drawn again.
         stride (int): draw every ``stride``-th step.
         width (int): frame width in pixels.
         fps (int): playback speed of the GIF.
-        observation_key: the segment entry holding the states.
+        observation_key: the segment entry holding CartPole's states.
+        task (str | None): MetaWorld's task.
+        sim_state_key: the segment entry holding MetaWorld's recorded scenes.
 
     Examples:
         >>> import tempfile, torch
@@ -79,16 +107,20 @@ class SegmentRenderer:
     """
 
     def __init__(self, env_name: str = "cartpole", cache_dir: str | Path = ".", *, stride: int = 2,
-                 width: int = 300, fps: int = 25, observation_key: Any = "observation") -> None:
-        if env_name != "cartpole":
-            raise ValueError(f"rendering {env_name!r} segments is not supported: only 'cartpole' is, because "
-                             f"the pools and the replay buffer do not record MetaWorld's simulator states")
+                 width: int = 300, fps: int = 25, observation_key: Any = "observation", task: str | None = None,
+                 sim_state_key: Any = ("next", "sim_state")) -> None:
+        if env_name not in ("cartpole", "metaworld"):
+            raise ValueError(f"env_name={env_name!r} is not allowed: one of ['cartpole', 'metaworld']")
+        if env_name == "metaworld" and not task:
+            raise ValueError("rendering MetaWorld segments needs the task (task='door-open-v3', ...)")
         if stride < 1 or width < 16 or fps < 1:
             raise ValueError(f"stride={stride}, width={width}, fps={fps}: need stride >= 1, width >= 16, fps >= 1")
         self.env_name = env_name
         self.cache_dir = Path(cache_dir)
         self.stride, self.width, self.fps = int(stride), int(width), int(fps)
         self.observation_key = observation_key
+        self.task, self.sim_state_key = task, sim_state_key
+        self._env = None  # MetaWorld's render env, built on first use
 
     def path(self, segment) -> Path:
         """The GIF of one segment (``[H]`` TensorDict with ``segment_id``), rendered if not cached."""
@@ -96,7 +128,19 @@ class SegmentRenderer:
         out = self.cache_dir / f"{segment_id}.gif"
         if out.exists():
             return out
-        frames = render_cartpole_frames(segment.get(self.observation_key), stride=self.stride, width=self.width)
+        if self.env_name == "cartpole":
+            frames = render_cartpole_frames(segment.get(self.observation_key), stride=self.stride, width=self.width)
+        else:
+            if self.sim_state_key not in segment.keys(include_nested=True):
+                raise KeyError(f"segment {segment_id} has no {self.sim_state_key!r}: collect with "
+                               f"env.record_sim_state=true (teacher=human turns it on)")
+            if self._env is None:
+                from ..envs.metaworld import make_metaworld_env
+
+                self._env = make_metaworld_env(self.task, render_mode="rgb_array", width=self.width, height=self.width)
+                self._env.reset(seed=0)
+            frames = render_metaworld_frames(self.task, segment.get(self.sim_state_key), stride=self.stride,
+                                             width=self.width, env=self._env)
         from PIL import Image
 
         self.cache_dir.mkdir(parents=True, exist_ok=True)

@@ -93,6 +93,8 @@ class TrainConfig:
             d.pop(k)
         if d["num_envs"] == 1:  # checkpoints written before num_envs existed still resume
             d.pop("num_envs")
+        if d["env"].get("record_sim_state") is False:  # nor those from before record_sim_state
+            d["env"] = {k: v for k, v in d["env"].items() if k != "record_sim_state"}
         return d
 
 
@@ -174,7 +176,7 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
 
 #: teachers that are not B-Pref presets, with their keys and defaults
 HUMAN_TEACHERS: dict[str, dict] = {
-    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": 2, "render_width": 300},
+    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": None, "render_width": None},
     "replay": {"path": None, "missing": "error"},
 }
 
@@ -190,8 +192,10 @@ def _check_human_teacher(preset: str, t: dict, where: str) -> dict:
                  f"{where}port", t["port"], "must be an integer in [0, 65535] (0: any free port)")
         if t["timeout"] is not None:
             _require(_number(t, "timeout", where) > 0, f"{where}timeout", t["timeout"], "must be > 0 seconds, or null")
-        _int_at_least(t, "render_stride", where, 1)
-        _int_at_least(t, "render_width", where, 16)
+        if t["render_stride"] is not None:  # null: 2 for CartPole, 5 for MetaWorld
+            _int_at_least(t, "render_stride", where, 1)
+        if t["render_width"] is not None:  # null: 300 px for CartPole, 128 for MetaWorld (software rendering)
+            _int_at_least(t, "render_width", where, 16)
     else:
         _require(isinstance(t["path"], str) and Path(t["path"]).is_file(), f"{where}path", t["path"],
                  "must be an existing preference log (preferences.jsonl)")
@@ -329,9 +333,8 @@ def parse_config(cfg: Any) -> TrainConfig:
     c.env = parse_env_cfg(c.env)  # names the offending env key and the allowed values
     check_method(c.method)
     c.teacher = check_teacher(c.teacher)
-    _require(c.teacher["preset"] != "human" or c.env["name"] == "cartpole", "teacher", "human",
-             f"the labeler renders CartPole segments only (env.name={c.env['name']!r}: MetaWorld's simulator "
-             f"states are not recorded, see the README)")
+    if c.teacher["preset"] == "human" and c.env["name"] == "metaworld":
+        c.env["record_sim_state"] = True  # the labeler draws MetaWorld segments from each step's scene
     check_graph(c.graph)
     check_reward_model(c.reward_model)
     f = c.feedback

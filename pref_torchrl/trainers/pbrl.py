@@ -123,7 +123,7 @@ def train(cfg: Any) -> dict:
     # (teacher=human: the web labeler writes each answer there before the browser hears "saved")
     log_path = run_dir / "preferences.jsonl"
     answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
-                            budget=c.feedback["budget"])
+                            budget=c.feedback["budget"], task=c.env.get("task"))
     teacher = LoggedTeacher(answerer, log_path, resume=c.resume)
     prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
                                 min_labels_for_auto=c.feedback["min_labels_for_auto"],
