@@ -7,7 +7,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from pref_torchrl.teachers import TEACHER_PRESETS
-from pref_torchrl.trainers.config import parse_config
+from pref_torchrl.trainers.config import HUMAN_TEACHERS, parse_config
 from pref_torchrl.trainers.methods import METHODS, make_method
 
 CONF = str(Path(__file__).parents[1] / "conf")
@@ -45,7 +45,8 @@ def test_presets_compose_with_other_groups_and_overrides():
 def test_every_method_and_teacher_has_a_config_and_runs_by_name():
     method_files = {p.stem for p in (Path(CONF) / "method").glob("*.yaml")}
     assert method_files == set(METHODS)
-    assert {p.stem for p in (Path(CONF) / "teacher").glob("*.yaml")} == set(TEACHER_PRESETS)
+    assert {p.stem for p in (Path(CONF) / "teacher").glob("*.yaml")} == set(TEACHER_PRESETS) | set(HUMAN_TEACHERS)
+    assert _cfg("teacher=human").teacher == {"preset": "human", **HUMAN_TEACHERS["human"]}
     for name in METHODS:
         c = _cfg(f"method={name}")
         assert c.method["name"] == name
