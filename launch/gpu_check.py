@@ -67,7 +67,9 @@ def main(argv=None) -> int:
     p.add_argument("--random-steps", type=int, default=1000, help="of the short run")
     p.add_argument("--warmup-steps", type=int, default=1000, help="entropy warm-up steps of the short run")
     p.add_argument("--query-every", type=int, default=1000, help="env steps between the short run's sessions")
+    p.add_argument("--episode-steps", type=int, default=None, help="episode length of the short run (default: the preset's)")
     p.add_argument("--updates", type=int, default=500, help="SAC updates timed in step 1")
+    p.add_argument("--ensemble-steps", type=int, default=30, help="reward-ensemble steps timed in step 3")
     p.add_argument("--out", type=Path, default=None, help="also write the figures as JSON here")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
@@ -101,7 +103,7 @@ def main(argv=None) -> int:
     report["relabel_s"] = relabel_seconds(ens, full.buffer_size, device=device, action_spec=spec)
     print(f"3. eager relabel of {full.buffer_size:,} transitions: {report['relabel_s']:.2f} s", flush=True)
     rm = full.reward_model
-    report["ensemble_steps_per_s"] = ensemble_step_rate(ens, batch_size=rm["batch_size"],
+    report["ensemble_steps_per_s"] = ensemble_step_rate(ens, batch_size=rm["batch_size"], steps=args.ensemble_steps,
                                                         segment_length=full.feedback["segment_length"], device=device)
     print(f"   reward-ensemble training: {report['ensemble_steps_per_s']:.1f} steps/s (K={full.method['num_members']}, "
           f"batch {rm['batch_size']}; at most {rm['max_steps']} steps per session)", flush=True)
@@ -118,7 +120,8 @@ def main(argv=None) -> int:
             f"feedback.query_every={args.query_every}",
             f"feedback.queries_per_session={args.queries}", f"feedback.budget={10 * args.queries}",
             f"eval.every={args.frames}", "eval.heldout_segments=20", "progress=false", "logger=", f"run_dir={run_dir}",
-            f"device={args.device}"])
+            f"device={args.device}",
+            *([f"env.max_episode_steps={args.episode_steps}"] if args.episode_steps else [])])
         t0 = time.perf_counter()
         summary = train(short)
         report["short_run_s"] = time.perf_counter() - t0
