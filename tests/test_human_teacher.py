@@ -219,6 +219,10 @@ def test_a_browser_answers_a_cartpole_training_run_through_the_page(tmp_path):
             except Exception:
                 time.sleep(0.3)
         for q, choice in enumerate(ANSWERS, start=1):
+            if q == 4:  # the tab is closed and opened again: the pending query is shown again
+                page.close()
+                page = browser.new_page()
+                page.goto(url)
             page.wait_for_selector(f"body[data-query='{q}']", timeout=120_000)
             page.wait_for_function("document.getElementById('left-img').complete && "
                                    "document.getElementById('left-img').naturalWidth > 0")
@@ -339,3 +343,50 @@ def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_o
     trainer.join(300)
     assert result["summary"]["queries"] == 4 and result["summary"]["equal"] == 1
     assert [r["choice"] for r in PreferenceLog(tmp_path / "preferences.jsonl").read()] == ["left", "right", "equal", "left"]
+
+
+JOB = "import json, sys; from pref_torchrl.trainers.pbrl import train; train(json.loads(sys.argv[1]))"
+
+
+def _wait_for_query(url: str, proc: subprocess.Popen, timeout: float = 120) -> int:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.stderr.read()[-3000:]
+        try:
+            pending = _get(url + "api/query")["query"]
+            if pending:
+                return pending["query"]
+        except (urllib.error.URLError, ConnectionError):
+            pass
+        time.sleep(0.1)
+    raise AssertionError("no query came")
+
+
+def test_a_killed_human_labelled_run_resumes_at_the_next_unanswered_query(tmp_path):
+    port = _free_port()
+    cfg = _cfg(tmp_path, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 60},
+               feedback={"budget": 6, "queries_per_session": 3}, checkpoint_every_queries=3)
+    url = f"http://127.0.0.1:{port}/"
+    env = {**__import__("os").environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    run = subprocess.Popen([sys.executable, "-c", JOB, json.dumps(cfg)], env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    choices = ["left", "right", "equal", "right", "left", "skip"]
+    for q in range(1, 5):
+        assert _wait_for_query(url, run) == q
+        assert _post(url, {"query": q, "choice": choices[q - 1]})[0] == 200
+    assert _wait_for_query(url, run) == 5  # the person is looking at query 5 ...
+    run.kill()  # ... when the machine dies: the checkpoint holds 3 answers, the log 4
+    run.wait()
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["collector"]["counters"]["queries"] == 3
+    assert len(PreferenceLog(tmp_path / "preferences.jsonl").read()) == 4
+    resumed = subprocess.Popen([sys.executable, "-c", JOB, json.dumps({**cfg, "resume": True})], env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert _wait_for_query(url, resumed) == 5  # answer 4 is replayed from the log, not asked again
+    for q in (5, 6):
+        assert _wait_for_query(url, resumed) == q
+        assert _post(url, {"query": q, "choice": choices[q - 1]})[0] == 200
+    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()[-3000:]
+    records = PreferenceLog(tmp_path / "preferences.jsonl").read()
+    assert [r["q"] for r in records] == [1, 2, 3, 4, 5, 6] and [r["choice"] for r in records] == choices
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["queries"] == 6 and summary["replayed"] == 1 and summary["skipped"] == 1
