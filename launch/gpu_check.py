@@ -74,6 +74,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
 
+    from pref_torchrl.envs import env_dims, make_env
     from pref_torchrl.reward import RewardEnsemble
     from pref_torchrl.trainers.agent import AgentConfig
     from pref_torchrl.trainers.config import parse_config
@@ -96,11 +97,11 @@ def main(argv=None) -> int:
           f"{report['sac_updates_per_s']:.1f} /s", flush=True)
     report["collect_frames_per_s"] = collection_rate(full.env, 1, batches=2, agent_cfg=agent, device=device)
     print(f"2. collection (1 env, SAC actor): {report['collect_frames_per_s']:.0f} frames/s", flush=True)
-    ens = RewardEnsemble(39, 4, num_members=full.method["num_members"], seed=0).to(device)
-    from torchrl.data import Bounded
-
-    spec = Bounded(-1.0, 1.0, shape=(4,))
-    report["relabel_s"] = relabel_seconds(ens, full.buffer_size, device=device, action_spec=spec)
+    env = make_env(full.env, seed=0)
+    dims = env_dims(env)
+    ens = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=full.method["num_members"],
+                         num_actions=dims["num_actions"], seed=0).to(device)
+    report["relabel_s"] = relabel_seconds(ens, full.buffer_size, env.action_spec, device=device)
     print(f"3. eager relabel of {full.buffer_size:,} transitions: {report['relabel_s']:.2f} s", flush=True)
     rm = full.reward_model
     report["ensemble_steps_per_s"] = ensemble_step_rate(ens, batch_size=rm["batch_size"], steps=args.ensemble_steps,

@@ -106,9 +106,10 @@ def main(cfg: DictConfig) -> float:
     method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
                          queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
     # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
-    answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=Path("preferences.jsonl").resolve(),
-                            env_name=cfg.pool.name, budget=cfg.budget)
-    teacher = LoggedTeacher(answerer, "preferences.jsonl", resume=True)
+    log_path = Path("preferences.jsonl").resolve()  # Hydra chdirs into the job's directory
+    answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=log_path, env_name=cfg.pool.name,
+                            budget=cfg.budget)
+    teacher = LoggedTeacher(answerer, log_path, resume=True)
     collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
                                     min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
                                     reask_contradictions=checked["graph"]["reask_contradictions"])

@@ -168,7 +168,7 @@ def test_diverging_ensemble_stops_the_run_and_leaves_the_last_checkpoint_intact(
 
 
 def test_non_finite_observation_is_caught_where_it_enters(tmp_path, monkeypatch):
-    import pref_torchrl.trainers.pbrl as pbrl
+    import pref_torchrl.envs.make as envs_make
     from torchrl.envs.transforms import Transform
 
     class NaNAtFrame(Transform):
@@ -182,7 +182,7 @@ def test_non_finite_observation_is_caught_where_it_enters(tmp_path, monkeypatch)
                 next_tensordict.set("observation", next_tensordict.get("observation") * float("nan"))
             return next_tensordict
 
-    make_env = pbrl.make_env
+    make_env = envs_make.make_env
 
     def env_with_nan(cfg, seed, device):
         env = make_env(cfg, seed=seed, device=device)
@@ -190,7 +190,7 @@ def test_non_finite_observation_is_caught_where_it_enters(tmp_path, monkeypatch)
             env.insert_transform(0, NaNAtFrame(250))
         return env
 
-    monkeypatch.setattr(pbrl, "make_env", env_with_nan)
+    monkeypatch.setattr(envs_make, "make_env", env_with_nan)  # what make_parallel_env builds the training env with
     with pytest.raises(ValueError, match=r"FiniteCheck: the env returned NaN or inf in 'observation' at env frame "
                                          r"250 \(step 50 of the episode\)"):
         train(_cfg(tmp_path))

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pref_torchrl.teachers import TEACHER_PRESETS
-from pref_torchrl.trainers.config import HUMAN_TEACHERS, parse_config
+from pref_torchrl.teachers import HUMAN_TEACHERS, TEACHER_PRESETS
+from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.methods import METHODS, make_method
 
 CONF = str(Path(__file__).parents[1] / "conf")

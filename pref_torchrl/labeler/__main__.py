@@ -50,18 +50,15 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= args.port <= 65535:
         p.error(f"--port must be in [0, 65535], got {args.port}")
 
-    import json
-
     from ..envs.pools import load_pool
     from ..teachers import HumanTeacher, PreferenceLog
     from . import SegmentRenderer
 
-    info = json.loads((args.pool / "pool.json").read_text()) if (args.pool / "pool.json").exists() else {}
-    env = str(info.get("env", "?"))
-    if env != "cartpole":
-        p.error(f"--pool {args.pool}: its env is {env!r}; only CartPole pools can be labelled here (a MetaWorld "
-                f"pool does not record the scenes its segments are drawn from; teacher=human in a run does)")
-    pool = load_pool(args.pool)
+    try:
+        pool = load_pool(args.pool, env="cartpole")
+    except ValueError as err:
+        p.error(f"--pool {args.pool}: {err}; only CartPole pools can be labelled here (a MetaWorld pool does not "
+                f"record the scenes its segments are drawn from; teacher=human in a run does)")
     pairs = pairs_for(pool.batch_size[0], args.budget, args.seed)
     seg_id = pool.get("segment_id")[:, 0].tolist()
     done = PreferenceLog(args.log).read()
@@ -77,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     log = PreferenceLog(args.log)
 
     def tally() -> dict:  # shown beside each query: the answers so far, by kind
-        choices = [r.get("choice", "skip" if r["skipped"] else {0.0: "left", 1.0: "right"}.get(r["label"], "equal"))
-                   for r in log.read()]
+        choices = [r["choice"] for r in log.read()]  # the server writes it with every answer
         return {k: choices.count(k) for k in ("left", "right", "equal", "skip")}
 
     teacher.attach(tally)

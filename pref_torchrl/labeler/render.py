@@ -5,8 +5,8 @@ pygame, no display needed) from each step's observation, which is the full cart-
 MetaWorld segments are drawn by MuJoCo's offscreen renderer from each step's recorded scene
 (``("next", "sim_state")``: joints, mocap, and the body and site positions a reset randomises;
 ``env.record_sim_state=true``, which ``teacher=human`` turns on). With no display, OSMesa
-(``MUJOCO_GL=osmesa``, Debian's ``libosmesa6``) renders about 4 frames of 96x96 per second
-here, so segments are drawn small, every few steps, and once (cached by segment id).
+(``MUJOCO_GL=osmesa``, Debian's ``libosmesa6``) renders about 8 frames of 128x128 per second
+here once warm, so segments are drawn small, every few steps, and once (cached by segment id).
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["SegmentRenderer", "render_cartpole_frames", "render_metaworld_frames"]
+__all__ = ["SegmentRenderer", "metaworld_render_env", "render_cartpole_frames", "render_metaworld_frames"]
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +59,15 @@ def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 30
     return frames
 
 
+def metaworld_render_env(task: str, width: int):
+    """An env of ``task`` that renders ``width`` x ``width`` frames (OSMesa when there is no display)."""
+    from ..envs.metaworld import make_metaworld_env
+
+    env = make_metaworld_env(task, render_mode="rgb_array", width=width, height=width)
+    env.reset(seed=0)
+    return env
+
+
 def render_metaworld_frames(task: str, sim_states: Any, *, stride: int = 5, width: int = 96, env=None
                             ) -> list[np.ndarray]:
     """RGB frames of a MetaWorld segment from its recorded scenes (``[H, D]`` ``sim_state``).
@@ -68,14 +77,14 @@ def render_metaworld_frames(task: str, sim_states: Any, *, stride: int = 5, widt
         sim_states: ``[H, D]`` from ``("next", "sim_state")``.
         stride: draw every ``stride``-th step.
         width: square frame size in pixels.
-        env: a render env to reuse (``make_metaworld_env(task, render_mode="rgb_array", ...)``).
+        env: a render env to reuse (:func:`metaworld_render_env`); built when None.
     """
-    from ..envs.metaworld import make_metaworld_env, set_sim_state  # (it picks OSMesa when there is no display)
+    from ..envs.metaworld import set_sim_state
 
     if env is None:
-        env = make_metaworld_env(task, render_mode="rgb_array", width=width, height=width)
-        env.reset(seed=0)
-    states = torch.as_tensor(sim_states).reshape(torch.as_tensor(sim_states).shape[0], -1).double().numpy()
+        env = metaworld_render_env(task, width)
+    states = torch.as_tensor(sim_states).double()
+    states = states.reshape(states.shape[0], -1).numpy()
     frames = []
     for state in states[::stride]:
         set_sim_state(env.unwrapped, state)
@@ -135,10 +144,7 @@ class SegmentRenderer:
                 raise KeyError(f"segment {segment_id} has no {self.sim_state_key!r}: collect with "
                                f"env.record_sim_state=true (teacher=human turns it on)")
             if self._env is None:
-                from ..envs.metaworld import make_metaworld_env
-
-                self._env = make_metaworld_env(self.task, render_mode="rgb_array", width=self.width, height=self.width)
-                self._env.reset(seed=0)
+                self._env = metaworld_render_env(self.task, self.width)
             frames = render_metaworld_frames(self.task, segment.get(self.sim_state_key), stride=self.stride,
                                              width=self.width, env=self._env)
         from PIL import Image

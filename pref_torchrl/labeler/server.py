@@ -62,7 +62,7 @@ class LabelServer:
         self.host, self.port = host, port
         self.budget = budget
         self.status = status
-        self.answered = 0
+        self.answered = 0  # shown as progress; a resumed run's teacher sets where it starts
         self._cond = threading.Condition()
         self._pending: dict | None = None  # {"query", "seg_0", "seg_1", "media": {...}}
         self._answer: dict | None = None
@@ -188,7 +188,7 @@ class LabelServer:
             record = {"q": query, "seg_0": pending["seg_0"], "seg_1": pending["seg_1"], "label": label,
                       "skipped": skipped, "time": round(time.time(), 3), "choice": choice, "source": "human"}
             self.log.append([record])  # on disk (fsynced) before the page hears "saved"
-            self.answered += 1
+            self.answered = query  # queries come in order: the number answered so far
             self._answer = record
             self._cond.notify_all()
         return self._json(h, 200, {"saved": record})

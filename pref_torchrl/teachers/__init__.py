@@ -8,8 +8,15 @@ from .log import LoggedTeacher, PreferenceLog
 from .replay import ReplayTeacher
 from .scripted import TEACHER_PRESETS, ScriptedTeacher, Teacher, TeacherConfig
 
-__all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS", "LoggedTeacher", "PreferenceLog",
-           "HumanTeacher", "ReplayTeacher", "make_teacher"]
+__all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS", "HUMAN_TEACHERS", "LoggedTeacher",
+           "PreferenceLog", "HumanTeacher", "ReplayTeacher", "make_teacher"]
+
+#: teachers that are not B-Pref presets, with their keys and defaults (``trainers.config.check_teacher``
+#: checks them); render_stride / render_width None: 2 and 300 px for CartPole, 5 and 128 px for MetaWorld
+HUMAN_TEACHERS: dict[str, dict] = {
+    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": None, "render_width": None},
+    "replay": {"path": None, "missing": "error"},
+}
 
 
 def make_teacher(cfg: dict, *, seed: int = 0, log_path=None, env_name: str = "cartpole", budget=None,
@@ -26,15 +33,15 @@ def make_teacher(cfg: dict, *, seed: int = 0, log_path=None, env_name: str = "ca
     """
     cfg = dict(cfg)
     preset = cfg.pop("preset")
-    if preset == "human":
-        from ..labeler import SegmentRenderer
-
-        media = media_dir or Path(log_path).parent / "media"
-        small = env_name == "metaworld"  # MuJoCo's software renderer: about 4 frames/s at 96x96
-        renderer = SegmentRenderer(env_name, media, stride=cfg.get("render_stride") or (5 if small else 2),
-                                   width=cfg.get("render_width") or (128 if small else 300), task=task)
-        return HumanTeacher(log_path, renderer, host=cfg.get("host", "127.0.0.1"), port=cfg.get("port", 8765),
-                            budget=budget, timeout=cfg.get("timeout"))
+    if preset not in HUMAN_TEACHERS:
+        return ScriptedTeacher(preset, seed=seed, **cfg)
+    cfg = {**HUMAN_TEACHERS[preset], **cfg}
     if preset == "replay":
-        return ReplayTeacher(cfg["path"], missing=cfg.get("missing", "error"))
-    return ScriptedTeacher(preset, seed=seed, **cfg)
+        return ReplayTeacher(cfg["path"], missing=cfg["missing"])
+    from ..labeler import SegmentRenderer
+
+    small = env_name == "metaworld"  # MuJoCo's software renderer: about 8 frames/s at 128 px here
+    renderer = SegmentRenderer(env_name, media_dir or Path(log_path).parent / "media", task=task,
+                               stride=cfg["render_stride"] or (5 if small else 2),
+                               width=cfg["render_width"] or (128 if small else 300))
+    return HumanTeacher(log_path, renderer, host=cfg["host"], port=cfg["port"], budget=budget, timeout=cfg["timeout"])

@@ -69,6 +69,7 @@ class HumanTeacher:
 
     def start(self) -> HumanTeacher:
         if not self._running:
+            self.server.answered = self.first_query - 1  # a resumed run's replayed answers count as answered
             self.server.start()
             self._running = True
         return self
@@ -87,14 +88,12 @@ class HumanTeacher:
         for i in range(n):
             q = self.first_query + i
             media = self.renderer.path(seg_0[i]), self.renderer.path(seg_1[i])  # rendered before it is shown
-            self.server.answered = q - 1
             rec = self.server.ask(q, ids_0[i], ids_1[i], *media, timeout=self.timeout)
             skipped[i] = bool(rec["skipped"])
             if not rec["skipped"]:
                 labels[i] = float(rec["label"])
             logger.info("query %d: segment %d vs %d -> %s", q, ids_0[i], ids_1[i], rec["choice"])
         self.first_query += n
-        self.server.answered = self.first_query - 1
         return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
 
     def state_dict(self) -> dict:

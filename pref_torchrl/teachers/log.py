@@ -191,16 +191,14 @@ class LoggedTeacher:
             fresh = self.teacher(seg_0[k:], seg_1[k:])
             labels[k:] = fresh["label"].float()
             skipped[k:] = fresh["skipped"].bool()
-            now = time.time()
-            if getattr(self.teacher, "logs_itself", False):  # the human labeler wrote each before acknowledging it
-                self.answered += n
-                return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
-            self.log.append([
-                {"q": self.answered + i + 1, "seg_0": ids_0[i], "seg_1": ids_1[i],
-                 "label": None if bool(skipped[i]) else float(labels[i]), "skipped": bool(skipped[i]),
-                 "time": round(now, 3)}
-                for i in range(k, n)
-            ])
+            if not getattr(self.teacher, "logs_itself", False):  # the human labeler wrote each before acknowledging it
+                now = time.time()
+                self.log.append([
+                    {"q": self.answered + i + 1, "seg_0": ids_0[i], "seg_1": ids_1[i],
+                     "label": None if bool(skipped[i]) else float(labels[i]), "skipped": bool(skipped[i]),
+                     "time": round(now, 3)}
+                    for i in range(k, n)
+                ])
         self.answered += n
         return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])
 

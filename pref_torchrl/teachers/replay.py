@@ -46,7 +46,6 @@ class ReplayTeacher:
             label = None if rec["skipped"] else float(rec["label"])
             self.answers[(int(rec["seg_0"]), int(rec["seg_1"]))] = label
             self.answers[(int(rec["seg_1"]), int(rec["seg_0"]))] = None if label is None else 1.0 - label
-        self.keys = {(a, b) for a, b in self.answers}
         self.missed = 0
 
     def set_return_scale(self, *args) -> None:

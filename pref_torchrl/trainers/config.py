@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..collectors import CALIBRATIONS
-from ..teachers import TEACHER_PRESETS, TeacherConfig
+from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, TeacherConfig
 from .methods import METHODS
 
 __all__ = ["TrainConfig", "parse_config", "DEFAULTS", "GRAPH_DEFAULTS", "check_method", "check_teacher",
@@ -172,13 +172,6 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
         _require(t["noise_std"] >= 0, f"{where}noise_std", t["noise_std"], "must be >= 0")
     TeacherConfig(**{**asdict(TEACHER_PRESETS[preset]), **t}).validate()  # the presets themselves
     return {"preset": preset, **t}
-
-
-#: teachers that are not B-Pref presets, with their keys and defaults
-HUMAN_TEACHERS: dict[str, dict] = {
-    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": None, "render_width": None},
-    "replay": {"path": None, "missing": "error"},
-}
 
 
 def _check_human_teacher(preset: str, t: dict, where: str) -> dict:

@@ -101,9 +101,7 @@ def train(cfg: Any) -> dict:
     start_time = time.perf_counter()
 
     # ---------------------------------------------------------------- build
-    # num_envs > 1: ParallelEnv workers, [num_envs, T] batches
-    env = (make_env(c.env, seed=c.seed, device=device) if c.num_envs == 1
-           else make_parallel_env(c.env, c.num_envs, seed=c.seed, device=device))
+    env = make_parallel_env(c.env, c.num_envs, seed=c.seed, device=device)  # one env, or [num_envs] batches
     eval_env = make_env(c.env, seed=c.seed + 10_000, device=device)
     dims = env_dims(env)
     agent_cfg = AgentConfig(**c.agent)

@@ -15,6 +15,7 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from ..envs import env_dims, make_env, make_parallel_env
+from ..envs.make import parse_env_cfg
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 
 __all__ = ["collection_rate", "ensemble_step_rate", "relabel_seconds", "sac_update_rate", "synchronize"]
@@ -87,7 +88,8 @@ def collection_rate(env_cfg: Any, num_envs: int = 1, *, batches: int = 2, agent_
     dims = env_dims(env)
     torch.manual_seed(0)
     actor = make_agent(agent_cfg or AgentConfig(), env.action_spec_unbatched, dims, device=device)
-    horizon = int(dict(env_cfg).get("max_episode_steps") or dict(env_cfg).get("horizon"))
+    params = parse_env_cfg(env_cfg)
+    horizon = int(params.get("max_episode_steps") or params["horizon"])
     per_batch = num_envs * horizon
     collector = Collector(env, actor, frames_per_batch=per_batch, total_frames=per_batch * (1 + batches),
                           reset_at_each_iter=True, device=device)
@@ -102,9 +104,9 @@ def collection_rate(env_cfg: Any, num_envs: int = 1, *, batches: int = 2, agent_
     return per_batch * batches / elapsed
 
 
-def relabel_seconds(ensemble, transitions: int, *, device: Any = "cpu", action_spec=None) -> float:
+def relabel_seconds(ensemble, transitions: int, action_spec, *, device: Any = "cpu") -> float:
     """Seconds for ``PreferenceReward.relabel`` to rewrite a buffer of ``transitions`` (PEBBLE's
-    eager relabel after every reward update)."""
+    eager relabel after every reward update); ``action_spec`` is the env's (random actions)."""
     from ..transforms import PreferenceReward
 
     pref = PreferenceReward(ensemble, mode="eager")
