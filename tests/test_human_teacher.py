@@ -148,6 +148,39 @@ def test_label_server_logs_before_it_acknowledges_and_refuses_bad_or_replayed_re
     server.stop()
 
 
+class _SlowWaker(threading.Condition):
+    """A condition whose waiter takes 0.5 s to wake after a notify: the window in which a page's poll can
+    land between the answer being saved and the teacher's thread moving on."""
+
+    def wait(self, timeout=None):
+        woken = super().wait(timeout)
+        self.release()
+        time.sleep(0.5)
+        self.acquire()
+        return woken
+
+
+def test_an_answered_query_is_no_longer_offered_even_before_the_teacher_moves_on(tmp_path):
+    media = SegmentRenderer("cartpole", tmp_path / "media", width=60)
+    server = LabelServer(PreferenceLog(tmp_path / "prefs.jsonl"), port=0, budget=2)
+    server._cond = _SlowWaker()  # noqa: SLF001 -- widen the race the CI run once hit
+    server.start()
+    answers: list = []
+    asker = threading.Thread(target=lambda: answers.append(
+        server.ask(1, 10, 11, media.path(_segment(10)), media.path(_segment(11)), timeout=30)))
+    asker.start()
+    deadline = time.time() + 20
+    while _get(server.url + "api/query")["query"] is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert _post(server.url, {"query": 1, "choice": "left"})[0] == 200
+    state = _get(server.url + "api/query")  # the teacher's thread is still asleep
+    assert state["query"] is None and state["answered"] == 1
+    assert _post(server.url, {"query": 1, "choice": "right"})[0] == 409
+    asker.join(10)
+    assert [a["choice"] for a in answers] == ["left"]
+    server.stop()
+
+
 def test_replay_teacher_reruns_a_run_without_asking(tmp_path):
     first = train(_cfg(tmp_path / "asked", teacher={"preset": "mistake", "eps_mistake": 0.2}))
     log = tmp_path / "asked" / "preferences.jsonl"

@@ -190,5 +190,8 @@ class LabelServer:
             self.log.append([record])  # on disk (fsynced) before the page hears "saved"
             self.answered = query  # queries come in order: the number answered so far
             self._answer = record
+            # Cleared here, not when the teacher's thread wakes: a poll in between must not show the
+            # answered query again (the page would offer it twice; the 409 would then be its reward).
+            self._pending = None
             self._cond.notify_all()
         return self._json(h, 200, {"saved": record})
