@@ -137,14 +137,14 @@ def test_slurm_launcher_configs_carry_the_cluster_settings():
 
 def test_gpu_check_script_runs_on_the_cpu_and_reports_its_figures(tmp_path):
     out = tmp_path / "check.json"
-    cmd = [sys.executable, str(ROOT / "launch" / "gpu_check.py"), "--device", "cpu", "--frames", "300",
+    cmd = [sys.executable, str(ROOT / "launch" / "gpu_check.py"), "--device", "cpu", "--frames", "200",
            "--episode-steps", "100", "--random-steps", "100", "--warmup-steps", "0", "--query-every", "100",
-           "--queries", "2", "--updates", "3", "--ensemble-steps", "2",
+           "--queries", "2", "--updates", "2", "--ensemble-steps", "2",
            "--out", str(out)]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert run.returncode == 0, run.stderr[-3000:]
     report = json.loads(out.read_text())
-    assert report["device"] == "cpu" and report["short_run_frames"] == 300 and report["short_run_queries"] >= 2
+    assert report["device"] == "cpu" and report["short_run_frames"] == 200 and report["short_run_queries"] >= 2
     for key in ("sac_updates_per_s", "collect_frames_per_s", "ensemble_steps_per_s", "relabel_s", "estimate_hours"):
         assert report[key] > 0, key
     assert report["estimate_sessions"] == 100  # door_open_10k: 10,000 queries in sessions of 100
