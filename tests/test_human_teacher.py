@@ -50,6 +50,25 @@ def _get(url: str) -> dict:
         return json.loads(r.read())
 
 
+def _pending_query(url: str, worker=None, timeout: float = 120) -> dict:
+    """The labeler's state once a query is pending (polled as the page does); fails at once if
+    ``worker`` (the process or thread that asks) has died."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if isinstance(worker, subprocess.Popen):
+            assert worker.poll() is None, worker.stderr.read()[-3000:]
+        elif worker is not None:
+            assert worker.is_alive(), "the thread that asks has ended"
+        try:
+            state = _get(url + "api/query")
+            if state["query"]:
+                return state
+        except (urllib.error.URLError, ConnectionError):  # not listening yet
+            pass
+        time.sleep(0.1)
+    raise AssertionError(f"no query came within {timeout} s")
+
+
 def _segment(seg_id: int, horizon: int = 6) -> TensorDict:
     obs = torch.zeros(horizon, 4)
     obs[:, 2] = torch.linspace(-0.2, 0.2, horizon)  # the pole swings
@@ -118,10 +137,7 @@ def test_label_server_logs_before_it_acknowledges_and_refuses_bad_or_replayed_re
     asker = threading.Thread(target=lambda: answers.append(
         server.ask(1, 10, 11, media.path(_segment(10)), media.path(_segment(11)), timeout=30)))
     asker.start()
-    deadline = time.time() + 20
-    while _get(url + "api/query")["query"] is None and time.time() < deadline:
-        time.sleep(0.05)
-    state = _get(url + "api/query")
+    state = _pending_query(url, asker)
     assert state["query"]["query"] == 1 and state["budget"] == 2 and state["counters"] == {"human": 3, "r_aug": 2.5}
     with urllib.request.urlopen(url + state["query"]["media"][0]) as r:
         assert r.headers["Content-Type"] == "image/gif" and r.read()[:3] == b"GIF"
@@ -169,9 +185,7 @@ def test_an_answered_query_is_no_longer_offered_even_before_the_teacher_moves_on
     asker = threading.Thread(target=lambda: answers.append(
         server.ask(1, 10, 11, media.path(_segment(10)), media.path(_segment(11)), timeout=30)))
     asker.start()
-    deadline = time.time() + 20
-    while _get(server.url + "api/query")["query"] is None and time.time() < deadline:
-        time.sleep(0.05)
+    assert _pending_query(server.url, asker)["query"]["query"] == 1
     assert _post(server.url, {"query": 1, "choice": "left"})[0] == 200
     state = _get(server.url + "api/query")  # the teacher's thread is still asleep
     assert state["query"] is None and state["answered"] == 1
@@ -305,24 +319,19 @@ def test_standalone_labeler_resumes_at_the_next_unanswered_pair(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     url = f"http://127.0.0.1:{port}/"
 
-    def answer(q, choice):
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            try:
-                pending = _get(url + "api/query")["query"]
-                if pending and pending["query"] == q:
-                    return _post(url, {"query": q, "choice": choice})
-            except (urllib.error.URLError, ConnectionError):
-                pass
-            time.sleep(0.1)
-        raise AssertionError(f"query {q} never came: {proc.stderr.read() if proc.poll() is not None else ''}")
+    def answer(q, choice, tally):
+        state = _pending_query(url, proc, timeout=60)
+        assert state["query"]["query"] == q and state["counters"] == tally  # the answers so far, by kind
+        return _post(url, {"query": q, "choice": choice})
 
-    assert answer(1, "left")[0] == 200
+    none = {"left": 0, "right": 0, "equal": 0, "skip": 0}
+    assert answer(1, "left", none)[0] == 200
     proc.kill()  # the tab closed, the process died: answer 1 is on disk
     proc.wait()
     assert len(PreferenceLog(log).read()) == 1
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert answer(2, "right")[0] == 200 and answer(3, "equal")[0] == 200
+    assert answer(2, "right", {**none, "left": 1})[0] == 200  # answer 1 counted after the restart
+    assert answer(3, "equal", {**none, "left": 1, "right": 1})[0] == 200
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]
     records = PreferenceLog(log).read()
@@ -355,17 +364,8 @@ def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_o
     trainer.start()
     url = f"http://127.0.0.1:{port}/"
     for q, choice in enumerate(["left", "right", "equal", "left"], start=1):
-        deadline = time.time() + 180
-        pending = None
-        while time.time() < deadline and trainer.is_alive():
-            try:
-                pending = _get(url + "api/query")["query"]
-            except (urllib.error.URLError, ConnectionError):
-                pending = None
-            if pending and pending["query"] == q:
-                break
-            time.sleep(0.1)
-        assert pending and pending["query"] == q, f"query {q} never came"
+        pending = _pending_query(url, trainer, timeout=180)["query"]
+        assert pending["query"] == q
         with urllib.request.urlopen(url + pending["media"][0].lstrip("/")) as r:
             from PIL import Image
             import io
@@ -381,18 +381,8 @@ def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_o
 JOB = "import json, sys; from pref_torchrl.trainers.pbrl import train; train(json.loads(sys.argv[1]))"
 
 
-def _wait_for_query(url: str, proc: subprocess.Popen, timeout: float = 120) -> int:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        assert proc.poll() is None, proc.stderr.read()[-3000:]
-        try:
-            pending = _get(url + "api/query")["query"]
-            if pending:
-                return pending["query"]
-        except (urllib.error.URLError, ConnectionError):
-            pass
-        time.sleep(0.1)
-    raise AssertionError("no query came")
+def _wait_for_query(url: str, proc: subprocess.Popen) -> int:
+    return _pending_query(url, proc)["query"]["query"]
 
 
 def test_a_killed_human_labelled_run_resumes_at_the_next_unanswered_query(tmp_path):

@@ -15,6 +15,7 @@ import argparse
 import logging
 import random
 import sys
+from collections import Counter
 from pathlib import Path
 
 
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from ..envs.pools import load_pool
     from ..teachers import HumanTeacher, PreferenceLog
-    from . import SegmentRenderer
+    from . import CHOICES, SegmentRenderer
 
     try:
         pool = load_pool(args.pool, env="cartpole")
@@ -71,20 +72,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     renderer = SegmentRenderer("cartpole", args.media or args.log.resolve().parent / "media")
     teacher = HumanTeacher(args.log, renderer, host=args.host, port=args.port, budget=args.budget)
-    log = PreferenceLog(args.log)
-
-    def tally() -> dict:  # shown beside each query: the answers so far, by kind
-        choices = [r["choice"] for r in log.read()]  # the server writes it with every answer
-        return {k: choices.count(k) for k in ("left", "right", "equal", "skip")}
-
-    teacher.attach(tally)
+    # shown beside each query: the answers so far, by kind (counted here, not re-read from the log at every poll)
+    tally = Counter({k: 0 for k in CHOICES})
+    tally.update(r["choice"] for r in done)
+    choice_of = {answer: name for name, answer in CHOICES.items()}  # (label, skipped) -> the button
+    teacher.attach(lambda: dict(tally))
     teacher.start()
     print(f"labeling {args.budget - len(done)} pairs of {args.pool} at {teacher.url} (answers: {args.log})", flush=True)
     try:
         for q in range(len(done) + 1, args.budget + 1):
             a, b = pairs[q - 1]
             teacher.first_query = q
-            teacher(pool[a:a + 1], pool[b:b + 1])
+            out = teacher(pool[a:a + 1], pool[b:b + 1])
+            skipped = bool(out["skipped"][0])
+            tally[choice_of[(None if skipped else float(out["label"][0]), skipped)]] += 1
     finally:
         teacher.close()
     print(f"done: {args.budget} answers in {args.log}")

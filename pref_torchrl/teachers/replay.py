@@ -34,9 +34,11 @@ class ReplayTeacher:
         [0.0]
     """
 
+    MISSING = ("error", "skip")  #: what to do with a pair the log never saw
+
     def __init__(self, path: str | Path, missing: str = "error") -> None:
-        if missing not in ("error", "skip"):
-            raise ValueError(f"missing={missing!r} is not allowed: one of ['error', 'skip']")
+        if missing not in self.MISSING:
+            raise ValueError(f"missing={missing!r} is not allowed: one of {list(self.MISSING)}")
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"teacher.path={str(path)!r}: no such preference log")

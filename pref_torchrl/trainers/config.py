@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..collectors import CALIBRATIONS
-from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, TeacherConfig
+from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, ReplayTeacher, TeacherConfig
 from .methods import METHODS
 
 __all__ = ["TrainConfig", "parse_config", "DEFAULTS", "GRAPH_DEFAULTS", "check_method", "check_teacher",
@@ -192,7 +192,8 @@ def _check_human_teacher(preset: str, t: dict, where: str) -> dict:
     else:
         _require(isinstance(t["path"], str) and Path(t["path"]).is_file(), f"{where}path", t["path"],
                  "must be an existing preference log (preferences.jsonl)")
-        _require(t["missing"] in ("error", "skip"), f"{where}missing", t["missing"], "one of ['error', 'skip']")
+        _require(t["missing"] in ReplayTeacher.MISSING, f"{where}missing", t["missing"],
+                 f"one of {list(ReplayTeacher.MISSING)}")
     return {"preset": preset, **t}
 
 
