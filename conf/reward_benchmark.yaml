@@ -10,17 +10,27 @@ seed: 0
 save_model: false          # also write model.pt (ensemble + preference graph) for the report figures
 skip_done: true            # a job whose directory already holds summary.json returns at once (resume a sweep)
 budget: 100                 # teacher queries
-update_every: 10            # queries between ensemble updates (= evaluations)
+update_every: 10            # queries between ensemble updates (= evaluations), unless update_at is set
+# the query counts to update and evaluate at: every 2 queries up to 20 (the early curve decides
+# "queries to rho 0.9"), every 5 up to 50, every 10 after; a round never runs past the next one
+update_at: [2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30, 35, 40, 45, 50, 60, 70, 80, 90, 100]
 num_candidates: 50          # M
 eval_size: 100              # held-out, stratified by true return
 eval_bins: 10
 min_labels_for_auto: 10
 calibration: none
+# the same reward model, trained the same way, for every method (the fair protocol): each update
+# takes exactly max_steps gradient steps on batches of at most batch_size labels, warm-started
+# from the last update, whatever the label mix (PEBBLE's stop at 97% train accuracy fired after
+# 1-3 steps once pseudo- and closure labels dominated). num_cells: 3 x 64 instead of the thesis's
+# 3 x 256 to fit this 2-core machine (15x cheaper per step; benchmarks/bench_reward_update.py),
+# with the same ceiling where measured (README "Results")
 reward_model:
-  lr: 3.0e-4
+  lr: 1.0e-3
   batch_size: 512
-  max_steps: 50              # per update; PEBBLE-style pair sets with tied returns never reach 97% and would train to the cap
-  target_accuracy: 0.97
+  max_steps: 100             # gradient steps per update, every method alike
+  target_accuracy: null      # PEBBLE's early stop (0.97) for parity runs only
+  num_cells: [64, 64, 64]
 
 hydra:
   callbacks:

@@ -120,6 +120,11 @@ def select_runs(runs: list[dict], pool: str | None, teacher: str | None, methods
             and (methods is None or r["method"] in methods or base_method(r["method"]) in methods)]
 
 
+def rho_at(curve: list[dict], queries: int) -> float:
+    """rho at the first evaluation with at least ``queries`` queries (nan if the run stopped before)."""
+    return next((row["rho"] for row in curve if row["queries"] >= queries), float("nan"))
+
+
 def queries_to(curve: list[dict], threshold: float) -> float:
     """Queries at the first evaluation with rho above ``threshold`` (inf if never)."""
     return queries_to_threshold([row["queries"] for row in curve], [row["rho"] for row in curve], threshold)
@@ -155,16 +160,29 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         ilo, ihi = bootstrap_ci(final, "iqm")
         prec = [s["auto_precision"] for s in seeds.values()
                 if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
+        within_half = int(sum(crossing[id(s)] <= budget / 2 for s in seeds.values()))
         row = {"method": method, "seeds": len(seeds),
                "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
                "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",
+               **{f"rho_at_{q}": float(np.nanmean([rho_at(s["curve"], q) for s in seeds.values()]))
+                  for q in (10, 25, 50)},
                f"reached_{threshold:g}": f"{reached}/{len(seeds)}",
+               f"reached_{threshold:g}_by_{budget // 2}": f"{within_half}/{len(seeds)}",
                f"queries_to_{threshold:g}_mean": qs.mean(), f"queries_to_{threshold:g}_median": float(np.median(qs)),
                "r_aug_mean": np.mean([s["r_aug"] for s in seeds.values()]),
                "auto_per_human": np.mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
                "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
+        # every training label (human, pseudo, transitive) judged by the true reward; exact ties are never wrong
+        lp = [1 - (s["wrong_human"] + s["wrong_auto"] + s["wrong_transitive"]) / max(1, s["human"] + s["auto"]
+                                                                                     + s["transitive"])
+              for s in seeds.values() if isinstance(s.get("wrong_transitive"), (int, float))]
+        if lp:
+            row["label_precision"] = float(np.mean(lp))
+        steps = [row_["train_steps"] for s in seeds.values() for row_ in s["curve"] if "train_steps" in row_]
+        if steps:  # the protocol trains every update alike; PEBBLE's early stop does not
+            row["steps_per_update_mean"] = float(np.mean(steps))
         # noisy teachers: wrong labels by source and how far the closure spread them (runs that record them)
         for key in ("skipped", "equal", "reasked", "wrong_human", "wrong_transitive", "wrong_transitive_mass",
                     "spread"):
@@ -183,6 +201,9 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
             qa = np.array([q_of(ref[s]) for s in common])
             qb = np.array([q_of(seeds[s]) for s in common])
             row[f"p_queries_vs_{base_method(reference)}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
+            # queries to the threshold relative to the reference, median over paired seeds (censored runs count
+            # at the censoring value): <= 0.5 is "at most half the reference's queries"
+            row[f"queries_ratio_vs_{base_method(reference)}"] = float(np.median(qb / qa))
         rows.append(row)
     return rows
 

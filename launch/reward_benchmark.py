@@ -54,8 +54,9 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     env = "cartpole" if p.name == "cartpole" else normalize_task_name(p.task)
     # every setting that changes the pool names its cache directory
     random_part = f"-r{p.random_episodes}" if p.name == "metaworld" else ""
+    # "-p2": pools built since random episodes draw from the pool's seed (before, from the global RNG)
     cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
-                                 f"-b{p.max_per_bin}")
+                                 f"-b{p.max_per_bin}-p2")
     if (cache / "pool.json").exists():
         return load_pool(cache, env=env), str(cache)
     if p.name == "cartpole":
@@ -98,10 +99,11 @@ def main(cfg: DictConfig) -> float:
     obs_dim = pool.get("observation").shape[-1]
     act = pool.get("action")
     discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
+    reward_model = OmegaConf.to_container(cfg.reward_model)
     ensemble_args = {"observation_dim": obs_dim, "action_dim": act.shape[-1], "num_members": cfg.method.num_members,
-                     "num_actions": act.shape[-1] if discrete else None}
+                     "num_actions": act.shape[-1] if discrete else None, "num_cells": reward_model.pop("num_cells")}
     ensemble = RewardEnsemble(**ensemble_args, seed=cfg.seed)
-    trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **OmegaConf.to_container(cfg.reward_model))
+    trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **reward_model)
     m = cfg.method
     method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
                          queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
@@ -115,6 +117,7 @@ def main(cfg: DictConfig) -> float:
                                     reask_contradictions=checked["graph"]["reask_contradictions"])
     logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
                                num_candidates=cfg.num_candidates, update_every=cfg.update_every,
+                               update_at=None if cfg.update_at is None else list(cfg.update_at),
                                eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
                                collector=collector)
     if hasattr(answerer, "close"):  # teacher=human: the labeler's web server

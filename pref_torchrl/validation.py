@@ -19,10 +19,16 @@ from .reward import EnsembleTrainer, RewardEnsemble
 __all__ = ["calibration_check", "augmentation_check", "ucb_lcb_check", "dethroning_check"]
 
 
-def _trained_ensemble(num_pairs: int, num_train: int, seed: int, max_steps: int = 150):
+def _trained_ensemble(num_pairs: int, num_train: int, seed: int, max_steps: int = 150,
+                      target_accuracy: float | None = 0.97):
+    """The checkpoints' ensemble: trained with PEBBLE's stop at 97% train accuracy, as when the
+    checkpoints were first measured. Trained all 150 steps instead (``target_accuracy=None``) it
+    grows overconfident on 100 labels: checkpoint 3's precision falls to 0.948 / 0.868 / 0.996
+    (seeds 0-2; README "Results")."""
     segs, pairs = make_pair_dataset(num_pairs=num_pairs, horizon=5, seed=seed)
     ens = RewardEnsemble(2, 1, num_members=5, seed=seed)
-    EnsembleTrainer(ens, lr=1e-3, max_steps=max_steps, seed=seed).train(pairs[:num_train], segs)
+    EnsembleTrainer(ens, lr=1e-3, max_steps=max_steps, target_accuracy=target_accuracy,
+                    seed=seed).train(pairs[:num_train], segs)
     with torch.no_grad():
         returns = ens.segment_returns(segs)
     return returns, pairs

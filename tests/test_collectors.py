@@ -42,7 +42,9 @@ def test_collector_counts_add_up_and_auto_labels_wait_for_training():
     ens = RewardEnsemble(2, 2, num_members=5, num_cells=[32], seed=0)
     collector = PreferenceCollector(make_method("hybrid", epsilon=0.0), ens, ScriptedTeacher("oracle"),
                                     min_labels_for_auto=4)
-    trainer = EnsembleTrainer(ens, lr=3e-3, max_steps=100, seed=0)
+    # PEBBLE's early stop, as when this was first measured: trained to convergence on a few
+    # labels the ensemble grows overconfident and its pseudo-labels less precise (checkpoint 3)
+    trainer = EnsembleTrainer(ens, lr=3e-3, max_steps=100, target_accuracy=0.97, seed=0)
     gen = torch.Generator().manual_seed(0)
     autos = []
     for r in range(30):

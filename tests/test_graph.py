@@ -222,3 +222,77 @@ def test_periodic_reset_draws_from_top_k():
             picks.add(d.defender)
     assert d.n_resets == 20
     assert picks <= set(g.top_k(3)) and len(picks) > 1
+
+
+def _reference_weak_order(n, answers):
+    """Tie classes by union-find over "equal" answers, then networkx's closure of the quotient."""
+    parent = list(range(n))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b, label in answers:
+        if label == 0.5:
+            parent[find(a)] = find(b)
+    quotient = nx.DiGraph()
+    quotient.add_nodes_from({find(i) for i in range(n)})
+    for a, b, label in answers:
+        if label != 0.5:
+            w, l = (a, b) if label == 0.0 else (b, a)
+            quotient.add_edge(find(w), find(l))
+    closure = nx.transitive_closure(quotient, reflexive=False)
+    beats = {(a, b) for a in range(n) for b in range(n) if closure.has_edge(find(a), find(b))}
+    tied = {(a, b) for a in range(n) for b in range(n) if a != b and find(a) == find(b)}
+    return beats, tied
+
+
+@pytest.mark.parametrize("n,m,levels,seed", [(12, 20, 4, 0), (40, 80, 6, 1), (60, 300, 10, 2)])
+def test_tie_closure_matches_union_find_reference(n, m, levels, seed):
+    """Answers drawn from a random weak order (many exact ties) are never contradictory; the
+    tie closure must then hold exactly the reference's ordered and tied pairs, and export them."""
+    rng = random.Random(seed)
+    level = [rng.randrange(levels) for _ in range(n)]
+    g = PreferenceGraph(equal_closure=True)
+    answers = []
+    for step in range(m):
+        a, b = rng.sample(range(n), 2)
+        label = 0.5 if level[a] == level[b] else float(level[b] > level[a])
+        answers.append((a, b, label))
+        assert g.add_preference(a, b, label) is not AddOutcome.CONTRADICTION
+        if step % 20 == 0 or step == m - 1:
+            beats, tied = _reference_weak_order(n, answers)
+            assert {(a, b) for a in range(n) for b in range(n) if g.prefers(a, b)} == beats
+            assert {(a, b) for a in range(n) for b in range(n) if g.tied(a, b)} == tied
+    edges = g.training_edges()
+    ordered = {(a, b) for a, b, lab in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(), edges["label"].tolist())
+               if lab == 0.0}
+    equal = {frozenset((a, b)) for a, b, lab in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(),
+                                                    edges["label"].tolist()) if lab == 0.5}
+    assert ordered == beats and equal == {frozenset(p) for p in tied}
+    assert edges.batch_size[0] == len(beats) + len(tied) // 2  # every pair once
+    c = g.counts()
+    assert c["human"] + c["equal"] + c["transitive"] == edges.batch_size[0]
+    m_ = g.order_matrix(list(range(n)))
+    assert all((m_[a, b] == 1) == ((a, b) in beats) and (m_[a, b] == 2) == ((a, b) in tied)
+               for a in range(n) for b in range(n) if a != b)
+    h = PreferenceGraph()
+    h.load_state_dict(g.state_dict())
+    assert h.equal_closure and set(h.closure_edges()) == set(g.closure_edges()) and h.counts() == c
+
+
+def test_tie_closure_contradictions_and_the_default_without_it():
+    g = PreferenceGraph(equal_closure=True)
+    assert g.add_preference(1, 2, 0.5) is AddOutcome.EQUAL
+    assert g.add_edge(3, 1) is AddOutcome.ADDED  # 3 > 1 = 2: 3 > 2
+    assert g.prefers(3, 2) and g.compared(2, 3)
+    assert g.add_edge(2, 1) is AddOutcome.CONTRADICTION  # tied pairs cannot be ordered
+    assert g.add_preference(3, 2, 0.5) is AddOutcome.CONTRADICTION  # ordered pairs cannot be tied
+    assert [(c.winner, c.loser, c.equal) for c in g.contradictions] == [(2, 1, False), (2, 3, True)]
+    assert g.tie_class(1) == [1, 2]
+    plain = PreferenceGraph()  # the SeqRank graph: an "equal" answer is a 0.5 label outside the closure
+    plain.add_preference(1, 2, 0.5)
+    plain.add_edge(3, 1)
+    assert not plain.prefers(3, 2) and plain.tied(1, 2) and plain.counts()["transitive"] == 0

@@ -93,3 +93,33 @@ def test_save_pool_is_atomic_and_never_overwrites(tmp_path):
     with pytest.raises(FileExistsError, match="already holds a segment pool"):
         save_pool(pool, tmp_path / "p", env="navigation")
     assert [p.name for p in tmp_path.iterdir()] == ["p"]  # no temporary directory left behind
+
+
+def test_every_return_level_the_eval_set_ranks_keeps_candidates():
+    """Thin strata give at most half their segments to the held-out set (rounded down)."""
+    from pref_torchrl.envs.pools import _return_bins, stratified_split
+
+    counts = [40, 3, 2, 11, 12, 1, 0, 10, 5, 40]
+    returns = torch.cat([torch.full((c,), b + 0.5) for b, c in enumerate(counts)])
+    train, ev = stratified_split(returns, eval_size=60, num_bins=10, seed=0)
+    assert len(ev) == 60 and len(train) == returns.numel() - 60
+    bins_train = torch.bincount(_return_bins(returns[train], 10), minlength=10)
+    bins_eval = torch.bincount(_return_bins(returns[ev], 10), minlength=10)
+    for b, c in enumerate(counts):
+        assert bins_eval[b] <= c // 2 and (bins_eval[b] == 0 or bins_train[b] >= bins_eval[b])
+    assert bins_eval[3].item() == 5 and bins_eval[0].item() == 20  # 6 per bin where it can; the rest topped up
+    with pytest.raises(ValueError, match="needs more than max_share"):
+        stratified_split(returns, eval_size=90, num_bins=10)
+
+
+def test_metaworld_pool_does_not_depend_on_the_global_rng():
+    """Random episodes draw from the pool's own seed: the same pool whatever ran before it."""
+    from pref_torchrl.envs.pools import make_metaworld_pool
+
+    pools = []
+    for global_seed in (0, 1):
+        torch.manual_seed(global_seed)
+        pools.append(make_metaworld_pool("door-open", episodes=1, horizon=20, segment_length=10, stride=10,
+                                         random_episodes=1, seed=0))
+    assert torch.equal(pools[0]["action"], pools[1]["action"])
+    assert torch.equal(pools[0]["observation"], pools[1]["observation"])

@@ -53,8 +53,8 @@ def test_every_method_and_teacher_has_a_config_and_runs_by_name():
         make_method(name, beta=c.method["beta"], epsilon=c.method["epsilon"], reset_every=c.method["reset_every"],
                     gamma=c.method["gamma"], queries_per_round=c.method["queries_per_round"],
                     oversample=c.method["oversample"])
-    for name in ("pebble_uniform", "pebble_disagreement", "pebble_entropy"):
-        assert _cfg(f"method={name}").method["num_members"] == 3  # B-Pref's 3 members
+    # the fair protocol: every method's reward model has the same K (B-Pref's K=3 is in its presets)
+    assert {_cfg(f"method={name}").method["num_members"] for name in METHODS} == {5}
 
 
 def test_unknown_preset_is_refused_by_name():

@@ -107,3 +107,20 @@ def test_teacher_bad_input():
         t.label_rewards(torch.full((1, 3), float("nan")), torch.zeros(1, 3))
     with pytest.raises(ValueError, match="segment_length"):
         t.set_return_scale(10.0, segment_length=60, episode_length=50)
+
+
+def test_tie_rules_for_exactly_equal_returns():
+    r0 = torch.tensor([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    r1 = torch.tensor([[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]])  # a tie, seg_0 better, seg_1 better
+    first = ScriptedTeacher("oracle")(_segments(r0), _segments(r1))["label"].tolist()
+    equal = ScriptedTeacher("oracle", ties="equal")(_segments(r0), _segments(r1))["label"].tolist()
+    assert first == [0.0, 0.0, 1.0]  # B-Pref's rational teacher: a tie goes to seg_0
+    assert equal == [0.5, 0.0, 1.0]
+    ties = torch.ones(2000, 3)
+    coin = ScriptedTeacher("oracle", ties="random", seed=0)(_segments(ties), _segments(ties))["label"]
+    assert set(coin.tolist()) == {0.0, 1.0} and abs(coin.mean().item() - 0.5) < 0.05
+    # a mistake never turns an "equal" answer into a preference (as B-Pref's equal margin)
+    flips = ScriptedTeacher("mistake", ties="equal", eps_mistake=1.0)(_segments(r0), _segments(r1))["label"].tolist()
+    assert flips == [0.5, 1.0, 0.0]
+    with pytest.raises(ValueError, match="teacher ties must be one of"):
+        ScriptedTeacher("oracle", ties="maybe")

@@ -43,22 +43,46 @@ def test_bt_loss_matches_formula_and_soft_labels():
 
 def test_unique_segment_batching_equals_naive_per_member_loss_and_grads():
     segs = make_segments(8, horizon=4)
+    # segment 7 repeats segment 6's last three steps (windows cut from one episode share steps),
+    # so distinct rows are fewer than 8 x 4
+    for key in ("observation", "action"):
+        segs[key][7, :3] = segs[key][6, 1:]
     ens = RewardEnsemble(3, 2, num_members=3, num_cells=[16], seed=0)
     trainer = EnsembleTrainer(ens, seed=0)
     feats = ens.features(segs["observation"], segs["action"])
-    rows = torch.tensor([[0, 1, 1, 2, 3, 3], [4, 4, 4, 5, 6, 7], [7, 0, 2, 2, 2, 1]])  # [K, 2b], repeats
-    fast = trainer._member_returns(feats, rows)
+    rows, row_index = trainer._distinct_rows(feats)
+    assert rows.shape[0] == 8 * 4 - 3
+    torch.testing.assert_close(rows[row_index], feats)
+    segs_idx = torch.tensor([[0, 1, 1, 2, 3, 3], [4, 4, 4, 5, 6, 7], [7, 0, 2, 2, 2, 1]])  # [K, 2b], repeats
+    fast = trainer._member_returns(rows, row_index, segs_idx)
     fast.sum().backward()
     g_fast = [p.grad.clone() for p in ens.member_parameters()]
     ens.zero_grad()
     for p in ens.member_parameters():
         p.grad = None
     full = ens.member_rewards_from_features(feats).sum(-1)  # [K, N]: every member sees every segment
-    naive = torch.stack([full[k, rows[k]] for k in range(3)])
+    naive = torch.stack([full[k, segs_idx[k]] for k in range(3)])
     torch.testing.assert_close(fast, naive)
     naive.sum().backward()
     for a, p in zip(g_fast, ens.member_parameters()):
         torch.testing.assert_close(a, p.grad)
+    # each member forwards the distinct rows of its own segments: member 1 has 6 and 7, 3 rows shared
+    assert trainer.rows_forwarded == 16 + 13 + 16
+
+
+def test_an_update_takes_exactly_max_steps_whatever_the_labels():
+    """The fixed rule: an easy, already-fitted label set trains as long as a hard one."""
+    segs = make_segments(30, horizon=5, seed=0)
+    true = segs["next", "reward"].sum((-1, -2))
+    i, j = torch.randint(0, 30, (2, 200), generator=torch.Generator().manual_seed(0))
+    keep = i != j
+    prefs = _prefs(i[keep], j[keep], (true[j[keep]] > true[i[keep]]).float())
+    ens = RewardEnsemble(3, 2, num_members=3, num_cells=[32], seed=0)
+    trainer = EnsembleTrainer(ens, lr=1e-2, max_steps=100, batch_size=64, seed=0)
+    first = trainer.train(prefs, segs)
+    again = trainer.train(prefs, segs)  # now fitted: PEBBLE's rule would stop after one epoch
+    assert (first.steps, again.steps, first.stopped_early, again.stopped_early) == (100, 100, False, False)
+    assert again.accuracy > 0.9 and trainer.total_steps == 200
 
 
 def test_members_see_their_own_shuffles():

@@ -6,3 +6,4 @@ max_depth: null               # export inferred pairs joined by at most this man
 propagation: closure          # closure | ratings (Bradley-Terry ratings give inferred pairs soft labels)
 rating_prior: 1.0             # precision of the ratings' Gaussian prior (larger: softer labels)
 reask_contradictions: false   # ask again about an answer that contradicts the closure (costs a query)
+equal_closure: true          # "equal" answers join tie classes the closure reasons over (a = b > c: a > c)

@@ -1,6 +1,7 @@
-# PEBBLE/B-Pref parity: K=3, oversampling x10, direct labels only
+# PEBBLE (B-Pref feed_type 0/1/2): free pairs, oversampling x10, direct labels only. K=5 like every
+# method (the fair protocol: the same reward model for all); B-Pref's K=3 is in conf/preset/pebble_*
 name: pebble_uniform
-num_members: 3
+num_members: 5
 beta: 3.0
 epsilon: 0.0
 reset_every: 0

@@ -4,10 +4,10 @@ label: cartpole           # names the run directories and result rows
 name: cartpole            # cartpole | metaworld | navigation | path (then path is required)
 path: null                # a pool written by pref_torchrl.envs.pools.save_pool
 task: null                # metaworld only
-episodes: 60              # controller noise levels 0..1, one episode each
+episodes: 100             # controller noise levels 0..1, one episode each
 random_episodes: 0        # metaworld only: extra episodes of uniform random actions
 horizon: 200
 segment_length: 50
-stride: 10                # a window every 10 steps: segments that straddle the fall
-max_per_bin: 40           # at most this many segments per tenth of the return range (null: keep all)
+stride: 5                 # a window every 5 steps: segments that straddle the fall fill the middle strata
+max_per_bin: 60           # at most this many segments per tenth of the return range (null: keep all)
 cache_dir: ${oc.env:HOME}/.cache/pref_torchrl/pools

@@ -7,8 +7,8 @@ defaults:
 label: door_open
 name: metaworld
 task: door-open-v3
-episodes: 40
+episodes: 60
 random_episodes: 4
 horizon: 150
-stride: 10
-max_per_bin: 40
+stride: 5
+max_per_bin: 60

@@ -1,15 +1,21 @@
-"""Acquisition: pseudo-label rules, challenger selectors, and the query-round logic."""
+"""Acquisition: pseudo-label rules, challenger selectors, and the query-round logic.
+
+Three families: defender/challenger (SeqRank, the hybrid), free pairs (PEBBLE), and
+graph-wide rules that read the whole closure (ranked insertion, closure-gain pairs).
+"""
 from __future__ import annotations
 
 from .calibration import AdaptiveBeta, TemperatureScaling
 from .challengers import ActiveDethroning, ProximityChallenger, RandomChallenger, segment_features
 from .confidence import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ThresholdFilter, UCBLCBFilter,
                          delta_stats, win_probability)
+from .graph_wide import ClosureGainPairs, RankedInsertion, pairwise_win_probability, position_entropy
 from .selection import DefenderChallengerAcquisition, PairAcquisition, Selection
 
 __all__ = [
     "UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN",
     "ActiveDethroning", "RandomChallenger", "ProximityChallenger", "segment_features",
     "DefenderChallengerAcquisition", "PairAcquisition", "Selection",
+    "RankedInsertion", "ClosureGainPairs", "pairwise_win_probability", "position_entropy",
     "TemperatureScaling", "AdaptiveBeta",
 ]

@@ -41,12 +41,15 @@ class Selection:
         auto: pseudo-labelled pairs ``[A]`` with ``seg_0``, ``seg_1``, ``label``.
         defender: the defender after the round's dethronings (``None`` for free pairs).
         info: counters (uncertain candidates, epsilon bypass, ...).
+        nodes: candidate ids to copy into the graph even if no label names them (a ranked
+            list's first segment).
     """
 
     queries: TensorDict
     auto: TensorDict
     defender: int | None = None
     info: dict = field(default_factory=dict)
+    nodes: list[int] = field(default_factory=list)
 
 
 class DefenderChallengerAcquisition:
@@ -100,6 +103,7 @@ class DefenderChallengerAcquisition:
         candidate_features: torch.Tensor | None = None,
         defender_features: torch.Tensor | None = None,
         allow_auto: bool = True,
+        compared=None,
     ) -> Selection:
         """Runs one round.
 
@@ -111,6 +115,10 @@ class DefenderChallengerAcquisition:
             candidate_features / defender_features: segment features, for proximity.
             allow_auto: ``False`` disables pseudo-labels this round (e.g. before the
                 ensemble has been trained on any label).
+            compared: ``compared(a, b)`` is true when the graph already has an answer for the
+                pair (e.g. ``PreferenceGraph.compared``); such a challenger is neither asked
+                about nor pseudo-labelled, whichever defender the round ends with (a redrawn
+                one, or one a pseudo-label dethroned mid-round).
         """
         ids = candidate_ids.long().reshape(-1)
         returns = candidate_returns
@@ -132,19 +140,28 @@ class DefenderChallengerAcquisition:
         if ids.numel() == 0:
             return Selection(_pairs([], []), empty_auto, int(defender_id), info)
 
+        def new_to(defender: int) -> torch.Tensor:  # candidates the graph has no answer for against `defender`
+            if compared is None:
+                return torch.ones(ids.shape[0], dtype=torch.bool)
+            return torch.tensor([not compared(defender, int(c)) for c in ids.tolist()], dtype=torch.bool)
+
         if torch.rand((), generator=self.generator).item() < self.epsilon:
             info["bypass"] = True
-            j = int(torch.randint(0, ids.shape[0], (1,), generator=self.generator))
+            fresh = new_to(int(defender_id)).nonzero().squeeze(-1)
+            if fresh.numel() == 0:
+                return Selection(_pairs([], []), empty_auto, int(defender_id), info)
+            j = int(fresh[int(torch.randint(0, fresh.numel(), (1,), generator=self.generator))])
             return Selection(_pairs([int(defender_id)], [int(ids[j])]), empty_auto, int(defender_id), info)
 
         auto_0, auto_1, auto_label = [], [], []
-        uncertain = torch.ones(ids.shape[0], dtype=torch.bool)
         d_id, d_ret = int(defender_id), defender_returns
+        uncertain = new_to(d_id)
         d_feat = defender_features
         if self.confidence_filter is not None and allow_auto:
             start = 0
             while start < ids.shape[0]:
                 decision = self.confidence_filter.decide(d_ret, returns[:, start:])
+                decision[~uncertain[start:]] = 0  # already answered against this defender: leave it
                 wins = (decision == CHALLENGER_WINS).nonzero()
                 stop = ids.shape[0] - start if wins.numel() == 0 else int(wins[0]) + 1
                 for offset in range(stop):
@@ -158,6 +175,8 @@ class DefenderChallengerAcquisition:
                         d_id, d_ret = int(ids[j]), returns[:, j]
                         d_feat = None if feats is None else feats[j]
                         info["dethroned"] += 1
+                        # what the graph already knows about the new defender is not asked again
+                        uncertain &= new_to(d_id)
                 start += stop
         info["n_uncertain"] = int(uncertain.sum())
         queries = _pairs([], [])

@@ -153,12 +153,18 @@ class PreferenceCollector:
                     feats = segment_features(candidates.get("observation"))
                     d_feat = segment_features(d_seg.get("observation"))[0] if d_seg is not None else None
                 sel = acq.select(d_id, d_returns, ids, cand_returns, candidate_features=feats,
-                                 defender_features=d_feat, allow_auto=allow_auto)
+                                 defender_features=d_feat, allow_auto=allow_auto, compared=graph.compared)
+            elif getattr(acq, "uses_graph", False):  # ranked insertion, closure-gain pairs
+
+                def returns_of(seg_ids):
+                    return self.ensemble.segment_returns(graph.store.get(torch.as_tensor(seg_ids, dtype=torch.long)))
+
+                sel = acq.select(graph, ids, cand_returns, returns_of=returns_of, allow_auto=allow_auto)
             else:
                 sel = acq.select(ids, cand_returns)
 
         used = set(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist()
-                   + sel.auto["seg_0"].tolist() + sel.auto["seg_1"].tolist())
+                   + sel.auto["seg_0"].tolist() + sel.auto["seg_1"].tolist() + list(sel.nodes))
         rows = [i for i, sid in enumerate(ids.tolist()) if sid in used]
         if rows:
             graph.add_segments(candidates[torch.tensor(rows)])

@@ -13,6 +13,7 @@ __all__ = [
     "make_cartpole_pool",
     "make_metaworld_pool",
     "metaworld_expert_controller",
+    "random_controller",
     "rollout_segments",
     "save_pool",
     "stratified_split",
@@ -34,13 +35,17 @@ def _return_bins(returns: torch.Tensor, num_bins: int) -> torch.Tensor:
     return ((returns - lo) / (hi - lo).clamp_min(1e-12) * num_bins).long().clamp_max(num_bins - 1)
 
 
-def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
-                     seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10, seed: int = 0,
+                     max_share: float = 0.5) -> tuple[torch.Tensor, torch.Tensor]:
     """Splits indices into (train, eval) with eval spread evenly over the return range.
 
     The return range is cut into ``num_bins`` equal-width bins and the eval set takes the
-    same number of segments from each (all of a bin when it holds fewer). Without this,
-    ties or a crowd at one return value dominate Spearman rho.
+    same number of segments from each. Without this, ties or a crowd at one return value
+    dominate Spearman rho. No bin gives more than ``max_share`` of its segments to the eval
+    set (rounded down), so every return level the eval set ranks also has candidates a
+    method can ask about; where thin bins fall short of their share, the rest is drawn
+    uniformly from what the other bins keep above that share. ``max_share=1`` only picks an
+    evenly spread subset (the rest is not used as candidates).
 
     Examples:
         >>> import torch
@@ -48,27 +53,38 @@ def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10,
         >>> train, ev = stratified_split(torch.arange(100.0), eval_size=20, num_bins=4)
         >>> len(train), len(ev)
         (80, 20)
+        >>> r = torch.cat([torch.zeros(40), torch.full((3,), 5.0), torch.full((40,), 9.0)])
+        >>> train, ev = stratified_split(r, eval_size=20, num_bins=10)
+        >>> int((r[ev] == 5).sum()), int((r[train] == 5).sum())   # the thin middle keeps 2 of 3 candidates
+        (1, 2)
     """
     n = returns.numel()
     if not 0 < eval_size < n:
         raise ValueError(f"eval_size must be in [1, {n - 1}], got {eval_size}")
     if num_bins < 1:
         raise ValueError(f"num_bins must be >= 1, got {num_bins}")
+    if not 0.0 < max_share <= 1.0:
+        raise ValueError(f"max_share must be in (0, 1], got {max_share}")
     gen = torch.Generator().manual_seed(seed)
     bins = _return_bins(returns, num_bins)
     per_bin = eval_size // num_bins
     chosen: list[torch.Tensor] = []
+    spare: list[torch.Tensor] = []  # beyond each bin's share: what a top-up may take
     for b in range(num_bins):
         members = (bins == b).nonzero().squeeze(-1)
         members = members[torch.randperm(members.numel(), generator=gen)]
-        chosen.append(members[:per_bin])
+        cap = int(members.numel() * max_share)
+        take = min(per_bin, cap)
+        chosen.append(members[:take])
+        spare.append(members[take:cap])
     picked = torch.cat(chosen)
-    # top up from the rest (uniformly) when bins were short or eval_size % num_bins != 0
-    rest = torch.ones(n, dtype=torch.bool)
-    rest[picked] = False
-    spare = rest.nonzero().squeeze(-1)
-    spare = spare[torch.randperm(spare.numel(), generator=gen)][: eval_size - picked.numel()]
-    eval_idx = torch.sort(torch.cat([picked, spare])).values
+    spare_idx = torch.cat(spare)
+    missing = eval_size - picked.numel()
+    if missing > spare_idx.numel():
+        raise ValueError(f"eval_size={eval_size} needs more than max_share={max_share} of the pool's {n} segments "
+                         f"in its return bins; use a smaller eval_size or a larger pool")
+    spare_idx = spare_idx[torch.randperm(spare_idx.numel(), generator=gen)][:missing]
+    eval_idx = torch.sort(torch.cat([picked, spare_idx])).values
     mask = torch.ones(n, dtype=torch.bool)
     mask[eval_idx] = False
     return mask.nonzero().squeeze(-1), eval_idx
@@ -265,6 +281,18 @@ def make_cartpole_pool(episodes: int = 40, horizon: int = 200, segment_length: i
     return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)
 
 
+def random_controller(action_spec, generator: torch.Generator):
+    """Uniform random actions in a bounded (Box) ``action_spec``, drawn from ``generator``."""
+    low, high = action_spec.space.low, action_spec.space.high
+
+    def policy(td: TensorDictBase) -> TensorDictBase:
+        u = torch.rand(low.shape, generator=generator)
+        td.set("action", (low + u * (high - low)).to(action_spec.dtype))
+        return td
+
+    return policy
+
+
 def metaworld_expert_controller(task: str, noise: float, generator: torch.Generator, action_std: float = 0.1):
     """MetaWorld policy: the task's scripted expert (``metaworld.policies``) plus Gaussian
     noise ``action_std``; with probability ``noise`` per step a uniform random action
@@ -316,5 +344,7 @@ def make_metaworld_pool(task: str = "door-open-v3", episodes: int = 40, horizon:
     env = make_env({"name": "metaworld", "task": task, "max_episode_steps": horizon}, seed=seed)
     gen = torch.Generator().manual_seed(seed)
     controllers = [metaworld_expert_controller(task, e / max(1, episodes - 1), gen) for e in range(episodes)]
-    controllers += [None] * random_episodes
+    # seeded random actions: env.rollout(policy=None) draws from torch's global RNG, so the pool
+    # would depend on whatever ran before it (a benchmark run seeds it with its own seed)
+    controllers += [random_controller(env.action_spec, gen)] * random_episodes
     return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)

@@ -11,6 +11,13 @@ descendants as Python ints, so inserting ``u -> v`` ORs ``desc(v) | {v}`` into e
 ancestor of ``u`` and ``anc(u) | {u}`` into every descendant of ``v``:
 O((|anc(u)| + |desc(v)|) * V / 64) word operations, and V^2 / 8 bytes per direction.
 
+Ties: with ``equal_closure=True`` an "equal" answer joins the two segments' tie classes,
+and the closure reasons over classes (a = b and b > c give a > c; a = b = c gives a = c), as
+LiRE's ranked list does with its tie groups. That is exact for a teacher that answers
+"equal" on exact ties; under a margin (B-Pref's ``eps_equal``) "equal" is not transitive
+and the tie closure can be wrong, like the closure is under mistakes. Without it, an
+"equal" answer is a 0.5 label outside the closure.
+
 Noisy teachers: the closure spreads a wrong answer to every pair it orders. The graph offers
 the thesis's mitigations (section 3.5.2) at export time, where they change the training set
 but not which answers are accepted: contradiction detection (always on), soft transitivity
@@ -61,11 +68,14 @@ class AddOutcome(str, Enum):
 
 @dataclass(frozen=True)
 class Contradiction:
-    """A rejected label: ``winner > loser`` was claimed while the closure holds ``loser > winner``."""
+    """A rejected label: ``winner > loser`` was claimed while the closure holds ``loser > winner``
+    (or, with the tie closure, that the two are equal). ``equal=True``: the rejected answer was
+    "equal" while the closure orders the pair."""
 
     winner: int
     loser: int
     source: EdgeSource
+    equal: bool = False
 
 
 def _bits(mask: int) -> Iterator[int]:
@@ -109,6 +119,9 @@ class PreferenceGraph:
             inferred through a weakly supported chain gets a label near 0.5.
         rating_prior (float): precision of the ratings' Gaussian prior (larger: softer
             labels).
+        equal_closure (bool): "equal" answers join tie classes that the closure reasons over
+            (see the module doc); the derived pairs are exported as transitive labels, 0.5
+            within a class and 0/1 across classes.
 
     Examples:
         >>> from pref_torchrl.graph import PreferenceGraph
@@ -123,6 +136,11 @@ class PreferenceGraph:
         <AddOutcome.CONTRADICTION: 'contradiction'>
         >>> g.training_edges()["label"].tolist()
         [0.0, 0.0, 0.0]
+        >>> t = PreferenceGraph(equal_closure=True)
+        >>> _ = t.add_preference(1, 2, label=0.5)   # 1 = 2
+        >>> _ = t.add_preference(2, 3, label=0.0)   # 2 > 3, so 1 > 3
+        >>> t.prefers(1, 3), t.tied(1, 2), t.counts()["transitive"]
+        (True, True, 1)
     """
 
     def __init__(
@@ -131,6 +149,7 @@ class PreferenceGraph:
         max_depth: int | None = None,
         propagation: str = "closure",
         rating_prior: float = 1.0,
+        equal_closure: bool = False,
     ) -> None:
         if not 0.0 < transitive_weight <= 1.0:
             raise ValueError(f"transitive_weight must be in (0, 1], got {transitive_weight}")
@@ -144,11 +163,14 @@ class PreferenceGraph:
         self.max_depth = None if max_depth is None else int(max_depth)
         self.propagation = propagation
         self.rating_prior = float(rating_prior)
+        self.equal_closure = bool(equal_closure)
         self.store = SegmentStore()
         self._node_of: dict[int, int] = {}
         self._segment_of: list[int] = []
         self._desc: list[int] = []  # bit j set: node i beats node j (closure)
         self._anc: list[int] = []  # bit j set: node j beats node i (closure)
+        self._cls: list[int] = []  # bit j set: node j is tied with node i (its tie class, i included)
+        self._n_tied = 0  # pairs inside tie classes (equal_closure only)
         self._direct: dict[tuple[int, int], tuple[EdgeSource, float]] = {}
         self._equal: dict[tuple[int, int], tuple[EdgeSource, float]] = {}
         self.contradictions: list[Contradiction] = []
@@ -175,6 +197,7 @@ class PreferenceGraph:
             self._segment_of.append(segment_id)
             self._desc.append(0)
             self._anc.append(0)
+            self._cls.append(1 << node)
         return node
 
     def add_segments(self, segments: TensorDictBase) -> torch.Tensor:
@@ -196,13 +219,67 @@ class PreferenceGraph:
             return False
         return bool((self._desc[a] >> b) & 1)
 
+    def tied(self, a: int, b: int) -> bool:
+        """True if ``a`` and ``b`` were answered equal, directly or (``equal_closure``) through
+        their tie class."""
+        u, v = self._node_of.get(int(a)), self._node_of.get(int(b))
+        if u is None or v is None or u == v:
+            return False
+        return bool((self._cls[u] >> v) & 1) or (min(u, v), max(u, v)) in self._equal
+
     def compared(self, a: int, b: int) -> bool:
         """True if the graph already has an answer for the pair: ordered (directly or by the
         closure) or answered "equal". Asking about such a pair again would waste a query."""
-        if self.prefers(a, b) or self.prefers(b, a):
-            return True
-        u, v = self._node_of.get(int(a)), self._node_of.get(int(b))
-        return u is not None and v is not None and (min(u, v), max(u, v)) in self._equal
+        return self.prefers(a, b) or self.prefers(b, a) or self.tied(a, b)
+
+    def tie_class(self, segment_id: int) -> list[int]:
+        """The segment ids tied with ``segment_id`` (itself included)."""
+        node = self._node_of[int(segment_id)]
+        return [self._segment_of[i] for i in _bits(self._cls[node])]
+
+    def closure_counts(self, segment_ids) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per segment: how many segments beat it, how many it beats, and its tie-class size
+        (unknown ids count 0, 0, 1)."""
+        anc, desc, cls = [], [], []
+        for sid in segment_ids:
+            node = self._node_of.get(int(sid))
+            if node is None:
+                anc.append(0), desc.append(0), cls.append(1)
+            else:
+                anc.append(self._anc[node].bit_count()), desc.append(self._desc[node].bit_count())
+                cls.append(self._cls[node].bit_count())
+        return np.asarray(anc), np.asarray(desc), np.asarray(cls)
+
+    def order_matrix(self, segment_ids) -> np.ndarray:
+        """``M[i, j] = 1`` if segment i beats j in the closure, ``-1`` if j beats i, ``2`` if
+        they are tied (or answered equal), else 0; unknown ids are unordered."""
+        ids = [int(s) for s in segment_ids]
+        n, size = len(ids), len(self._segment_of)
+        col = np.full(size, -1, dtype=np.int64)
+        nodes = [self._node_of.get(s) for s in ids]
+        for j, node in enumerate(nodes):
+            if node is not None:
+                col[node] = j
+        nbytes = max(1, (size + 7) // 8)
+        out = np.zeros((n, n), dtype=np.int8)
+
+        def unpack(mask: int) -> np.ndarray:
+            bits = np.unpackbits(np.frombuffer(mask.to_bytes(nbytes, "little"), dtype=np.uint8), bitorder="little")
+            hit = col[np.flatnonzero(bits[:size])]
+            return hit[hit >= 0]
+
+        for i, node in enumerate(nodes):
+            if node is None:
+                continue
+            out[i, unpack(self._desc[node])] = 1
+            out[i, unpack(self._anc[node])] = -1
+            tied = unpack(self._cls[node] & ~(1 << node))
+            out[i, tied] = 2
+        for (a, b) in self._equal:  # direct "equal" answers (outside the closure without equal_closure)
+            i, j = col[a], col[b]
+            if i >= 0 and j >= 0:
+                out[i, j] = out[j, i] = 2
+        return out
 
     def add_preference(
         self,
@@ -222,7 +299,8 @@ class PreferenceGraph:
         return self.add_edge(winner, loser, source=source, weight=weight)
 
     def add_equal(self, seg_0: int, seg_1: int, source: str | EdgeSource = EdgeSource.HUMAN, weight: float = 1.0) -> AddOutcome:
-        """Stores an "equally preferable" answer (soft label 0.5, outside the closure)."""
+        """Stores an "equally preferable" answer (soft label 0.5); with ``equal_closure`` it
+        also joins the two tie classes, unless the closure orders the pair (a contradiction)."""
         src = _source(source)
         if int(seg_0) == int(seg_1):
             raise ValueError(f"a segment cannot be compared with itself (segment_id={seg_0})")
@@ -232,8 +310,34 @@ class PreferenceGraph:
             self.n_duplicates += 1
             self.duplicates_by_source[src.value] += 1
             return AddOutcome.DUPLICATE
+        if self.equal_closure:
+            if (self._desc[a] >> b) & 1 or (self._desc[b] >> a) & 1:
+                winner, loser = (seg_0, seg_1) if (self._desc[a] >> b) & 1 else (seg_1, seg_0)
+                self.contradictions.append(Contradiction(int(loser), int(winner), src, equal=True))
+                return AddOutcome.CONTRADICTION
+            if not (self._cls[a] >> b) & 1:
+                self._merge_classes(a, b)
         self._equal[key] = (src, float(weight))
         return AddOutcome.EQUAL
+
+    def _merge_classes(self, a: int, b: int) -> None:
+        """Joins the tie classes of nodes ``a`` and ``b`` (not ordered by the closure)."""
+        merged = self._cls[a] | self._cls[b]
+        below = self._desc[a] | self._desc[b]
+        above = self._anc[a] | self._anc[b]
+        n_a, n_b = self._cls[a].bit_count(), self._cls[b].bit_count()
+        self._n_tied += n_a * n_b
+        desc, anc = self._desc, self._anc
+        for m in _bits(merged):
+            self._n_closure += (below & ~desc[m]).bit_count()
+            self._cls[m], desc[m], anc[m] = merged, below, above
+        for x in _bits(above):  # whatever beats one of them beats the whole class and what it beats
+            new = (merged | below) & ~desc[x]
+            if new:
+                desc[x] |= new
+                self._n_closure += new.bit_count()
+        for y in _bits(below):
+            anc[y] |= merged | above
 
     def add_edge(self, winner: int, loser: int, source: str | EdgeSource = EdgeSource.HUMAN, weight: float = 1.0) -> AddOutcome:
         """Adds ``winner > loser`` and its transitive consequences, unless it contradicts them."""
@@ -245,7 +349,7 @@ class PreferenceGraph:
         if int(winner) == int(loser):
             raise ValueError(f"a segment cannot be preferred to itself (segment_id={winner})")
         u, v = self.add_node(winner), self.add_node(loser)
-        if (self._desc[v] >> u) & 1:
+        if (self._desc[v] >> u) & 1 or (self._cls[v] >> u) & 1:
             self.contradictions.append(Contradiction(int(winner), int(loser), src))
             logger.debug("contradiction: %s > %s rejected (closure holds the opposite)", winner, loser)
             return AddOutcome.CONTRADICTION
@@ -257,8 +361,8 @@ class PreferenceGraph:
         self._direct[(u, v)] = (src, float(weight))
         if implied:
             return AddOutcome.UPGRADED
-        above = self._anc[u] | (1 << u)
-        below = self._desc[v] | (1 << v)
+        above = self._anc[u] | self._cls[u]
+        below = self._desc[v] | self._cls[v]
         desc, anc = self._desc, self._anc
         for a in _bits(above):
             new = below & ~desc[a]
@@ -329,8 +433,9 @@ class PreferenceGraph:
         win, lose, w, target = [], [], [], []
         for (u, v), (_, wt) in self._direct.items():
             win.append(u), lose.append(v), w.append(wt), target.append(1.0)
-        for c in self.contradictions:
-            win.append(self._node_of[c.winner]), lose.append(self._node_of[c.loser]), w.append(1.0), target.append(1.0)
+        for c in self.contradictions:  # a rejected "equal" answer is evidence of a tie, not a win
+            win.append(self._node_of[c.winner]), lose.append(self._node_of[c.loser]), w.append(1.0)
+            target.append(0.5 if c.equal else 1.0)
         for (a, b), (_, wt) in self._equal.items():
             win.append(a), lose.append(b), w.append(wt), target.append(0.5)
         if not win:
@@ -367,7 +472,7 @@ class PreferenceGraph:
         return {
             "human": human,
             "auto": auto,
-            "transitive": self._n_closure - len(self._direct),
+            "transitive": self._n_closure - len(self._direct) + self._num_tied_inferred(),
             "equal": len(self._equal),
             "contradictions": len(self.contradictions),
             "duplicates": self.n_duplicates,
@@ -377,10 +482,25 @@ class PreferenceGraph:
         """Inferred (transitive) pairs that :meth:`training_edges` exports: the closure's, or
         with ``max_depth`` only those within that many direct edges."""
         if self.max_depth is None:
-            return self._n_closure - len(self._direct)
+            return self._n_closure - len(self._direct) + self._num_tied_inferred()
         if self.max_depth == 1:
             return 0
         return sum(m.bit_count() for m in self._reach_within(self.max_depth)) - len(self._direct)
+
+    def _num_tied_inferred(self) -> int:
+        """Tied pairs the tie closure inferred (not answered "equal" directly)."""
+        return self._n_tied - len(self._equal) if self.equal_closure else 0
+
+    def _tied_inferred_pairs(self) -> list[tuple[int, int]]:
+        """Node pairs ``(a, b)``, a < b, tied through their class but not answered "equal"."""
+        pairs, seen = [], set()
+        for node, cls in enumerate(self._cls):
+            if cls in seen or cls & (cls - 1) == 0:  # visited, or a class of one
+                continue
+            seen.add(cls)
+            members = list(_bits(cls))
+            pairs += [(a, b) for i, a in enumerate(members) for b in members[i + 1:] if (a, b) not in self._equal]
+        return pairs
 
     def num_edges(self) -> int:
         """Number of ordered pairs in the closure (direct + transitive)."""
@@ -446,6 +566,14 @@ class PreferenceGraph:
                 source.append(np.array([SOURCE_CODES[s]]))
                 weight.append(np.array([w], dtype=np.float32))
                 label.append(np.full(1, 0.5, dtype=np.float32))
+            tied = self._tied_inferred_pairs() if include_transitive and self.max_depth is None else []
+            if tied:  # the tie closure's inferred "equal" pairs
+                pair = np.asarray(tied, dtype=np.int64)
+                seg_0.append(ids[pair[:, 0]])
+                seg_1.append(ids[pair[:, 1]])
+                source.append(np.full(len(tied), SOURCE_CODES[EdgeSource.TRANSITIVE], dtype=np.int64))
+                weight.append(np.full(len(tied), self.transitive_weight, dtype=np.float32))
+                label.append(np.full(len(tied), 0.5, dtype=np.float32))
 
         def cat(parts, dtype):
             return torch.as_tensor(np.concatenate(parts) if parts else np.empty(0), dtype=dtype)
@@ -495,7 +623,8 @@ class PreferenceGraph:
     def settings(self) -> dict:
         """The constructor arguments (how inferred pairs are exported)."""
         return {"transitive_weight": self.transitive_weight, "max_depth": self.max_depth,
-                "propagation": self.propagation, "rating_prior": self.rating_prior}
+                "propagation": self.propagation, "rating_prior": self.rating_prior,
+                "equal_closure": self.equal_closure}
 
     def state_dict(self) -> dict:
         return {
@@ -503,7 +632,7 @@ class PreferenceGraph:
             "segment_of": list(self._segment_of),
             "direct": [(u, v, s.value, w) for (u, v), (s, w) in self._direct.items()],
             "equal": [(a, b, s.value, w) for (a, b), (s, w) in self._equal.items()],
-            "contradictions": [(c.winner, c.loser, c.source.value) for c in self.contradictions],
+            "contradictions": [(c.winner, c.loser, c.source.value, c.equal) for c in self.contradictions],
             "n_duplicates": self.n_duplicates,
             "duplicates_by_source": dict(self.duplicates_by_source),
             "store": self.store.state_dict(),
@@ -513,7 +642,8 @@ class PreferenceGraph:
         """Rebuilds the graph (and its closure) from :meth:`state_dict`."""
         # graphs saved before the export settings existed hold only transitive_weight
         self.__init__(transitive_weight=state["transitive_weight"], max_depth=state.get("max_depth"),
-                      propagation=state.get("propagation", "closure"), rating_prior=state.get("rating_prior", 1.0))
+                      propagation=state.get("propagation", "closure"), rating_prior=state.get("rating_prior", 1.0),
+                      equal_closure=state.get("equal_closure", False))
         self.store.load_state_dict(state["store"])
         for sid in state["segment_of"]:
             self.add_node(sid)
@@ -521,6 +651,6 @@ class PreferenceGraph:
             self.add_edge(self._segment_of[u], self._segment_of[v], source=s, weight=w)
         for a, b, s, w in state["equal"]:
             self.add_equal(self._segment_of[a], self._segment_of[b], source=s, weight=w)
-        self.contradictions = [Contradiction(w, l, EdgeSource(s)) for w, l, s in state["contradictions"]]
+        self.contradictions = [Contradiction(c[0], c[1], EdgeSource(c[2]), *c[3:]) for c in state["contradictions"]]
         self.n_duplicates = state["n_duplicates"]
         self.duplicates_by_source = dict(state.get("duplicates_by_source", self.duplicates_by_source))

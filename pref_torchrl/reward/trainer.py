@@ -38,25 +38,34 @@ class TrainResult:
 class EnsembleTrainer:
     """Fits every member of a :class:`RewardEnsemble` to a preference batch.
 
-    Each member walks its own shuffle of the edges (or, with ``bootstrap=True``, its own
-    resample with replacement). Every step forwards each *unique* segment of a member's
-    batch once, for all members in one vectorized pass over a ``[K, U, H, D]`` tensor,
-    and scores the member's pairs from those sums: graphs reuse segments heavily, so U is
-    much smaller than 2 x batch. Memory is bounded by ``K * U * H`` rows per step, never by
-    edges x H.
+    Each call of :meth:`train` (one ensemble update) takes ``max_steps`` gradient steps,
+    whatever the labels are: a rule that does not depend on the label mix, so every method's
+    model is trained to the same standard (the thesis: 200 steps per update). The ensemble
+    is warm-started: each update continues from the last one's weights and Adam state.
+    PEBBLE's rule, stop after the epoch whose train accuracy exceeds ``target_accuracy``
+    (0.97), stays available for parity runs; it fires after one or two steps once easy
+    pseudo- and closure labels dominate the set, so it trains a graph method far less than
+    a method of free pairs.
 
-    Training stops after the epoch at which the mean train accuracy exceeds
-    ``target_accuracy`` (PEBBLE: 0.97) or when ``max_steps`` gradient steps were taken.
+    Each member walks its own shuffle of the edges (or, with ``bootstrap=True``, its own
+    resample with replacement), ``batch_size`` edges per step (all of them when there are
+    fewer). A step forwards each distinct *step row* of the member's batch once: segments
+    of a graph are reused by many edges, and windows cut from one episode share most of
+    their steps, so the rows forwarded (``[K, U, D]``, U distinct (observation, action)
+    rows) are far fewer than 2 x batch x H. Per-segment returns are then sums of those rows.
 
     Args:
         ensemble (RewardEnsemble): the model to train.
         lr (float): Adam learning rate (PEBBLE: 3e-4).
-        batch_size (int): pairs per member per step.
-        max_steps (int): cap on gradient steps per :meth:`train` call.
-        target_accuracy (float | None): early-stop threshold on train accuracy; ``None``
-            trains for ``max_steps``.
+        batch_size (int): edges per member per step.
+        max_steps (int): gradient steps per :meth:`train` call (exactly this many unless
+            ``target_accuracy`` stops it earlier).
+        target_accuracy (float | None): PEBBLE's early stop on train accuracy; ``None``
+            (default) trains exactly ``max_steps`` steps.
         bootstrap (bool): per-member resampling with replacement instead of shuffles.
         weight_decay (float): Adam weight decay.
+        distinct_rows (bool): forward each distinct step row once (exact; ``False`` forwards
+            every step of every segment, for comparison: ``benchmarks/bench_reward_update.py``).
         seed (int | None): seed of the shuffles.
 
     Examples:
@@ -73,8 +82,8 @@ class EnsembleTrainer:
         ...                     "label": (true[j[keep]] > true[i[keep]]).float()}, [int(keep.sum())])
         >>> ens = RewardEnsemble(2, 1, num_members=3, num_cells=[32], seed=0)
         >>> result = EnsembleTrainer(ens, lr=1e-2, max_steps=300, seed=0).train(prefs, segs)
-        >>> result.accuracy > 0.9
-        True
+        >>> result.steps, result.accuracy > 0.9
+        (300, True)
     """
 
     def __init__(
@@ -83,10 +92,11 @@ class EnsembleTrainer:
         *,
         lr: float = 3e-4,
         batch_size: int = 128,
-        max_steps: int = 1000,
-        target_accuracy: float | None = 0.97,
+        max_steps: int = 200,
+        target_accuracy: float | None = None,
         bootstrap: bool = False,
         weight_decay: float = 0.0,
+        distinct_rows: bool = True,
         seed: int | None = None,
     ) -> None:
         if not lr > 0:
@@ -102,10 +112,12 @@ class EnsembleTrainer:
         self.max_steps = int(max_steps)
         self.target_accuracy = target_accuracy
         self.bootstrap = bool(bootstrap)
+        self.distinct_rows = bool(distinct_rows)
         self.optimizer = torch.optim.Adam(ensemble.member_parameters(), lr=lr, weight_decay=weight_decay)
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
         self.total_steps = 0
+        self.rows_forwarded = 0  # step rows forwarded by all members, over all calls (cost accounting)
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
@@ -124,24 +136,44 @@ class EnsembleTrainer:
             return torch.randint(0, n, (k, n), generator=self.generator)
         return torch.argsort(torch.rand(k, n, generator=self.generator), dim=1)
 
-    def _member_returns(self, features: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-        """Returns ``[K, 2b]`` for per-member row indices ``rows [K, 2b]``.
+    def _distinct_rows(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``features [S, H, D]`` -> (distinct rows ``[R, D]``, row index of every step ``[S, H]``).
 
-        Each member's unique rows are gathered once into a padded ``[K, U, H, D]`` tensor
-        (vectorized: rows are offset by member so one ``torch.unique`` serves all).
+        Exact: two steps share a row only when their (observation, action) features are equal.
         """
-        k, _ = rows.shape
-        n = features.shape[0]
-        keys = rows + n * torch.arange(k).unsqueeze(1)
-        uniq, inverse = torch.unique(keys, return_inverse=True)
-        member = uniq // n
-        counts = torch.bincount(member, minlength=k)
+        s, h, d = features.shape
+        if not self.distinct_rows:
+            return features.reshape(s * h, d), torch.arange(s * h).view(s, h)
+        rows, index = torch.unique(features.reshape(s * h, d), dim=0, return_inverse=True)
+        return rows, index.view(s, h)
+
+    def _member_returns(self, rows: torch.Tensor, row_index: torch.Tensor, segs: torch.Tensor) -> torch.Tensor:
+        """Segment returns ``[K, 2b]`` for per-member segment indices ``segs [K, 2b]``.
+
+        Every member's distinct step rows are gathered once into a padded ``[K, U, D]``
+        tensor (rows are offset by member, so one ``torch.unique`` serves all members), the
+        ensemble scores them in one vectorized pass, and each segment's return is the sum
+        over its H steps of its rows' rewards.
+        """
+        k = segs.shape[0]
+        n_seg, h = row_index.shape
+        n_rows = rows.shape[0]
+        member_off = torch.arange(k).unsqueeze(1)
+        useg, seg_inverse = torch.unique(segs + n_seg * member_off, return_inverse=True)  # (member, segment)
+        seg_member, seg = useg // n_seg, useg % n_seg
+        step_keys = row_index[seg] + n_rows * seg_member.unsqueeze(1)  # [Us, H] (member, row)
+        urow, row_inverse = torch.unique(step_keys.reshape(-1), return_inverse=True)
+        row_member = urow // n_rows
+        counts = torch.bincount(row_member, minlength=k)
         starts = torch.cumsum(counts, 0) - counts
-        slot = torch.arange(len(uniq)) - starts[member]
+        slot = torch.arange(len(urow)) - starts[row_member]
         gather = torch.zeros(k, int(counts.max()), dtype=torch.long)
-        gather[member, slot] = uniq % n
-        returns = self.ensemble.member_rewards_from_features(features[gather], per_member=True).sum(-1)
-        return returns.gather(1, slot[inverse])
+        gather[row_member, slot] = urow % n_rows
+        self.rows_forwarded += int(counts.sum())
+        rewards = self.ensemble.member_rewards_from_features(rows[gather], per_member=True)  # [K, U]
+        step_slot = slot[row_inverse].view(-1, h)  # [Us, H]
+        seg_returns = rewards[seg_member.unsqueeze(1).expand(-1, h), step_slot].sum(-1)  # [Us]
+        return seg_returns[seg_inverse]
 
     # ------------------------------------------------------------------ train
     def train(self, preferences: TensorDictBase, segments: TensorDictBase) -> TrainResult:
@@ -156,12 +188,16 @@ class EnsembleTrainer:
         if preferences.batch_size[0] == 0:
             raise ValueError("cannot train the reward ensemble on an empty preference batch")
         check_preferences(preferences)
-        features = self.ensemble.features_of(segments)  # [N, H, D], computed once per call
+        ids = segment_ids_of(segments)
+        seg_0 = self._rows_of(preferences.get("seg_0").long(), ids)
+        seg_1 = self._rows_of(preferences.get("seg_1").long(), ids)
+        # only the segments the labels name are featurised (a graph's store holds more)
+        used, inverse = torch.unique(torch.cat([seg_0, seg_1]), return_inverse=True)
+        features = self.ensemble.features_of(segments[used])  # [S, H, D], computed once per call
         if not torch.isfinite(features).all():
             raise ValueError("segments hold NaN or inf in the observation or action entries")
-        ids = segment_ids_of(segments)
-        rows_0 = self._rows_of(preferences.get("seg_0").long(), ids)
-        rows_1 = self._rows_of(preferences.get("seg_1").long(), ids)
+        rows, row_index = self._distinct_rows(features)
+        rows_0, rows_1 = inverse[: seg_0.numel()], inverse[seg_0.numel():]
         label = preferences.get("label").float()
         weight = preferences.get("weight").float() if "weight" in preferences.keys() else torch.ones_like(label)
 
@@ -181,7 +217,7 @@ class EnsembleTrainer:
             epoch_loss, epoch_steps = 0.0, 0
             for start in range(0, n, b):
                 idx = order[:, start : start + b]  # [K, b]
-                r = self._member_returns(features, torch.cat([rows_0[idx], rows_1[idx]], dim=1))
+                r = self._member_returns(rows, row_index, torch.cat([rows_0[idx], rows_1[idx]], dim=1))
                 r0, r1 = r[:, : idx.shape[1]], r[:, idx.shape[1] :]
                 loss = bradley_terry_loss(r0, r1, label[idx], weight[idx])
                 if not torch.isfinite(loss):

@@ -9,7 +9,12 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS"]
+__all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS", "TIE_RULES"]
+
+#: how a scripted teacher answers a pair whose (discounted, noisy) returns are exactly equal:
+#: ``first`` prefers seg_0 (B-Pref's rational teacher: ``label = ret_1 > ret_0``), ``equal``
+#: answers 0.5 (what a person shown two equally good segments says), ``random`` flips a coin
+TIE_RULES = ("first", "equal", "random")
 
 
 class Teacher(Protocol):
@@ -35,6 +40,10 @@ class TeacherConfig:
         eps_skip: skip a query when both returns are below ``eps_skip * return_scale``.
         eps_equal: answer "equal" when the returns differ by less than ``eps_equal * return_scale``.
         noise_std: Gaussian noise added to each segment return before comparing (thesis C.3).
+        ties: the answer for exactly equal returns, one of :data:`TIE_RULES`. B-Pref's
+            teachers use ``first``; a tie is common where rewards are discrete (two CartPole
+            segments that both balance for all 50 steps), and ``first`` then labels an
+            arbitrary half of equal pairs as strict preferences.
     """
 
     beta: float = -1.0
@@ -43,8 +52,11 @@ class TeacherConfig:
     eps_skip: float = 0.0
     eps_equal: float = 0.0
     noise_std: float = 0.0
+    ties: str = "first"
 
     def validate(self) -> None:
+        if self.ties not in TIE_RULES:
+            raise ValueError(f"teacher ties must be one of {list(TIE_RULES)}, got {self.ties!r}")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"teacher gamma must be in (0, 1], got {self.gamma}")
         for name in ("eps_mistake", "eps_skip", "eps_equal"):
@@ -171,9 +183,14 @@ class ScriptedTeacher:
             label = torch.bernoulli(p_1, generator=gen)
         else:
             label = (ret_1 > ret_0).float()
+        tie = ret_0 == ret_1
+        if cfg.ties == "random" and tie.any():  # drawn only when there is a tie: other streams stay as they were
+            label = torch.where(tie, torch.bernoulli(torch.full_like(label, 0.5), generator=gen), label)
         if cfg.eps_mistake > 0:
             flip = torch.rand(batch, generator=gen) <= cfg.eps_mistake
             label = torch.where(flip, 1.0 - label, label)
+        if cfg.ties == "equal":  # like B-Pref's equal margin: an equal answer is not flipped by a mistake
+            equal = equal | tie
         label = torch.where(equal, torch.full_like(label, 0.5), label)
         label = torch.where(skipped, torch.full_like(label, float("nan")), label)
         return TensorDict({"label": label, "skipped": skipped}, batch_size=[batch])

@@ -8,6 +8,7 @@ from typing import Any
 
 from ..collectors import CALIBRATIONS
 from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, ReplayTeacher, TeacherConfig
+from ..teachers.scripted import TIE_RULES
 from .methods import METHODS
 
 __all__ = ["TrainConfig", "parse_config", "DEFAULTS", "GRAPH_DEFAULTS", "check_method", "check_teacher",
@@ -20,6 +21,7 @@ GRAPH_DEFAULTS: dict[str, Any] = {
     "propagation": "closure",  # closure | ratings (Bradley-Terry ratings give soft labels)
     "rating_prior": 1.0,  # precision of the ratings' Gaussian prior
     "reask_contradictions": False,  # ask a contradicted answer again (costs a query)
+    "equal_closure": True,  # "equal" answers join tie classes that the closure reasons over
 }
 
 DEFAULTS: dict[str, Any] = {
@@ -44,7 +46,8 @@ DEFAULTS: dict[str, Any] = {
     "teacher": {"preset": "oracle"},
     "agent": {"hidden": [256, 256], "lr": 3e-4, "gamma": 0.99, "tau": 0.005, "alpha_init": 1.0,
               "target_entropy_weight": 0.2, "batch_size": 256, "utd_ratio": 1.0},
-    "reward_model": {"lr": 3e-4, "batch_size": 512, "max_steps": 300, "target_accuracy": 0.97},
+    "reward_model": {"lr": 3e-4, "batch_size": 512, "max_steps": 300, "target_accuracy": 0.97,
+                     "num_cells": [256, 256, 256]},
     "feedback": {"budget": 100, "query_every": 1_000, "queries_per_session": 10, "segment_length": 50,
                  "num_candidates": 50, "min_labels_for_auto": 10, "calibration": "none"},
     "entropy": {"k": 5, "reference_size": 10_000},
@@ -162,7 +165,10 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
     bad = sorted(set(t) - allowed)
     _require(not bad, where.rstrip("."), bad, f"teacher overrides must be among {sorted(allowed)}")
     for key in t:
-        _number(t, key, where)
+        if key == "ties":
+            _require(t[key] in TIE_RULES, f"{where}ties", t[key], f"one of {list(TIE_RULES)}")
+        else:
+            _number(t, key, where)
     for key in ("eps_mistake", "eps_skip", "eps_equal"):
         if key in t:
             _require(0 <= t[key] <= 1, f"{where}{key}", t[key], "must be in [0, 1] (a probability or a share)")
@@ -208,13 +214,17 @@ def check_graph(g: dict, where: str = "graph.") -> None:
     _require(g.get("propagation") in PROPAGATIONS, f"{where}propagation", g.get("propagation"),
              f"one of {list(PROPAGATIONS)}")
     _require(_number(g, "rating_prior", where) > 0, f"{where}rating_prior", g["rating_prior"], "must be > 0")
-    _require(isinstance(g.get("reask_contradictions"), bool), f"{where}reask_contradictions",
-             g.get("reask_contradictions"), "must be true or false")
+    for key in ("reask_contradictions", "equal_closure"):
+        _require(isinstance(g.get(key), bool), f"{where}{key}", g.get(key), "must be true or false")
 
 
 def check_reward_model(r: dict, where: str = "reward_model.") -> None:
-    """Checks the reward-model trainer group (lr, batch_size, max_steps, target_accuracy)."""
+    """Checks the reward-model group (lr, batch_size, max_steps, target_accuracy, num_cells)."""
     _require(_number(r, "lr", where) > 0, f"{where}lr", r["lr"], "must be > 0")
+    cells = r.get("num_cells")
+    _require(isinstance(cells, (list, tuple)) and len(cells) >= 1
+             and all(isinstance(c, int) and not isinstance(c, bool) and c >= 1 for c in cells),
+             f"{where}num_cells", cells, "must be a list of hidden-layer widths >= 1, e.g. [64, 64, 64]")
     _int_at_least(r, "batch_size", where, 1)
     _int_at_least(r, "max_steps", where, 1)
     _require(r.get("target_accuracy") is None or 0 < _number(r, "target_accuracy", where) <= 1,
@@ -226,7 +236,8 @@ def make_graph(g: dict):
     from ..graph import PreferenceGraph
 
     return PreferenceGraph(transitive_weight=g["transitive_weight"], max_depth=g["max_depth"],
-                           propagation=g["propagation"], rating_prior=g["rating_prior"])
+                           propagation=g["propagation"], rating_prior=g["rating_prior"],
+                           equal_closure=g.get("equal_closure", False))
 
 
 _POOL_NAMES = ("cartpole", "metaworld", "navigation", "path")
@@ -246,10 +257,10 @@ def check_benchmark_config(cfg: Any) -> dict:
     """
     c = _plain(cfg or {})
     c.pop("hydra", None)
-    full = {"seed": 0, "budget": 100, "update_every": 10, "num_candidates": 50, "eval_size": 100, "eval_bins": 10,
-            "min_labels_for_auto": 10, "calibration": "none", "method": dict(DEFAULTS["method"]),
-            "teacher": {"preset": "oracle"}, "reward_model": {"lr": 3e-4, "batch_size": 512, "max_steps": 50,
-                                                               "target_accuracy": 0.97},
+    full = {"seed": 0, "budget": 100, "update_every": 10, "update_at": None, "num_candidates": 50, "eval_size": 100,
+            "eval_bins": 10, "min_labels_for_auto": 10, "calibration": "none", "method": dict(DEFAULTS["method"]),
+            "teacher": {"preset": "oracle"}, "reward_model": {"lr": 1e-3, "batch_size": 512, "max_steps": 100,
+                                                               "target_accuracy": None, "num_cells": [64, 64, 64]},
             "graph": dict(GRAPH_DEFAULTS), "pool": {"name": "navigation", "segment_length": 10, "horizon": 200}}
     for key, value in c.items():
         if isinstance(value, dict) and isinstance(full.get(key), dict) and key != "teacher":
@@ -259,6 +270,11 @@ def check_benchmark_config(cfg: Any) -> dict:
     _number(full, "seed", "", int)
     _int_at_least(full, "budget", "", 1)
     _int_at_least(full, "update_every", "", 1)
+    if full["update_at"] is not None:
+        at = full["update_at"]
+        _require(isinstance(at, (list, tuple)) and all(isinstance(q, int) and not isinstance(q, bool) and
+                                                       1 <= q <= full["budget"] for q in at),
+                 "update_at", at, f"a list of query counts in [1, budget={full['budget']}], or null for every update_every")
     _int_at_least(full, "num_candidates", "", 2, " (M)")
     _int_at_least(full, "eval_size", "", 10)
     _int_at_least(full, "eval_bins", "", 1)

@@ -41,7 +41,8 @@ def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segmen
         policies = [None] * episodes  # random actions
     segments = rollout_segments(env, policies, max_steps=max_steps, segment_length=segment_length)
     if segments.batch_size[0] > num_segments:
-        _, idx = stratified_split(true_returns(segments), eval_size=num_segments, seed=seed)
+        # a spread subset; the rest is not a candidate pool, so a bin may give all it has
+        _, idx = stratified_split(true_returns(segments), eval_size=num_segments, seed=seed, max_share=1.0)
         segments = segments[idx]
     n = segments.batch_size[0]
     segments.set("segment_id", (-1 - torch.arange(n)).unsqueeze(1).expand(n, segment_length).clone())

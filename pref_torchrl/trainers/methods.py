@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..acquisition import (ActiveDethroning, DefenderChallengerAcquisition, PairAcquisition,
-                           ProximityChallenger, RandomChallenger, ThresholdFilter, UCBLCBFilter)
+from ..acquisition import (ActiveDethroning, ClosureGainPairs, DefenderChallengerAcquisition, PairAcquisition,
+                           ProximityChallenger, RandomChallenger, RankedInsertion, ThresholdFilter, UCBLCBFilter)
 from ..graph import DefenderStrategy, make_defender
 
 __all__ = ["Method", "make_method", "METHODS"]
@@ -26,7 +26,7 @@ class Method:
     """
 
     name: str
-    acquisition: DefenderChallengerAcquisition | PairAcquisition
+    acquisition: DefenderChallengerAcquisition | PairAcquisition | RankedInsertion | ClosureGainPairs
     defender: DefenderStrategy | None
     include_transitive: bool
 
@@ -39,6 +39,7 @@ METHODS = (
     "hybrid", "hybrid_paired", "seqrank_root", "seqrank_sequential", "proximity", "threshold",
     "no_transitivity", "no_ucb_lcb", "no_dethroning",
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
+    "ranked_insertion", "lire_insertion", "closure_gain",
 )
 
 
@@ -73,6 +74,15 @@ def make_method(
     """
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; allowed: {list(METHODS)}")
+    if name in ("ranked_insertion", "lire_insertion"):
+        # ranked_insertion: UCB/LCB pseudo-labels for the search steps it decides, the least
+        # certain candidate next (epsilon of them random); lire_insertion: LiRE's plain insertion
+        full = name == "ranked_insertion"
+        acq = RankedInsertion(UCBLCBFilter(beta=beta) if full else None, candidate_rule="uncertain" if full else "random",
+                              epsilon=epsilon, seed=seed)
+        return Method(name, acq, None, include_transitive=True)
+    if name == "closure_gain":
+        return Method(name, ClosureGainPairs(UCBLCBFilter(beta=beta), seed=seed), None, include_transitive=True)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round,
                               oversample=oversample, seed=seed)

@@ -110,9 +110,11 @@ def train(cfg: Any) -> dict:
                              reward_key="intrinsic_reward")
     optimizers = make_optimizers(agent_cfg, loss)
 
+    trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
     ensemble = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
-                              num_actions=dims["num_actions"], seed=c.seed).to(device)
-    reward_trainer = EnsembleTrainer(ensemble, seed=c.seed, **c.reward_model)
+                              num_cells=c.reward_model["num_cells"], num_actions=dims["num_actions"],
+                              seed=c.seed).to(device)
+    reward_trainer = EnsembleTrainer(ensemble, seed=c.seed, **trainer_args)
     method = make_method(c.method["name"], beta=c.method["beta"], epsilon=c.method["epsilon"],
                          reset_every=c.method["reset_every"], gamma=c.method["gamma"],
                          queries_per_round=c.method["queries_per_round"], oversample=c.method["oversample"],

@@ -69,6 +69,7 @@ def run_reward_learning(
     budget: int = 50,
     num_candidates: int = 50,
     update_every: int = 5,
+    update_at: list[int] | None = None,
     eval_size: int = 100,
     eval_bins: int = 10,
     min_labels_for_auto: int = 10,
@@ -87,6 +88,8 @@ def run_reward_learning(
         budget: teacher queries (a skipped query costs one).
         num_candidates: M, segments drawn per round.
         update_every: queries between ensemble updates (and evaluations).
+        update_at: the query counts to update (and evaluate) at instead, e.g. every 2 queries
+            early and every 10 later; the budget is always one.
         eval_size / eval_bins: the held-out set, stratified by true return; it never
             reaches the teacher.
         min_labels_for_auto: human labels the graph must hold before pseudo-labels are
@@ -112,6 +115,9 @@ def run_reward_learning(
         raise ValueError(f"num_candidates (M) must be >= 2, got {num_candidates}")
     if update_every < 1:
         raise ValueError(f"update_every must be >= 1, got {update_every}")
+    points = sorted({*(update_at if update_at is not None else range(update_every, budget, update_every)), budget})
+    if points[0] < 1 or points[-1] > budget:
+        raise ValueError(f"update_at must hold query counts in [1, budget={budget}], got {update_at}")
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
@@ -127,14 +133,18 @@ def run_reward_learning(
     gen = torch.Generator().manual_seed(seed)
     logs: list[RoundLog] = []
     since_update = 0
+    upcoming = list(points)
     for _ in range(20 * budget):  # rounds can be all pseudo-labels; never loop forever
         queries = collector.counters.queries
         if queries >= budget:
             break
         candidates = pool[train_idx[torch.randperm(train_idx.numel(), generator=gen)[:num_candidates]]]
-        since_update += collector.round(candidates, max_queries=budget - queries)["queries"]
-        if since_update < update_every and collector.counters.queries < budget:
+        # a round never runs past the next update: every method is evaluated at the same query counts
+        since_update += collector.round(candidates, max_queries=upcoming[0] - queries)["queries"]
+        if collector.counters.queries < upcoming[0]:
             continue
+        while upcoming and upcoming[0] <= collector.counters.queries:
+            upcoming.pop(0)
         if since_update == 0:
             continue
         since_update = 0

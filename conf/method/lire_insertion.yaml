@@ -1,0 +1,10 @@
+# lire_insertion: LiRE's binary insertion of uniformly random candidates, every search step asked
+# (no pseudo-labels; beta and epsilon unused)
+name: lire_insertion
+num_members: 5
+beta: 3.0
+epsilon: 0.0
+reset_every: 0
+gamma: 1.0
+queries_per_round: 1
+oversample: 10
