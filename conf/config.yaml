@@ -32,7 +32,8 @@ reward_model:
   # (the default run measured 25 s -> a few s per query session); PEBBLE uses 128.
   batch_size: 512
   max_steps: 300
-  target_accuracy: 0.97
+  target_accuracy: 0.97    # PEBBLE's early stop; null trains exactly max_steps steps per update
+  num_cells: [256, 256, 256]   # each member's hidden widths
 
 feedback:
   budget: 100

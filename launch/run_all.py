@@ -39,7 +39,11 @@ ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_det
              "proximity", "seqrank_root", "seqrank_sequential", "pebble_uniform", "pebble_disagreement",
              "pebble_entropy"]
 # door-open is learnt within 10-20 queries: evaluate every 2 queries to tell the methods apart
-FINE = ("budget=40", "update_every=2")
+# (the quick scale predates update_at; the feedback scale evaluates every 2 queries up to 20 anyway)
+FINE = ("budget=40", "update_every=2", "update_at=null")
+# issue 13: every method under one protocol (conf/reward_benchmark.yaml), against PEBBLE uniform
+FEEDBACK = ["ranked_insertion", "closure_gain", "lire_insertion", "hybrid", "seqrank_root", "pebble_uniform",
+            "pebble_disagreement"]
 
 
 @dataclass(frozen=True)
@@ -54,13 +58,20 @@ class Experiment:
     what: str
     overrides: tuple[str, ...] = ()  # experiments with their own settings get their own runs directory
     online: bool = False  # SAC runs of ``python -m pref_torchrl`` (``pool`` names the env config)
+    reference: str = "hybrid"  # the method the paired tests compare with
+    label: str | None = None  # the pool's label in the results, when it is not ``pool`` (pool=path)
 
     def runs_dir(self, base: Path, name: str) -> Path:
         return base / ("runs" if not (self.overrides or self.online) else f"runs_{name}")
 
 
-def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=False):
-    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides), online)
+def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=False, reference="hybrid", label=None):
+    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides), online, reference,
+                      label)
+
+
+# a pool of our own in the pool format, made by launch/make_pendulum_pool.py under <out>/pools/
+PENDULUM = ("pool.path={pools}/pendulum", "pool.label=pendulum")
 
 
 SCALES: dict[str, dict[str, Experiment]] = {
@@ -96,6 +107,20 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "online_door_open_short": _e("door_open", "oracle", H1, 1, 0.9,
                                      "SAC from preferences, door-open, SHORTENED to 6k frames",
                                      ("total_frames=6000", "eval.every=1000"), online=True),
+    },
+    "feedback": {  # issue 13: feedback efficiency under the fair protocol, 10 seeds per method and pool
+        **{f"feedback_{pool}": _e(pool, "oracle", FEEDBACK, 10, 0.9, f"feedback efficiency, {pool}",
+                                  reference="pebble_uniform")
+           for pool in ("cartpole", "door_open", "drawer_open", "button_press")},
+        "feedback_pendulum": _e("path", "oracle", FEEDBACK, 10, 0.9,
+                                "feedback efficiency, a Pendulum swing-up pool of our own (pool=path)", PENDULUM,
+                                reference="pebble_uniform", label="pendulum"),
+        "ties_first_cartpole": _e("cartpole", "oracle", FEEDBACK, 10, 0.9,
+                                  "B-Pref's tie rule: an exact tie is answered 'seg_0 wins'", ("teacher.ties=first",),
+                                  reference="pebble_uniform"),
+        "online_cartpole": _e("cartpole", "oracle", ["ranked_insertion", "hybrid", "pebble_uniform"], 5, 0.9,
+                              "SAC from preferences, CartPole (preset cartpole_online)", ("preset=cartpole_online",),
+                              online=True, reference="pebble_uniform"),
     },
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
@@ -134,7 +159,7 @@ def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: l
                 "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides,
                 *launcher]
     return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", *sweep,
-            *exp.overrides, *extra, *launcher]
+            *(o.format(pools=runs_dir.parent / "pools") for o in exp.overrides), *extra, *launcher]
 
 
 def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str], dry_run: bool,
@@ -192,6 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     base = args.out / args.scale
     extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
     failed = []
+    pendulum = base / "pools" / "pendulum"
+    if not args.skip_runs and not args.dry_run and any(PENDULUM[0] in experiments[n].overrides for n in names) \
+            and not (pendulum / "pool.json").exists():
+        subprocess.run([sys.executable, str(LAUNCH / "make_pendulum_pool.py"), "--out", str(pendulum)], check=True)
     for name in [] if args.skip_runs else names:
         start = time.time()
         exp = experiments[name]
@@ -200,8 +229,9 @@ def main(argv: list[str] | None = None) -> int:
         if any(codes):
             failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
         print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)
-    model_run = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "pool=cartpole", "method=hybrid", "seed=0",
-                 "save_model=true", f"hydra.run.dir={base / 'model_run'}", *extra]
+    model_method = "ranked_insertion" if args.scale == "feedback" else "hybrid"
+    model_run = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "pool=cartpole", f"method={model_method}",
+                 "seed=0", "save_model=true", f"hydra.run.dir={base / 'model_run'}", *extra]
     if args.dry_run:
         print("python " + " ".join(map(str, model_run[1:])))
         return 0
@@ -209,11 +239,11 @@ def main(argv: list[str] | None = None) -> int:
         failed.append("model_run")  # the run behind figures 5 and 7
     for name in names:
         exp = experiments[name]
-        pool = [] if exp.online else ["--pool", exp.pool]  # online runs are named by env, one env per dir
+        pool = [] if exp.online else ["--pool", exp.label or exp.pool]  # online runs: one env per dir
         subprocess.run([sys.executable, str(LAUNCH / "aggregate.py"), str(exp.runs_dir(base, name)),
                         "--out", str(base / name), *pool, "--teacher", exp.teacher,
                         "--methods", ",".join(exp.methods), "--threshold", str(exp.threshold),
-                        "--seeds", str(exp.seeds),
+                        "--seeds", str(exp.seeds), "--reference", exp.reference,
                         "--title", exp.what], check=False)
     subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base)], check=False)
     if failed:

@@ -1,6 +1,8 @@
 # ranked_insertion: LiRE's binary insertion into the closure's ranked list of tie groups, with the
-# thesis's parts: a search step the UCB/LCB filter (beta) decides becomes a pseudo-label, and the next
-# candidate to insert is the one whose rank the ensemble is least sure of (epsilon of them at random)
+# thesis's parts: a search step the UCB/LCB filter (beta) decides becomes a pseudo-label; the next
+# candidate is the one whose rank the ensemble's members disagree most about (epsilon of them at
+# random); each step compares with the model's weighted median of the open span; at most 3 questions
+# per candidate (see pref_torchrl.trainers.methods.make_method)
 name: ranked_insertion
 num_members: 5
 beta: 3.0

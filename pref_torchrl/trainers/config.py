@@ -272,9 +272,10 @@ def check_benchmark_config(cfg: Any) -> dict:
     _int_at_least(full, "update_every", "", 1)
     if full["update_at"] is not None:
         at = full["update_at"]
-        _require(isinstance(at, (list, tuple)) and all(isinstance(q, int) and not isinstance(q, bool) and
-                                                       1 <= q <= full["budget"] for q in at),
-                 "update_at", at, f"a list of query counts in [1, budget={full['budget']}], or null for every update_every")
+        _require(isinstance(at, (list, tuple)) and all(isinstance(q, int) and not isinstance(q, bool) and q >= 1
+                                                       for q in at),
+                 "update_at", at, "a list of query counts >= 1 (those past the budget are not reached), or null "
+                                  "for every update_every")
     _int_at_least(full, "num_candidates", "", 2, " (M)")
     _int_at_least(full, "eval_size", "", 10)
     _int_at_least(full, "eval_bins", "", 1)

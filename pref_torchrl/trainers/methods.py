@@ -74,15 +74,21 @@ def make_method(
     """
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; allowed: {list(METHODS)}")
-    if name in ("ranked_insertion", "lire_insertion"):
-        # ranked_insertion: UCB/LCB pseudo-labels for the search steps it decides, the least
-        # certain candidate next (epsilon of them random); lire_insertion: LiRE's plain insertion
-        full = name == "ranked_insertion"
-        acq = RankedInsertion(UCBLCBFilter(beta=beta) if full else None, candidate_rule="uncertain" if full else "random",
-                              epsilon=epsilon, seed=seed)
+    if name == "ranked_insertion":
+        # LiRE's insertion with the thesis's parts: UCB/LCB pseudo-labels for the search steps it
+        # decides; next, the candidate whose rank the members disagree most about (epsilon of them
+        # random); each step compares with the model's weighted median of the open span; at most 3
+        # questions per candidate (more segments labelled for the same queries; README "Results")
+        acq = RankedInsertion(UCBLCBFilter(beta=beta), candidate_rule="disagreement", epsilon=epsilon,
+                              pivot="model", max_queries_per_target=3, seed=seed)
         return Method(name, acq, None, include_transitive=True)
+    if name == "lire_insertion":  # LiRE as published: random candidates, plain binary search to the end
+        return Method(name, RankedInsertion(None, candidate_rule="random", epsilon=0.0, seed=seed), None,
+                      include_transitive=True)
     if name == "closure_gain":
-        return Method(name, ClosureGainPairs(UCBLCBFilter(beta=beta), seed=seed), None, include_transitive=True)
+        # the rule as stated, no pseudo-labels: with UCB/LCB ones (ClosureGainPairs(UCBLCBFilter())) the
+        # pairs of largest gain it labels itself joined big components wrongly (README "Results")
+        return Method(name, ClosureGainPairs(None, seed=seed), None, include_transitive=True)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round,
                               oversample=oversample, seed=seed)

@@ -89,7 +89,7 @@ def run_reward_learning(
         num_candidates: M, segments drawn per round.
         update_every: queries between ensemble updates (and evaluations).
         update_at: the query counts to update (and evaluate) at instead, e.g. every 2 queries
-            early and every 10 later; the budget is always one.
+            early and every 10 later; the budget is always one, counts past it are not reached.
         eval_size / eval_bins: the held-out set, stratified by true return; it never
             reaches the teacher.
         min_labels_for_auto: human labels the graph must hold before pseudo-labels are
@@ -115,9 +115,10 @@ def run_reward_learning(
         raise ValueError(f"num_candidates (M) must be >= 2, got {num_candidates}")
     if update_every < 1:
         raise ValueError(f"update_every must be >= 1, got {update_every}")
-    points = sorted({*(update_at if update_at is not None else range(update_every, budget, update_every)), budget})
-    if points[0] < 1 or points[-1] > budget:
-        raise ValueError(f"update_at must hold query counts in [1, budget={budget}], got {update_at}")
+    if update_at is not None and any(q < 1 for q in update_at):
+        raise ValueError(f"update_at must hold query counts >= 1, got {update_at}")
+    points = sorted({q for q in (update_at if update_at is not None else range(update_every, budget, update_every))
+                     if q < budget} | {budget})
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
