@@ -44,6 +44,8 @@ FINE = ("budget=40", "update_every=2", "update_at=null")
 # issue 13: every method under one protocol (conf/reward_benchmark.yaml), against PEBBLE uniform
 FEEDBACK = ["ranked_insertion", "closure_gain", "lire_insertion", "hybrid", "seqrank_root", "pebble_uniform",
             "pebble_disagreement"]
+# the tie-rule comparison: the graph methods most and least touched by ties, against both PEBBLE rules
+TIES = ["ranked_insertion", "hybrid", "pebble_uniform", "pebble_disagreement"]
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "feedback_pendulum": _e("path", "oracle", FEEDBACK, 10, 0.9,
                                 "feedback efficiency, a Pendulum swing-up pool of our own (pool=path)", PENDULUM,
                                 reference="pebble_uniform", label="pendulum"),
-        "ties_first_cartpole": _e("cartpole", "oracle", FEEDBACK, 10, 0.9,
+        "ties_first_cartpole": _e("cartpole", "oracle", TIES, 10, 0.9,
                                   "B-Pref's tie rule: an exact tie is answered 'seg_0 wins'", ("teacher.ties=first",),
                                   reference="pebble_uniform"),
         "online_cartpole": _e("cartpole", "oracle", ["ranked_insertion", "hybrid", "pebble_uniform"], 5, 0.9,

@@ -35,13 +35,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=int, default=300, help="gradient steps cap per update")
     p.add_argument("--calibration", default="none", choices=CALIBRATIONS,
                    help="thesis 3.5.3 mitigations (UCB/LCB methods only)")
-    p.add_argument("--eval-size", type=int, default=100, help="held-out segments (stratified by true return)")
+    p.add_argument("--eval-size", type=int, default=None,
+                   help="held-out segments, stratified by true return (default: a quarter of the pool, at most 100)")
     p.add_argument("--seed", type=int, default=0)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.eval_size is None:
+        # at most half of each return bin may be held out (stratified_split): a quarter leaves room
+        args.eval_size = min(100, args.segments // 4)
     logging.basicConfig(level=logging.WARNING)
     torch.manual_seed(args.seed)
     pool = make_navigation_pool(num_segments=args.segments, horizon=args.horizon, seed=args.seed)

@@ -85,8 +85,8 @@ def test_iqm_ci_beside_the_mean():
 
 def _bench(tmp_path, *overrides):
     cmd = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"hydra.sweep.dir={tmp_path}/sweep",
-           f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "eval_size=20",
-           "num_candidates=20", "reward_model.max_steps=5", "method.num_members=3", *overrides]
+           f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "update_at=null",
+           "eval_size=20", "num_candidates=20", "reward_model.max_steps=5", "method.num_members=3", *overrides]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
 
@@ -100,16 +100,18 @@ def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
     summary = json.loads((job / "summary.json").read_text())
     assert summary["method"] == "seqrank_root" and summary["queries"] == 10 and summary["pool_label"] == "cartpole"
     assert summary["config"]["method"]["beta"] == 2.0
-    assert [int(r["queries"]) for r in csv.DictReader(open(job / "curve.csv"))] == [5, 10]
+    curve = list(csv.DictReader(open(job / "curve.csv")))
+    assert [int(r["queries"]) for r in curve] == [5, 10]
+    assert [int(r["train_steps"]) for r in curve] == [5, 5]  # the fixed rule: max_steps per update, every update
     assert len(list((tmp_path / "pools").iterdir())) == 1  # the pool was made once, then cached
     again = _bench(tmp_path, "method=seqrank_root", "seed=0", "method.beta=2")
     assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
     assert json.loads((job / "summary.json").read_text()) == summary
     # a directory reused by hand for other settings is refused, naming what differs
     single = [sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir='{job}'",
-              f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "eval_size=20",
-              "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3", "method=seqrank_root",
-              "method.beta=2"]
+              f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "update_at=null",
+              "eval_size=20", "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3",
+              "method=seqrank_root", "method.beta=2"]
     other = subprocess.run(single, capture_output=True, text=True, timeout=600)
     assert other.returncode != 0 and "differing keys: ['num_candidates']" in other.stderr
     bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
@@ -122,7 +124,7 @@ def test_run_all_smoke_scale_end_to_end(tmp_path):
     """Sweeps in two processes, the model run, the tables and every figure: the whole report pipeline."""
     out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "smoke", "--jobs", "2",
                           "--out", str(tmp_path), "--override", f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6",
-                          "budget=10", "update_every=5", "eval_size=20", "num_candidates=20",
+                          "budget=10", "update_every=5", "update_at=null", "eval_size=20", "num_candidates=20",
                           "reward_model.max_steps=5"], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     rows = list(csv.DictReader(open(tmp_path / "smoke" / "h1_cartpole" / "results.csv")))

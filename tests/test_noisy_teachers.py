@@ -114,7 +114,7 @@ def test_graph_settings_survive_a_checkpoint():
 
 
 def _run(method: str, teacher: ScriptedTeacher, graph: str = "hard", budget: int = 40, seed: int = 0,
-         num_segments: int = 200):
+         num_segments: int = 200, eval_size: int = 40):
     pool = make_navigation_pool(num_segments=num_segments, horizon=5, seed=seed)
     ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=seed)
     g = dict(GRAPH_DEFAULTS)
@@ -124,7 +124,7 @@ def _run(method: str, teacher: ScriptedTeacher, graph: str = "hard", budget: int
     collector = PreferenceCollector(m, ens, teacher, graph=make_graph(g), min_labels_for_auto=5,
                                     reask_contradictions=g["reask_contradictions"])
     logs = run_reward_learning(pool, m, ens, EnsembleTrainer(ens, lr=1e-2, max_steps=30, seed=seed), teacher,
-                               budget=budget, num_candidates=20, update_every=10, eval_size=40, seed=seed,
+                               budget=budget, num_candidates=20, update_every=10, eval_size=eval_size, seed=seed,
                                collector=collector)
     return collector, logs
 
@@ -144,7 +144,9 @@ def test_every_teacher_runs_and_the_counters_add_up(method, preset, over):
     assert c.queries == human_direct + counts["equal"] + c.skipped + human_rejected + g.duplicates_by_source["human"]
     assert g.n_duplicates == sum(g.duplicates_by_source.values())
     assert counts["human"] + counts["auto"] == len(g.direct_edges())
-    assert counts["transitive"] + len(g.direct_edges()) == g.num_edges() == len(g.closure_edges())
+    # inferred labels: the closure's strict pairs plus the tied pairs the tie closure implies
+    assert counts["transitive"] + len(g.direct_edges()) == g.num_edges() + g.num_inferred_ties()
+    assert g.num_edges() == len(g.closure_edges())
     errors = collector.label_errors()
     assert errors["wrong_human"] == logs[-1].wrong_human
     if preset == "skip" and method == "pebble_uniform":  # a good champion is never skipped: both must be poor
@@ -177,15 +179,15 @@ def test_mistakes_spread_through_the_closure_in_a_real_run_and_soft_transitivity
 
 
 def test_reask_costs_a_query_and_can_undo_a_contradiction():
-    # 20 training segments: 80 random pairs close cycles, so answers contradict the closure
+    # 40 training segments: 80 random pairs close cycles, so answers contradict the closure
     collector, logs = _run("pebble_uniform", ScriptedTeacher("mistake", eps_mistake=0.3, seed=2), "reask", budget=80,
-                           num_segments=60)
+                           num_segments=60, eval_size=20)
     c = collector.counters
     assert c.reasked > 0 and logs[-1].reasked == c.reasked
     assert c.queries == 80  # re-asks are paid from the budget, never beyond it
     assert 0 <= c.reask_changed <= c.reasked
     plain, _ = _run("pebble_uniform", ScriptedTeacher("mistake", eps_mistake=0.3, seed=2), "hard", budget=80,
-                    num_segments=60)
+                    num_segments=60, eval_size=20)
     assert plain.counters.reasked == 0 and len(plain.graph.contradictions) > 0
 
 

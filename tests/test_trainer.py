@@ -182,11 +182,11 @@ def test_checkpoint1_uncertainty_tracks_prediction_error():
 def test_toy_2d_reward_learned_from_fewer_than_50_queries():
     """Thesis integration test: reward = -||s - goal|| learned (rho > 0.9) from < 50 queries, by
     the hybrid as the thesis trains it (PEBBLE's stop at 97% train accuracy; trained exactly 200
-    steps per update it ends at 0.868 here: README "Results", the star), and by ranked insertion
-    under the fair protocol (exactly 200 steps per update)."""
+    steps per update it ends at 0.868 here: README "Feedback efficiency", the star), and by ranked
+    insertion under the fair protocol (exactly 200 steps per update, 3 x 64 members)."""
     pool = make_navigation_pool(num_segments=300, horizon=10, seed=3)
-    for name, target in (("hybrid", 0.97), ("ranked_insertion", None)):
-        ens = RewardEnsemble(2, 2, num_members=5, seed=3)
+    for name, target, cells in (("hybrid", 0.97, (256, 256, 256)), ("ranked_insertion", None, (64, 64, 64))):
+        ens = RewardEnsemble(2, 2, num_members=5, num_cells=cells, seed=3)
         trainer = EnsembleTrainer(ens, max_steps=200, target_accuracy=target, seed=3)
         logs = run_reward_learning(pool, make_method(name, seed=3), ens, trainer, ScriptedTeacher("oracle", seed=3),
                                    budget=40, update_every=5, eval_size=80, seed=3)

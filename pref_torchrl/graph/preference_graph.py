@@ -472,7 +472,7 @@ class PreferenceGraph:
         return {
             "human": human,
             "auto": auto,
-            "transitive": self._n_closure - len(self._direct) + self._num_tied_inferred(),
+            "transitive": self._n_closure - len(self._direct) + self.num_inferred_ties(),
             "equal": len(self._equal),
             "contradictions": len(self.contradictions),
             "duplicates": self.n_duplicates,
@@ -482,12 +482,12 @@ class PreferenceGraph:
         """Inferred (transitive) pairs that :meth:`training_edges` exports: the closure's, or
         with ``max_depth`` only those within that many direct edges."""
         if self.max_depth is None:
-            return self._n_closure - len(self._direct) + self._num_tied_inferred()
+            return self._n_closure - len(self._direct) + self.num_inferred_ties()
         if self.max_depth == 1:
             return 0
         return sum(m.bit_count() for m in self._reach_within(self.max_depth)) - len(self._direct)
 
-    def _num_tied_inferred(self) -> int:
+    def num_inferred_ties(self) -> int:
         """Tied pairs the tie closure inferred (not answered "equal" directly)."""
         return self._n_tied - len(self._equal) if self.equal_closure else 0
 
