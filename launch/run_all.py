@@ -26,7 +26,7 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -196,11 +196,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "results")
     p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
                    help="Hydra overrides for every job, e.g. budget=200 reward_model.max_steps=100")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="run this many seeds per method instead of each experiment's own count (a shortcut: "
+                        "the tables then say n=this; runs already done are kept)")
     p.add_argument("--dry-run", action="store_true")
     p.add_argument("--skip-runs", action="store_true", help="aggregate and draw what is there")
     args = p.parse_args(argv)
     if args.jobs < 1:
         p.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.seeds is not None and args.seeds < 1:
+        p.error(f"--seeds must be >= 1, got {args.seeds}")
     launchers = sorted({f.stem for f in (ROOT / "conf" / "hydra" / "launcher").glob("*.yaml")}
                        | {"joblib", "submitit_local", "submitit_slurm"})  # ours, and the plugins' own
     if args.launcher is not None and args.launcher not in launchers:
@@ -212,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         p.error(f"--launcher-override takes hydra.launcher.KEY=VALUE settings, got {bad}")
     experiments = SCALES[args.scale]
+    if args.seeds is not None:
+        experiments = {n: replace(e, seeds=args.seeds) for n, e in experiments.items()}
     unknown = sorted(set(args.only or []) - set(experiments))
     if unknown:
         p.error(f"unknown experiment(s) {unknown} for --scale {args.scale}; allowed: {sorted(experiments)}")

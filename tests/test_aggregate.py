@@ -162,3 +162,40 @@ def test_runs_repeated_across_machines_count_once_and_other_settings_are_not_mix
     assert sorted((r["seed"], r["final_rho"]) for r in runs) == [(0, 0.7), (1, 0.6)]
     assert any("duplicate of" in s and "machine_b" in s and "seed0" in s for s in skipped)
     assert any("other settings ['budget']" in s and "machine_b" in s for s in skipped)
+
+
+def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path):
+    out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "feedback", "--seeds", "4",
+                          "--only", "feedback_drawer_open", "--dry-run", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ") and "-m pool=" in line]
+    assert len(cmds) == 2 and "seed=0,2 " in cmds[0] and "seed=1,3 " in cmds[1]  # 4 seeds, not the 10 configured
+    bad = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--seeds", "0", "--dry-run"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "--seeds must be >= 1, got 0" in bad.stderr
+
+
+def test_feedback_tables_print_the_readme_columns(tmp_path):
+    sweep, base = tmp_path / "sweep", tmp_path / "feedback"
+    for seed in range(3):
+        _run(sweep, "ranked_insertion", seed, [0.92, 0.93, 0.95], transitive=40)
+        _run(sweep, "pebble_uniform", seed, [0.4, 0.6 + 0.01 * seed, 0.91 + 0.01 * seed])
+    assert aggregate.main([str(sweep), "--out", str(base / "feedback_cartpole"), "--pool", "cartpole",
+                           "--teacher", "oracle", "--methods", "ranked_insertion,pebble_uniform",
+                           "--reference", "pebble_uniform"]) == 0
+    out = subprocess.run([sys.executable, str(LAUNCH / "feedback_tables.py"), str(base)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0] == "#### feedback_cartpole"
+    ranked = next(line for line in lines if line.startswith("| ranked_insertion"))
+    cells = [c.strip() for c in ranked.strip("|").split("|")]
+    # 3 seeds; 0.9 first at 10 queries (within half the budget of 30), against uniform's 30 (never by 15)
+    assert cells[:5] == ["ranked_insertion", "3", "3/3", "3/3", "10"]
+    assert cells[7] == "0.950" and cells[-1] == "0.33"
+    uniform = next(line for line in lines if line.startswith("| pebble_uniform"))
+    assert [c.strip() for c in uniform.strip("|").split("|")][2:5] == ["0/3", "3/3", "30"]
+    missing = subprocess.run([sys.executable, str(LAUNCH / "feedback_tables.py"), str(base), "--only", "ties_x"],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode != 0 and "no results.csv" in missing.stderr and "ties_x" in missing.stderr

@@ -1,6 +1,7 @@
 """Figures over many runs: learning curves, augmentation breakdown, ablation bars."""
 from __future__ import annotations
 
+import textwrap
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -73,7 +74,9 @@ def plot_learning_curves(runs: Sequence[dict], threshold: float | None = 0.9, or
         ax.fill_between(grid, ci[:, 0], ci[:, 1], color=line.get_color(), alpha=0.15, lw=0)
     if threshold is not None:
         ax.axhline(threshold, color="gray", ls="--", lw=0.8)
-    ax.set(xlabel="teacher queries", ylabel=ylabel, title=title)
+    ax.set(xlabel="teacher queries", ylabel=ylabel)
+    if title:  # long sweep descriptions wrap instead of running off the figure
+        ax.set_title(textwrap.fill(title, 60), fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig

@@ -1,0 +1,80 @@
+"""The README's feedback-efficiency tables (issue 13), printed from the aggregated sweeps.
+
+    python launch/feedback_tables.py results/feedback            # every feedback_* and ties_* table
+    python launch/feedback_tables.py results/feedback --only feedback_cartpole
+
+Each table is a column subset of ``<dir>/<experiment>/results.csv`` (written by
+``launch/aggregate.py``; the full table with confidence intervals and label counts is the
+``results.md`` beside it). Columns: seeds; runs reaching rho 0.9 within 50 and within 100
+queries; median queries to 0.9 (a run that never gets there counts at the censoring value,
+the budget plus the first evaluation's query count: 102); mean held-out rho at 25, 50 and 100 queries; labels per human answer (R_aug) and the
+share of those labels that agree with the true returns; the paired t-test p of final rho and
+of queries-to-0.9 against PEBBLE uniform, and the median ratio of queries-to-0.9 to PEBBLE
+uniform's over paired seeds (<= 0.5: at most half of its queries).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+COLUMNS = [  # (header, results.csv key, format)
+    ("method", "method", "{}"),
+    ("seeds", "seeds", "{}"),
+    ("0.9 by 50", "reached_0.9_by_50", "{}"),
+    ("0.9 by 100", "reached_0.9", "{}"),
+    ("median q to 0.9", "queries_to_0.9_median", "{:g}"),
+    ("rho@25", "rho_at_25", "{:.3f}"),
+    ("rho@50", "rho_at_50", "{:.3f}"),
+    ("rho@100", "final_rho_mean", "{:.3f}"),
+    ("R_aug", "r_aug_mean", "{:.1f}"),
+    ("label prec.", "label_precision", "{:.3f}"),
+    ("p rho vs uniform", "p_final_rho_vs_pebble_uniform", "{:.2g}"),
+    ("p q vs uniform", "p_queries_vs_pebble_uniform", "{:.2g}"),
+    ("q ratio vs uniform", "queries_ratio_vs_pebble_uniform", "{:.2f}"),
+]
+
+
+def _cell(row: dict, key: str, fmt: str) -> str:
+    if key == "reached_0.9_by_50":  # the column name carries the budget's half ("..._by_50.0" or "..._by_50")
+        key = next((k for k in row if k.startswith("reached_0.9_by_")), key)
+    value = row.get(key, "")
+    if value in ("", None):
+        return ""
+    try:
+        number = float(value)
+    except ValueError:
+        return str(value)
+    if math.isnan(number):
+        return ""
+    return fmt.format(int(number) if fmt == "{}" else number)
+
+
+def table(results_csv: Path) -> str:
+    """One experiment's compact markdown table."""
+    with open(results_csv) as f:
+        rows = list(csv.DictReader(f))
+    lines = ["| " + " | ".join(h for h, _, _ in COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
+    for row in rows:
+        lines.append("| " + " | ".join(_cell(row, k, fmt) for _, k, fmt in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("base", type=Path, help="the feedback scale's output directory (results/feedback)")
+    p.add_argument("--only", nargs="*", default=None, help="experiments to print (default: every one found)")
+    args = p.parse_args(argv)
+    names = args.only or sorted(d.name for d in args.base.iterdir()
+                                if (d / "results.csv").exists() and d.name.startswith(("feedback_", "ties_")))
+    missing = [n for n in names if not (args.base / n / "results.csv").exists()]
+    if missing:
+        p.error(f"no results.csv under {args.base} for {missing}; run launch/run_all.py --scale feedback first")
+    for name in names:
+        print(f"#### {name}\n\n{table(args.base / name / 'results.csv')}\n")  # noqa: T201 (a script's output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
