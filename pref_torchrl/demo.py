@@ -32,7 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--update-every", type=int, default=5, help="queries between ensemble updates")
     p.add_argument("--segments", type=int, default=400)
     p.add_argument("--horizon", type=int, default=20)
-    p.add_argument("--max-steps", type=int, default=300, help="gradient steps cap per update")
+    p.add_argument("--max-steps", type=int, default=100,
+                   help="gradient steps per update, exactly (the reward benchmark's protocol: no early stop)")
+    p.add_argument("--num-cells", default="64,64,64",
+                   help="each member's hidden widths, comma-separated (the benchmark's 3 x 64; the thesis: 256,256,256)")
     p.add_argument("--calibration", default="none", choices=CALIBRATIONS,
                    help="thesis 3.5.3 mitigations (UCB/LCB methods only)")
     p.add_argument("--eval-size", type=int, default=None,
@@ -43,13 +46,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        cells = [int(c) for c in args.num_cells.split(",")]
+    except ValueError:
+        cells = []
+    if not cells or min(cells) < 1:
+        build_parser().error(f"--num-cells takes positive integers separated by commas, got {args.num_cells!r}")
     if args.eval_size is None:
         # at most half of each return bin may be held out (stratified_split): a quarter leaves room
         args.eval_size = min(100, args.segments // 4)
     logging.basicConfig(level=logging.WARNING)
     torch.manual_seed(args.seed)
     pool = make_navigation_pool(num_segments=args.segments, horizon=args.horizon, seed=args.seed)
-    ensemble = RewardEnsemble(observation_dim=2, action_dim=2, num_members=args.members, seed=args.seed)
+    ensemble = RewardEnsemble(observation_dim=2, action_dim=2, num_members=args.members, num_cells=cells,
+                              seed=args.seed)
     trainer = EnsembleTrainer(ensemble, max_steps=args.max_steps, seed=args.seed)
     teacher = ScriptedTeacher(args.teacher, seed=args.seed)
     method = make_method(args.method, beta=args.beta, queries_per_round=args.update_every, seed=args.seed)

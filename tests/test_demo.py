@@ -11,12 +11,13 @@ from pref_torchrl.demo import main
 
 
 def test_demo_learns_a_reward_and_prints_rho(capsys):
-    assert main(["--budget", "15", "--segments", "200", "--horizon", "10", "--seed", "1"]) == 0
+    # 100 steps per update, every update (the benchmark's protocol): rho 0.761 at 15 queries, 0.948 at 20
+    assert main(["--budget", "20", "--segments", "200", "--horizon", "10", "--seed", "1"]) == 0
     out = capsys.readouterr().out
     rows = re.findall(r"^\s+(\d+)\s+(-?[\d.]+)\s", out, flags=re.M)
-    assert [int(q) for q, _ in rows] == [5, 10, 15]
+    assert [int(q) for q, _ in rows] == [5, 10, 15, 20]
     final = float(re.search(r"final: rho=(-?[\d.]+)", out).group(1))
-    assert final == float(rows[-1][1]) and final > 0.8
+    assert final == float(rows[-1][1]) and final > 0.85
 
 
 @pytest.mark.parametrize("method", ["seqrank_root", "pebble_disagreement", "proximity", "no_ucb_lcb"])
@@ -30,3 +31,9 @@ def test_demo_rejects_unknown_method():
     out = subprocess.run([sys.executable, "-m", "pref_torchrl.demo", "--method", "magic"], capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 2 and "invalid choice: 'magic'" in out.stderr
+
+
+def test_demo_rejects_bad_widths():
+    out = subprocess.run([sys.executable, "-m", "pref_torchrl.demo", "--num-cells", "64,x"], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 2 and "--num-cells takes positive integers" in out.stderr and "'64,x'" in out.stderr
