@@ -19,12 +19,12 @@ import csv
 import math
 from pathlib import Path
 
-COLUMNS = [  # (header, results.csv key, format)
+COLUMNS = [  # (header, results.csv key, format); {t}: the threshold the table was aggregated at
     ("method", "method", "{}"),
     ("seeds", "seeds", "{}"),
-    ("0.9 by 50", "reached_0.9_by_50", "{}"),
-    ("0.9 by 100", "reached_0.9", "{}"),
-    ("median q to 0.9", "queries_to_0.9_median", "{:g}"),
+    ("{t} by 50", "reached_{t}_by_50", "{}"),
+    ("{t} by 100", "reached_{t}", "{}"),
+    ("median q to {t}", "queries_to_{t}_median", "{:g}"),
     ("rho@25", "rho_at_25", "{:.3f}"),
     ("rho@50", "rho_at_50", "{:.3f}"),
     ("rho@100", "final_rho_mean", "{:.3f}"),
@@ -37,8 +37,8 @@ COLUMNS = [  # (header, results.csv key, format)
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:
-    if key == "reached_0.9_by_50":  # the column name carries the budget's half ("..._by_50.0" or "..._by_50")
-        key = next((k for k in row if k.startswith("reached_0.9_by_")), key)
+    if key.startswith("reached_") and key.endswith("_by_50"):  # the name carries the budget's half ("_by_50.0")
+        key = next((k for k in row if k.startswith(key[:-2])), key)
     value = row.get(key, "")
     if value in ("", None):
         return ""
@@ -52,12 +52,15 @@ def _cell(row: dict, key: str, fmt: str) -> str:
 
 
 def table(results_csv: Path) -> str:
-    """One experiment's compact markdown table."""
+    """One experiment's compact markdown table (at the threshold its results.csv was aggregated at)."""
     with open(results_csv) as f:
         rows = list(csv.DictReader(f))
-    lines = ["| " + " | ".join(h for h, _, _ in COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
+    t = next((k[len("reached_"):] for k in (rows[0] if rows else {}) if k.startswith("reached_") and "_by_" not in k),
+             "0.9")
+    cols = [(h.format(t=t), k.format(t=t), fmt) for h, k, fmt in COLUMNS]
+    lines = ["| " + " | ".join(h for h, _, _ in cols) + " |", "|" + " --- |" * len(cols)]
     for row in rows:
-        lines.append("| " + " | ".join(_cell(row, k, fmt) for _, k, fmt in COLUMNS) + " |")
+        lines.append("| " + " | ".join(_cell(row, k, fmt) for _, k, fmt in cols) + " |")
     return "\n".join(lines)
 
 
@@ -68,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     names = args.only or sorted(d.name for d in args.base.iterdir()
                                 if (d / "results.csv").exists() and d.name.startswith(("feedback_", "ties_")))
+    # tables aggregated at another threshold sit beside them as <experiment>_at_<threshold>
     missing = [n for n in names if not (args.base / n / "results.csv").exists()]
     if missing:
         p.error(f"no results.csv under {args.base} for {missing}; run launch/run_all.py --scale feedback first")
