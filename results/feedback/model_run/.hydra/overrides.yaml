@@ -1,0 +1,4 @@
+- pool=cartpole
+- method=ranked_insertion
+- seed=0
+- save_model=true

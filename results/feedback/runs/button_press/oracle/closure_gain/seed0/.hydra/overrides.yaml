@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=closure_gain
+- seed=0

@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=hybrid
+- seed=1

@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=lire_insertion
+- seed=3

@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=pebble_uniform
+- seed=1

@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=ranked_insertion
+- seed=2

@@ -1,0 +1,4 @@
+- pool=button_press
+- teacher=oracle
+- method=seqrank_root
+- seed=1

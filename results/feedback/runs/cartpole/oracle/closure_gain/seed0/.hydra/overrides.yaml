@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=closure_gain
+- seed=0

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=hybrid
+- seed=4

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=lire_insertion
+- seed=3

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=pebble_disagreement
+- seed=9

@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=pebble_uniform
+- seed=2

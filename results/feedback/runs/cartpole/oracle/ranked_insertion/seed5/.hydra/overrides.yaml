@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=ranked_insertion
+- seed=5

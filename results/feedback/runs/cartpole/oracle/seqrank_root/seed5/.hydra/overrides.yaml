@@ -1,0 +1,4 @@
+- pool=cartpole
+- teacher=oracle
+- method=seqrank_root
+- seed=5

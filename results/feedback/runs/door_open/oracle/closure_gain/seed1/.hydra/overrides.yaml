@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=closure_gain
+- seed=1

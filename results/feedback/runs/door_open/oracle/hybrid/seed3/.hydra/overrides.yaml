@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=hybrid
+- seed=3

@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=lire_insertion
+- seed=9

@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=pebble_uniform
+- seed=5

@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=ranked_insertion
+- seed=3

@@ -1,0 +1,4 @@
+- pool=door_open
+- teacher=oracle
+- method=seqrank_root
+- seed=3

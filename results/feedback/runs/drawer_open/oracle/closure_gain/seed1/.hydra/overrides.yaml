@@ -1,0 +1,4 @@
+- pool=drawer_open
+- teacher=oracle
+- method=closure_gain
+- seed=1

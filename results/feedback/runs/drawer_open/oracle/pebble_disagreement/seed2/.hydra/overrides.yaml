@@ -1,0 +1,4 @@
+- pool=drawer_open
+- teacher=oracle
+- method=pebble_disagreement
+- seed=2

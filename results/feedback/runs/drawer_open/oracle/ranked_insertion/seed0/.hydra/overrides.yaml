@@ -1,0 +1,4 @@
+- pool=drawer_open
+- teacher=oracle
+- method=ranked_insertion
+- seed=0

@@ -1,0 +1,4 @@
+- pool=drawer_open
+- teacher=oracle
+- method=seqrank_root
+- seed=0

@@ -1,0 +1,6 @@
+- pool=path
+- teacher=oracle
+- method=pebble_disagreement
+- seed=2
+- pool.path=/work/main/results/feedback/pools/pendulum
+- pool.label=pendulum

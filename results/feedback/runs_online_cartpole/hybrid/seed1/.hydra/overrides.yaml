@@ -1,0 +1,7 @@
+- method=hybrid
+- seed=1
+- env=cartpole
+- teacher=oracle
+- progress=False
+- resume=True
+- preset=cartpole_online

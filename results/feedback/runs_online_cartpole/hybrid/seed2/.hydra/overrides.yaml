@@ -1,0 +1,7 @@
+- method=hybrid
+- seed=2
+- env=cartpole
+- teacher=oracle
+- progress=False
+- resume=True
+- preset=cartpole_online

@@ -1,0 +1,7 @@
+- method=pebble_uniform
+- seed=0
+- env=cartpole
+- teacher=oracle
+- progress=False
+- resume=True
+- preset=cartpole_online

@@ -1,0 +1,7 @@
+- env=cartpole
+- teacher=oracle
+- method=ranked_insertion
+- seed=0
+- progress=False
+- resume=True
+- preset=cartpole_online

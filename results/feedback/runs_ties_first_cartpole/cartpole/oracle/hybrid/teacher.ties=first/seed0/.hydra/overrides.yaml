@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=hybrid
+- seed=0
+- teacher.ties=first

@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=hybrid
+- seed=4
+- teacher.ties=first

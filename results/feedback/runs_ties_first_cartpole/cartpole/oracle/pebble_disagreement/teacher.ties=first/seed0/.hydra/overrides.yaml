@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=pebble_disagreement
+- seed=0
+- teacher.ties=first

@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=pebble_disagreement
+- seed=9
+- teacher.ties=first

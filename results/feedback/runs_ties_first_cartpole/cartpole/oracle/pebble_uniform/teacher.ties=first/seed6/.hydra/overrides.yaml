@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=pebble_uniform
+- seed=6
+- teacher.ties=first

@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=ranked_insertion
+- seed=1
+- teacher.ties=first

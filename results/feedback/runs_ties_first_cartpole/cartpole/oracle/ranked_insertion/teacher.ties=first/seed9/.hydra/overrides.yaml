@@ -1,0 +1,5 @@
+- pool=cartpole
+- teacher=oracle
+- method=ranked_insertion
+- seed=9
+- teacher.ties=first
