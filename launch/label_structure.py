@@ -66,17 +66,23 @@ def _fit(pool, pairs, seed: int, steps: int, cells=(64, 64, 64), lr: float = 1e-
     return ens, x, len(used)
 
 
+def _seeded_splits(pool_path: str, seeds: int):
+    """Per seed: the pool, its true returns, the benchmark's (train, held-out) split and an RNG."""
+    from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
+
+    pool = load_pool(pool_path)
+    r = true_returns(pool)
+    for seed in range(seeds):
+        train, held = stratified_split(r, 100, 10, seed=seed)
+        yield seed, pool, r, train, held, random.Random(seed)
+
+
 def coverage(args) -> None:
     import torch
 
-    from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
     from pref_torchrl.metrics import spearman_rho
 
-    pool = load_pool(args.pool)
-    r = true_returns(pool)
-    for seed in range(args.seeds):
-        train, held = stratified_split(r, 100, 10, seed=seed)
-        rng = random.Random(seed)
+    for seed, pool, r, train, held, rng in _seeded_splits(args.pool, args.seeds):
         out = {"pool": Path(args.pool).name, "seed": seed}
         for kind, size in (("order", 16), ("order", 32), ("order", 64), ("pairs", 50), ("pairs", 100),
                            ("pairs", 200)):
@@ -95,14 +101,9 @@ def coverage(args) -> None:
 def star(args) -> None:
     import torch
 
-    from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
     from pref_torchrl.metrics import spearman_rho
 
-    pool = load_pool(args.pool)
-    r = true_returns(pool)
-    for seed in range(args.seeds):
-        train, held = stratified_split(r, 100, 10, seed=seed)
-        rng = random.Random(seed)
+    for seed, pool, r, train, held, rng in _seeded_splits(args.pool, args.seeds):
         segs = rng.sample(train.tolist(), 11)
         champion = max(segs, key=lambda s: float(r[s]))
         order = sorted(segs, key=lambda s: float(r[s]))
