@@ -1,4 +1,0 @@
-- pool=cartpole
-- method=ranked_insertion
-- seed=0
-- save_model=true

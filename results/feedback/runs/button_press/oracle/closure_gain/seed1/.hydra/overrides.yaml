@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=closure_gain
-- seed=1

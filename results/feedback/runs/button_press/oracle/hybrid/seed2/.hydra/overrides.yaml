@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=hybrid
-- seed=2

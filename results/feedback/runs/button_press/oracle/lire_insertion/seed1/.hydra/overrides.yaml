@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=lire_insertion
-- seed=1

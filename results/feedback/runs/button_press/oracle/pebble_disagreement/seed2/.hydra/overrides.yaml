@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=pebble_disagreement
-- seed=2

@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=pebble_uniform
-- seed=0

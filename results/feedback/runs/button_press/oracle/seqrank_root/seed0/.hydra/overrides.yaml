@@ -1,4 +1,0 @@
-- pool=button_press
-- teacher=oracle
-- method=seqrank_root
-- seed=0

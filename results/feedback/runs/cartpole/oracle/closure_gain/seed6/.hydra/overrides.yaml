@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=closure_gain
-- seed=6

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=lire_insertion
-- seed=6

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=ranked_insertion
-- seed=8

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=seqrank_root
-- seed=7

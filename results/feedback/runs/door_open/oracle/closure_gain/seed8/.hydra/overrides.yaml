@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=closure_gain
-- seed=8

@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=pebble_uniform
-- seed=1

@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=ranked_insertion
-- seed=0

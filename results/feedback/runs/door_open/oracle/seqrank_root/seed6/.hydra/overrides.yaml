@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=seqrank_root
-- seed=6

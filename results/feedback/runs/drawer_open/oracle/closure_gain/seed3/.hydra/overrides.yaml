@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=closure_gain
-- seed=3

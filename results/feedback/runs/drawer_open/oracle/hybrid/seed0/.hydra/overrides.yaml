@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=hybrid
-- seed=0

@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=lire_insertion
-- seed=0

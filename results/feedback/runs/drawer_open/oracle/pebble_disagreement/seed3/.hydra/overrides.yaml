@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=pebble_disagreement
-- seed=3

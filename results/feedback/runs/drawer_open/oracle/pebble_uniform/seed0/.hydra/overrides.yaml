@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=pebble_uniform
-- seed=0

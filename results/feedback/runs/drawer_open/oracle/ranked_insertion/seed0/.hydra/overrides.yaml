@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=ranked_insertion
-- seed=0

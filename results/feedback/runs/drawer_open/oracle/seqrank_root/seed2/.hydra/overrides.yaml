@@ -1,4 +1,0 @@
-- pool=drawer_open
-- teacher=oracle
-- method=seqrank_root
-- seed=2

@@ -1,6 +1,0 @@
-- pool=path
-- teacher=oracle
-- method=closure_gain
-- seed=3
-- pool.path=/work/main/results/feedback/pools/pendulum
-- pool.label=pendulum

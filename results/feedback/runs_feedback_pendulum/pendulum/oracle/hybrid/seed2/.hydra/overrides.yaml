@@ -1,6 +1,0 @@
-- pool=path
-- teacher=oracle
-- method=hybrid
-- seed=2
-- pool.path=/work/main/results/feedback/pools/pendulum
-- pool.label=pendulum

@@ -1,6 +1,0 @@
-- pool=path
-- teacher=oracle
-- method=lire_insertion
-- seed=8
-- pool.path=/work/main/results/feedback/pools/pendulum
-- pool.label=pendulum

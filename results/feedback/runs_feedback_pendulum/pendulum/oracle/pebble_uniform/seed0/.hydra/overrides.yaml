@@ -1,6 +1,0 @@
-- pool=path
-- teacher=oracle
-- method=pebble_uniform
-- seed=0
-- pool.path=/work/main/results/feedback/pools/pendulum
-- pool.label=pendulum

@@ -1,6 +1,0 @@
-- pool=path
-- teacher=oracle
-- method=ranked_insertion
-- seed=1
-- pool.path=/work/main/results/feedback/pools/pendulum
-- pool.label=pendulum

@@ -1,7 +1,0 @@
-- method=hybrid
-- seed=2
-- env=cartpole
-- teacher=oracle
-- progress=False
-- resume=True
-- preset=cartpole_online

@@ -1,7 +1,0 @@
-- method=pebble_uniform
-- seed=2
-- env=cartpole
-- teacher=oracle
-- progress=False
-- resume=True
-- preset=cartpole_online

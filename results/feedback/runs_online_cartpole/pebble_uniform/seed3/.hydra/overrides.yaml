@@ -1,7 +1,0 @@
-- method=pebble_uniform
-- seed=3
-- env=cartpole
-- teacher=oracle
-- progress=False
-- resume=True
-- preset=cartpole_online

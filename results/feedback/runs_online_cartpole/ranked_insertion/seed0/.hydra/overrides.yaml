@@ -1,7 +1,0 @@
-- env=cartpole
-- teacher=oracle
-- method=ranked_insertion
-- seed=0
-- progress=False
-- resume=True
-- preset=cartpole_online

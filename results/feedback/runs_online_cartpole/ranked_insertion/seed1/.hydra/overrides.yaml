@@ -1,7 +1,0 @@
-- method=ranked_insertion
-- seed=1
-- env=cartpole
-- teacher=oracle
-- progress=False
-- resume=True
-- preset=cartpole_online

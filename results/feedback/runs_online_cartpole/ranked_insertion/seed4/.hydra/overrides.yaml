@@ -1,7 +1,0 @@
-- method=ranked_insertion
-- seed=4
-- env=cartpole
-- teacher=oracle
-- progress=False
-- resume=True
-- preset=cartpole_online

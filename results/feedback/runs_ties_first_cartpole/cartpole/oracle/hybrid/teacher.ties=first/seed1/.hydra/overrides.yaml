@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=hybrid
-- seed=1
-- teacher.ties=first

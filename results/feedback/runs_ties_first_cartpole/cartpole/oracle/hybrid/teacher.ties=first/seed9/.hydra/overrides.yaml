@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=hybrid
-- seed=9
-- teacher.ties=first

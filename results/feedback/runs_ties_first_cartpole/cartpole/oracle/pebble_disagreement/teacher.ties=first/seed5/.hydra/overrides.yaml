@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=pebble_disagreement
-- seed=5
-- teacher.ties=first

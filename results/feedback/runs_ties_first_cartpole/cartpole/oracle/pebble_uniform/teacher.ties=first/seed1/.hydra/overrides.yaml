@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=pebble_uniform
-- seed=1
-- teacher.ties=first

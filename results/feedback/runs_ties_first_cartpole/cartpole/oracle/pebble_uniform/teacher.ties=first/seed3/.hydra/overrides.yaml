@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=pebble_uniform
-- seed=3
-- teacher.ties=first

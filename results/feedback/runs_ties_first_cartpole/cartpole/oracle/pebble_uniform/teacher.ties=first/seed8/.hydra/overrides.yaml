@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=pebble_uniform
-- seed=8
-- teacher.ties=first

@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=ranked_insertion
-- seed=4
-- teacher.ties=first

@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=ranked_insertion
-- seed=6
-- teacher.ties=first

@@ -1,5 +1,0 @@
-- pool=cartpole
-- method=hybrid
-- seed=0
-- save_model=true
-- skip_done=false

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=equal
-- method=hybrid
-- seed=0

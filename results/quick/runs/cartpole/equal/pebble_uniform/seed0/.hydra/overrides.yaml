@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=equal
-- method=pebble_uniform
-- seed=0

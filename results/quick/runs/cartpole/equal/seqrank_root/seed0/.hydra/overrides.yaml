@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=equal
-- method=seqrank_root
-- seed=0

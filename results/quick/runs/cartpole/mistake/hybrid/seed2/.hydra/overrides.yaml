@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=hybrid
-- seed=2

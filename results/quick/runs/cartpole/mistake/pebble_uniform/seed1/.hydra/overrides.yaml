@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=pebble_uniform
-- seed=1

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=seqrank_root
-- seed=1

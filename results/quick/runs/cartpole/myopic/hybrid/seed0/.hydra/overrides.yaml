@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=myopic
-- method=hybrid
-- seed=0

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=myopic
-- method=pebble_uniform
-- seed=0

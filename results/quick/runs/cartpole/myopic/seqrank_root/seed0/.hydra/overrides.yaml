@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=myopic
-- method=seqrank_root
-- seed=0

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=hybrid
-- seed=11

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=no_transitivity
-- seed=1

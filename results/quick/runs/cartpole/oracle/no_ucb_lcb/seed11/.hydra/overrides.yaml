@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=no_ucb_lcb
-- seed=11

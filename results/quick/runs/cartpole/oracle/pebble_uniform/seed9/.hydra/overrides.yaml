@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=pebble_uniform
-- seed=9

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=proximity
-- seed=1

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=seqrank_sequential
-- seed=2

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=threshold
-- seed=2

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=skip
-- method=hybrid
-- seed=0

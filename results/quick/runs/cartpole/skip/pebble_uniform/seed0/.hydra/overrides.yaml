@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=skip
-- method=pebble_uniform
-- seed=0

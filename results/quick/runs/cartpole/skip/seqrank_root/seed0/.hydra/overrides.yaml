@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=skip
-- method=seqrank_root
-- seed=0

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=stoc
-- method=hybrid
-- seed=3

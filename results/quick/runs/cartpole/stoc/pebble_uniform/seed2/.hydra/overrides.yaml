@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=stoc
-- method=pebble_uniform
-- seed=2

@@ -1,4 +1,0 @@
-- pool=cartpole
-- teacher=stoc
-- method=seqrank_root
-- seed=0

@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=hybrid
-- seed=5

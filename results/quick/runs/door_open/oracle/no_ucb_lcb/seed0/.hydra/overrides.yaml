@@ -1,4 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=no_ucb_lcb
-- seed=0

@@ -1,6 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=hybrid
-- seed=6
-- budget=40
-- update_every=2

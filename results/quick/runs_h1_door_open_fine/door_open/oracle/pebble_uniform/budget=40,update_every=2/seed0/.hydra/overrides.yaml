@@ -1,6 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=pebble_uniform
-- seed=0
-- budget=40
-- update_every=2

@@ -1,6 +1,0 @@
-- pool=door_open
-- teacher=oracle
-- method=seqrank_root
-- seed=2
-- budget=40
-- update_every=2

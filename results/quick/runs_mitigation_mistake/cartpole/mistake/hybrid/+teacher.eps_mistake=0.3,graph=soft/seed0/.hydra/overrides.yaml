@@ -1,6 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=hybrid
-- seed=0
-- graph=soft
-- +teacher.eps_mistake=0.3

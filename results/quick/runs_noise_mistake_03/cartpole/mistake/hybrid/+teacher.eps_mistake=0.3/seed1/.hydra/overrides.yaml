@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=hybrid
-- seed=1
-- +teacher.eps_mistake=0.3

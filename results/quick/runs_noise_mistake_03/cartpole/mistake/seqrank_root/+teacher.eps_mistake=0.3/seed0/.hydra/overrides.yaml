@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=seqrank_root
-- seed=0
-- +teacher.eps_mistake=0.3

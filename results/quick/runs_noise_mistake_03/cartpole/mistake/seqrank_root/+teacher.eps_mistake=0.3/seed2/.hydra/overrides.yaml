@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=seqrank_root
-- seed=2
-- +teacher.eps_mistake=0.3

@@ -1,6 +1,0 @@
-- env=cartpole
-- teacher=oracle
-- method=hybrid
-- seed=0
-- progress=False
-- resume=True

@@ -1,6 +1,0 @@
-- env=cartpole
-- teacher=oracle
-- method=pebble_uniform
-- seed=0
-- progress=False
-- resume=True

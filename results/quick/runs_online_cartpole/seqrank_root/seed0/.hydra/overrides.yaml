@@ -1,6 +1,0 @@
-- env=cartpole
-- teacher=oracle
-- method=seqrank_root
-- seed=0
-- progress=False
-- resume=True

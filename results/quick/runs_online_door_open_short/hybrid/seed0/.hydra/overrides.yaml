@@ -1,8 +1,0 @@
-- env=door_open
-- teacher=oracle
-- method=hybrid
-- seed=0
-- progress=False
-- resume=True
-- total_frames=6000
-- eval.every=1000

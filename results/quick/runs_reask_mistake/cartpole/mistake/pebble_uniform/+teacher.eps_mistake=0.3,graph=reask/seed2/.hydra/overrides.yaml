@@ -1,6 +1,0 @@
-- pool=cartpole
-- teacher=mistake
-- method=pebble_uniform
-- seed=2
-- graph=reask
-- +teacher.eps_mistake=0.3

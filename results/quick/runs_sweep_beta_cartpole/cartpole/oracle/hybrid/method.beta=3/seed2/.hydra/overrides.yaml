@@ -1,5 +1,0 @@
-- pool=cartpole
-- teacher=oracle
-- method=hybrid
-- seed=2
-- method.beta=3
