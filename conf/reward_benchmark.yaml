@@ -24,7 +24,7 @@ calibration: none
 # from the last update, whatever the label mix (PEBBLE's stop at 97% train accuracy fired after
 # 1-3 steps once pseudo- and closure labels dominated). num_cells: 3 x 64 instead of the thesis's
 # 3 x 256 to fit this 2-core machine (15x cheaper per step; benchmarks/bench_reward_update.py),
-# with the same ceiling where measured (README "Feedback efficiency under a fair protocol")
+# with the same ceiling where measured (docs/feedback_efficiency.md)
 reward_model:
   lr: 1.0e-3
   batch_size: 512

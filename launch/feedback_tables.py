@@ -1,4 +1,4 @@
-"""The README's feedback-efficiency tables (issue 13), printed from the aggregated sweeps.
+"""The feedback-efficiency tables of docs/feedback_efficiency.md (issue 13), from the sweeps.
 
     python launch/feedback_tables.py results/feedback            # every feedback_* and ties_* table
     python launch/feedback_tables.py results/feedback --only feedback_cartpole

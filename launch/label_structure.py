@@ -1,4 +1,4 @@
-"""Why a label set's shape matters: the experiments behind README "Feedback efficiency" (issue 13).
+"""Why a label set's shape matters: the experiments behind docs/feedback_efficiency.md (issue 13).
 
     python launch/label_structure.py coverage --pool DIR [--seeds 3]    # order a few segments, or pair many?
     python launch/label_structure.py star --pool DIR [--seeds 10]       # a star of correct labels as the first update

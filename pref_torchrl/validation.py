@@ -24,7 +24,7 @@ def _trained_ensemble(num_pairs: int, num_train: int, seed: int, max_steps: int 
     """The checkpoints' ensemble: trained with PEBBLE's stop at 97% train accuracy, as when the
     checkpoints were first measured. Trained all 150 steps instead (``target_accuracy=None``) it
     grows overconfident on 100 labels: checkpoint 3's precision falls to 0.948 / 0.868 / 0.996
-    (seeds 0-2; README "Results")."""
+    (seeds 0-2; docs/checkpoints.md)."""
     segs, pairs = make_pair_dataset(num_pairs=num_pairs, horizon=5, seed=seed)
     ens = RewardEnsemble(2, 1, num_members=5, seed=seed)
     EnsembleTrainer(ens, lr=1e-3, max_steps=max_steps, target_accuracy=target_accuracy,

@@ -1,6 +1,6 @@
 """Bad input gets a clear error naming the setting, before any expensive work.
 
-Every case here is listed, with its message, in the README's Reliability section.
+Every case here is listed, with its message, in docs/reliability.md.
 """
 from __future__ import annotations
 

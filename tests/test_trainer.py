@@ -172,7 +172,7 @@ def test_checkpoint1_uncertainty_tracks_prediction_error():
 
     Uncertainty of a held-out comparison is P(win)(1 - P(win)) (eq. 3.12-3.15, the quantity
     the acquisition acts on); the error is |mean_k P_k(seg_1 > seg_0) - y|. The per-segment
-    version anti-correlates here (tanh saturation; see the README) and is reported, not asserted.
+    version anti-correlates here (tanh saturation; see docs/checkpoints.md) and is reported, not asserted.
     """
     results = [calibration_check(seed) for seed in (0, 1)]
     assert all(r["pair_r"] > 0.5 for r in results), results
@@ -182,7 +182,7 @@ def test_checkpoint1_uncertainty_tracks_prediction_error():
 def test_toy_2d_reward_learned_from_fewer_than_50_queries():
     """Thesis integration test: reward = -||s - goal|| learned (rho > 0.9) from < 50 queries, by
     the hybrid as the thesis trains it (PEBBLE's stop at 97% train accuracy; trained exactly 200
-    steps per update it ends at 0.868 here: README "Feedback efficiency", the star), and by ranked
+    steps per update it ends at 0.868 here: docs/feedback_efficiency.md, the star), and by ranked
     insertion under the fair protocol (exactly 200 steps per update, 3 x 64 members)."""
     pool = make_navigation_pool(num_segments=300, horizon=10, seed=3)
     for name, target, cells in (("hybrid", 0.97, (256, 256, 256)), ("ranked_insertion", None, (64, 64, 64))):

@@ -6,7 +6,7 @@
 # The method stays what you choose (method=...); the task + budget presets below include this:
 #   door_open_2k, door_open_4k, door_open_10k, drawer_open_5k, drawer_open_10k, drawer_open_20k,
 #   button_press_10k, button_press_20k.
-# Expected wall time per device: README, "Scale out" (measured by launch/gpu_check.py).
+# Expected wall time per device: docs/scale_out.md (measured by launch/gpu_check.py).
 total_frames: 1000000
 random_steps: 1000
 warmup_steps: 9000

@@ -176,7 +176,7 @@ def make_parallel_env(cfg: Any, num_envs: int = 1, *, seed: int = 0, device: Any
     The collector then gets ``[num_envs, T]`` batches; flattened row by row (as the trainer
     does) each env's episode stays contiguous, so segments never straddle two envs. One env is
     plain :func:`make_env` (no worker process). Worth it where the simulator, not the network,
-    is the cost: the README's "Scale out" has frames/s for 1, 2 and 4 envs.
+    is the cost: docs/scale_out.md has frames/s for 1, 2 and 4 envs.
 
     Args:
         cfg: the env config, as for :func:`make_env`.

@@ -78,7 +78,7 @@ def make_method(
         # LiRE's insertion with the thesis's parts: UCB/LCB pseudo-labels for the search steps it
         # decides; next, the candidate whose rank the members disagree most about (epsilon of them
         # random); each step compares with the model's weighted median of the open span; at most 3
-        # questions per candidate (more segments labelled for the same queries; README "Results")
+        # questions per candidate (more segments labelled for the same queries; docs/feedback_efficiency.md)
         acq = RankedInsertion(UCBLCBFilter(beta=beta), candidate_rule="disagreement", epsilon=epsilon,
                               pivot="model", max_queries_per_target=3, seed=seed)
         return Method(name, acq, None, include_transitive=True)
@@ -87,7 +87,7 @@ def make_method(
                       include_transitive=True)
     if name == "closure_gain":
         # the rule as stated, no pseudo-labels: with UCB/LCB ones (ClosureGainPairs(UCBLCBFilter())) the
-        # pairs of largest gain it labels itself joined big components wrongly (README "Results")
+        # pairs of largest gain it labels itself joined big components wrongly (docs/feedback_efficiency.md)
         return Method(name, ClosureGainPairs(None, seed=seed), None, include_transitive=True)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round,

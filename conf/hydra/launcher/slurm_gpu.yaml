@@ -1,5 +1,5 @@
 # As slurm.yaml, with one GPU per job (the trainer picks it up with device=auto) and room for a
-# 1M-step MetaWorld run: see the README's "Scale out" for measured wall times per device.
+# 1M-step MetaWorld run: see docs/scale_out.md for measured wall times per device.
 defaults:
   - slurm
   - _self_
