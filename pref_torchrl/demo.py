@@ -45,13 +45,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
         cells = [int(c) for c in args.num_cells.split(",")]
     except ValueError:
         cells = []
     if not cells or min(cells) < 1:
-        build_parser().error(f"--num-cells takes positive integers separated by commas, got {args.num_cells!r}")
+        parser.error(f"--num-cells takes positive integers separated by commas, got {args.num_cells!r}")
     if args.eval_size is None:
         # at most half of each return bin may be held out (stratified_split): a quarter leaves room
         args.eval_size = min(100, args.segments // 4)
