@@ -27,9 +27,58 @@ from tensordict import TensorDict, TensorDictBase
 
 from ..graph.segment_store import segment_ids_of
 
-__all__ = ["PreferenceLog", "LoggedTeacher"]
+__all__ = ["PreferenceLog", "LoggedTeacher", "check_record"]
 
 logger = logging.getLogger(__name__)
+
+
+_KEYS = ("q", "seg_0", "seg_1", "label", "skipped")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def check_record(rec: Any, where: str) -> dict:
+    """Checks one log record's keys and types; returns it.
+
+    ``q``, ``seg_0``, ``seg_1``: integers (q >= 1); ``skipped``: a JSON boolean;
+    ``label``: 0, 0.5 or 1, or ``null`` when skipped.
+
+    Raises:
+        ValueError: naming ``where`` and the offending key and value.
+    """
+    if not isinstance(rec, dict):
+        raise ValueError(f"{where}: a record must be a JSON object, got {type(rec).__name__}")
+    missing = set(_KEYS) - set(rec)
+    if missing:
+        raise ValueError(f"{where}: record lacks {sorted(missing)}")
+    if not (_is_int(rec["q"]) and rec["q"] >= 1):
+        raise ValueError(f"{where}: 'q'={rec['q']!r} is not allowed: must be an integer >= 1")
+    for key in ("seg_0", "seg_1"):
+        if not _is_int(rec[key]):
+            raise ValueError(f"{where}: {key!r}={rec[key]!r} is not allowed: must be an integer segment id")
+    if not isinstance(rec["skipped"], bool):
+        raise ValueError(f"{where}: 'skipped'={rec['skipped']!r} is not allowed: must be true or false")
+    label = rec["label"]
+    if rec["skipped"]:
+        if label is not None:
+            raise ValueError(f"{where}: 'label'={label!r} is not allowed for a skipped query: must be null")
+    elif isinstance(label, bool) or not isinstance(label, (int, float)) or float(label) not in (0.0, 0.5, 1.0):
+        raise ValueError(f"{where}: 'label'={label!r} is not allowed: must be 0, 0.5 or 1 "
+                         "(P(seg_1 preferred)), or null with skipped=true")
+    return rec
+
+
+def _record_after_fragment(line: str) -> dict | None:
+    """The whole record at the end of a line that starts with a cut fragment, if there is one."""
+    start = line.rfind('{"q"')
+    if start <= 0:
+        return None
+    try:
+        return check_record(json.loads(line[start:]), "")
+    except ValueError:
+        return None
 
 
 class PreferenceLog:
@@ -51,7 +100,15 @@ class PreferenceLog:
         self.path = Path(path)
 
     def read(self) -> list[dict]:
-        """All complete records; a last line cut short by a crash is dropped with a warning."""
+        """All complete records, checked; a last line cut short by a crash is dropped with a warning.
+
+        A line that holds a cut fragment followed by a whole record (what an earlier version
+        wrote when it appended after a crash-cut line) gives back the whole record, with a warning.
+
+        Raises:
+            ValueError: a record that is not JSON (other than a cut last line), lacks a key, or
+                holds a value of the wrong type (the file, line and key are named).
+        """
         if not self.path.exists():
             return []
         records = []
@@ -62,26 +119,89 @@ class PreferenceLog:
             try:
                 rec = json.loads(line)
             except json.JSONDecodeError:
-                if i == len(lines) - 1:  # the write the crash interrupted
+                rec = _record_after_fragment(line)
+                if rec is not None:
+                    logger.warning("%s, line %d: a record followed a cut fragment on the same line; "
+                                   "the record is kept, the fragment ignored", self.path, i + 1)
+                elif i == len(lines) - 1:  # the write the crash interrupted
                     logger.warning("%s: dropping a truncated last line", self.path)
                     break
-                raise ValueError(f"{self.path}, line {i + 1}: not a JSON record: {line[:80]!r}") from None
-            missing = {"q", "seg_0", "seg_1", "label", "skipped"} - set(rec)
-            if missing:
-                raise ValueError(f"{self.path}, line {i + 1}: record lacks {sorted(missing)}")
-            records.append(rec)
+                else:
+                    raise ValueError(f"{self.path}, line {i + 1}: not a JSON record: {line[:80]!r}") from None
+            records.append(check_record(rec, f"{self.path}, line {i + 1}"))
         return records
 
     def append(self, records: list[dict]) -> None:
-        """Appends records and forces them to disk (flush + fsync) before returning."""
+        """Appends records and forces them to disk (flush + fsync) before returning.
+
+        A last line cut short by a crash or a full disk is first moved to a
+        ``<stem>.fragment-N.txt`` file beside the log (nothing is deleted), so the new records
+        start on a line of their own. If the write fails (a full disk), the log is cut back to
+        what it held before and the error is raised: no half-written answer stays behind.
+        """
         if not records:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a") as f:
-            for rec in records:
-                f.write(json.dumps(rec) + "\n")
+        text = "".join(json.dumps(rec, allow_nan=False) + "\n" for rec in records)
+        with open(self.path, "a+b") as f:
+            self._repair_cut_line(f)
+            start = f.seek(0, os.SEEK_END)
+            try:
+                f.write(text.encode())
+                f.flush()
+                os.fsync(f.fileno())
+            except OSError:
+                try:  # take the partial write back so the next answer starts on a clean line
+                    f.truncate(start)
+                    os.fsync(f.fileno())
+                except OSError:  # pragma: no cover - the next append repairs it
+                    pass
+                raise
+
+    def _repair_cut_line(self, f) -> None:
+        """Ends the file on a line boundary: a cut last line is moved aside (or closed, if it is whole)."""
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return
+        f.seek(size - 1)
+        if f.read(1) == b"\n":
+            return
+        # read back to the last newline: the tail after it is the cut line
+        block = 4096
+        pos = size
+        tail = b""
+        while pos > 0:
+            step = min(block, pos)
+            pos -= step
+            f.seek(pos)
+            chunk = f.read(step)
+            nl = chunk.rfind(b"\n")
+            if nl >= 0:
+                tail = chunk[nl + 1:] + tail
+                pos += nl + 1
+                break
+            tail = chunk + tail
+        try:  # a whole record whose newline the crash cut: keep it (read() already counts it)
+            check_record(json.loads(tail), "")
+            f.seek(size)
+            f.write(b"\n")
             f.flush()
             os.fsync(f.fileno())
+            return
+        except (ValueError, UnicodeDecodeError):
+            pass
+        n = 0
+        while (aside := self.path.with_name(f"{self.path.stem}.fragment-{n}.txt")).exists():
+            n += 1
+        with open(aside, "wb") as g:  # on disk before the log lets go of it
+            g.write(tail)
+            g.flush()
+            os.fsync(g.fileno())
+        f.truncate(pos)
+        f.flush()
+        os.fsync(f.fileno())
+        logger.warning("%s: a last line cut short (%d bytes) was moved to %s before appending", self.path,
+                       len(tail), aside)
 
     def set_aside(self, keep: int, reason: str) -> Path | None:
         """Keeps the first ``keep`` records; moves the rest to a ``.stale-N.jsonl`` file beside it.
