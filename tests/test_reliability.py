@@ -107,3 +107,146 @@ def test_a_log_record_of_the_wrong_type_is_refused_naming_the_line(tmp_path, fie
     path.write_text(json.dumps(_rec(1)) + "\n" + json.dumps(bad) + "\n")
     with pytest.raises(ValueError, match=rf"preferences.jsonl, line 2: {message}".replace("(", r"\(").replace(")", r"\)")):
         PreferenceLog(path).read()
+
+
+# ---------------------------------------------------------------- case 3: one run per directory
+
+HOLD = """
+import sys, time
+from pref_torchrl.trainers.run_lock import RunDirLock
+with RunDirLock(sys.argv[1]):
+    print("locked", flush=True)
+    time.sleep(60)
+"""
+
+
+def _holder(run_dir):
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run_dir)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "locked"
+    return proc
+
+
+def test_a_second_run_in_a_busy_run_dir_stops_naming_the_holder(tmp_path, caplog):
+    """Case 3: the second run stops before building anything; a killed holder's lock is taken over."""
+    import signal
+
+    from pref_torchrl.trainers.pbrl import train
+    from pref_torchrl.trainers.run_lock import RunDirLocked
+
+    from test_pbrl import _cfg
+
+    proc = _holder(tmp_path)
+    try:
+        with pytest.raises(RunDirLocked, match=rf"run directory {tmp_path} is in use by another run \(pid {proc.pid} "):
+            train(_cfg(tmp_path, seed=1))
+        assert not (tmp_path / "preferences.jsonl").exists() and not (tmp_path / "checkpoint.pt").exists()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    from pref_torchrl.trainers.run_lock import RunDirLock
+
+    with caplog.at_level(logging.WARNING), RunDirLock(tmp_path) as lock:  # stale: the kernel dropped the flock
+        assert json.loads(lock.path.read_text())["pid"] == os.getpid()
+    assert f"taking over a lock left by pid {proc.pid}" in caplog.text
+
+
+def test_the_lock_is_released_when_a_run_ends_or_fails(tmp_path):
+    """Case 3: a run that ends (or raises) frees its directory for the next run, with no stale warning."""
+    from pref_torchrl.trainers.run_lock import RunDirLock
+
+    with pytest.raises(KeyError):
+        with RunDirLock(tmp_path):
+            raise KeyError("boom")
+    with RunDirLock(tmp_path):
+        pass
+    assert (tmp_path / "run.lock").read_text() == ""
+
+
+# ---------------------------------------------------------------- cases 5 and 12: bad settings, early
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"resume": "no"}, "resume='no' is not allowed: must be true or false"),
+    ({"resume": 2}, "resume=2 is not allowed: must be true or false"),
+    ({"progress": "maybe"}, "progress='maybe' is not allowed: must be true or false"),
+    ({"stop_after_checkpoint": "x"}, "stop_after_checkpoint='x' is not allowed: must be an integer"),
+    ({"stop_after_checkpoint": 0}, "stop_after_checkpoint=0 is not allowed: must be >= 1"),
+    ({"feedback": {"num_candidates": 100000}},
+     r"feedback.num_candidates=100000 is not allowed: must be <= min\(buffer_size, total_frames\) // "
+     r"feedback.segment_length = 300"),
+    ({"buffer_size": 10}, "buffer_size=10 is not allowed: must be >= frames_per_batch = 200"),
+    ({"total_frames": 500}, r"total_frames=500 is not allowed: must be > random_steps \+ warmup_steps = 3000"),
+    ({"device": "cuda:banana"}, "device='cuda:banana' is not allowed: 'auto', 'cpu' or 'cuda\\[:N\\]'"),
+])
+def test_bad_run_settings_are_refused_at_start_up(over, message):
+    from pref_torchrl.trainers.config import parse_config
+
+    with pytest.raises(ValueError, match=message):
+        parse_config(over)
+
+
+def test_a_logger_whose_package_is_missing_is_refused_at_start_up(monkeypatch):
+    """Case 12: logger=tensorboard without tensorboard fails in parse_config, naming the extra."""
+    import importlib.util
+
+    from pref_torchrl.trainers.config import parse_config
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
+    with pytest.raises(ValueError, match=r"logger='tensorboard' is not allowed here: it needs the tensorboard package"
+                                         r".*pip install 'pref_torchrl\[tensorboard\]'"):
+        parse_config({"logger": "tensorboard"})
+
+
+def test_cuda_on_a_machine_without_it_is_refused_before_the_env_is_built(tmp_path, monkeypatch):
+    """Case 12: device=cuda:0 without CUDA names the setting (not torch's raw error), before anything is built."""
+    from pref_torchrl.trainers import pbrl
+
+    from test_pbrl import _cfg
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(pbrl, "make_parallel_env", lambda *a, **k: pytest.fail("the env was built"))
+    with pytest.raises(ValueError, match="device='cuda:0' is not allowed: this machine has no CUDA device"):
+        pbrl.train(_cfg(tmp_path, device="cuda:0"))
+
+
+def test_a_replay_log_with_a_bad_label_fails_at_start_up(tmp_path):
+    """Case 12: a label of 7 in a replay log is refused by parse_config, naming the file and line."""
+    from pref_torchrl.trainers.config import parse_config
+
+    path = tmp_path / "preferences.jsonl"
+    path.write_text(json.dumps(_rec(1)) + "\n" + json.dumps({**_rec(2), "label": 7}) + "\n")
+    with pytest.raises(ValueError, match="preferences.jsonl, line 2: 'label'=7 is not allowed"):
+        parse_config({"teacher": {"preset": "replay", "path": str(path)}})
+
+
+@pytest.mark.parametrize("key", ["skip_done", "save_model"])
+def test_benchmark_booleans_must_be_booleans(key):
+    from pref_torchrl.trainers.config import check_benchmark_config
+
+    with pytest.raises(ValueError, match=f"{key}='maybe' is not allowed: must be true or false"):
+        check_benchmark_config({key: "maybe"})
+
+
+# ---------------------------------------------------------------- case 14: resume in an empty directory
+
+
+def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):
+    """Case 14: resume=true with nothing to resume from logs a warning naming the directory."""
+    from pref_torchrl.trainers import pbrl
+
+    from test_pbrl import _cfg
+
+    class Built(Exception):
+        pass
+
+    def stop(*a, **k):
+        raise Built
+
+    monkeypatch.setattr(pbrl, "make_parallel_env", stop)
+    with caplog.at_level(logging.WARNING), pytest.raises(Built):
+        pbrl.train(_cfg(tmp_path / "typo", resume=True))
+    assert "resume=true but" in caplog.text and "holds no checkpoint.pt and no preference log" in caplog.text

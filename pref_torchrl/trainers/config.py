@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import copy
+import importlib.util
+import re
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from ..collectors import CALIBRATIONS
-from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, ReplayTeacher, TeacherConfig
+from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, PreferenceLog, ReplayTeacher, TeacherConfig
 from ..teachers.scripted import TIE_RULES
 from .methods import METHODS
 
@@ -137,6 +139,17 @@ def _number(group: dict, key: str, where: str, kind: type = float) -> float | in
     return kind(value)
 
 
+#: the package each torchrl logger needs, and the extra of ours that installs it
+_LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+
+
+def _check_logger_installed(name: str) -> None:
+    package = _LOGGER_PACKAGES.get(name)
+    if package is not None and importlib.util.find_spec(package) is None:
+        raise ValueError(f"logger={name!r} is not allowed here: it needs the {package} package, which is not "
+                         f"installed; pip install 'pref_torchrl[{name}]' (or logger=csv)")
+
+
 def _int_at_least(group: dict, key: str, where: str, low: int, why: str = "") -> None:
     value = _number(group, key, where, int)
     _require(value >= low, f"{where}{key}", group[key], f"must be >= {low}{why}")
@@ -200,6 +213,7 @@ def _check_human_teacher(preset: str, t: dict, where: str) -> dict:
                  "must be an existing preference log (preferences.jsonl)")
         _require(t["missing"] in ReplayTeacher.MISSING, f"{where}missing", t["missing"],
                  f"one of {list(ReplayTeacher.MISSING)}")
+        PreferenceLog(t["path"]).read()  # every record checked now, not after the warm-up
     return {"preset": preset, **t}
 
 
@@ -280,6 +294,9 @@ def check_benchmark_config(cfg: Any) -> dict:
     _int_at_least(full, "eval_size", "", 10)
     _int_at_least(full, "eval_bins", "", 1)
     _int_at_least(full, "min_labels_for_auto", "", 0)
+    for key in ("skip_done", "save_model"):
+        if key in full:
+            _require(isinstance(full[key], bool), key, full[key], "must be true or false")
     _require(full["calibration"] in CALIBRATIONS, "calibration", full["calibration"], f"one of {list(CALIBRATIONS)}")
     check_method(full["method"])
     full["teacher"] = check_teacher(full["teacher"])
@@ -337,8 +354,13 @@ def parse_config(cfg: Any) -> TrainConfig:
     _require(c.relabel in ("eager", "sample"), "relabel", c.relabel, "one of ['eager', 'sample']")
     _require(c.logger in ("", "csv", "tensorboard", "wandb", "mlflow"), "logger", c.logger,
              "one of ['', 'csv', 'tensorboard', 'wandb', 'mlflow']")
-    _require(isinstance(c.device, str) and (c.device in ("auto", "cpu") or c.device.startswith("cuda")), "device", c.device,
-             "'auto', 'cpu' or 'cuda[:N]'")
+    _require(isinstance(c.device, str) and re.fullmatch(r"auto|cpu|cuda(:\d+)?", c.device) is not None, "device",
+             c.device, "'auto', 'cpu' or 'cuda[:N]'")
+    for key in ("resume", "progress"):  # `resume=no` is the string 'no' to Hydra, not false
+        _require(isinstance(getattr(c, key), bool), key, getattr(c, key), "must be true or false")
+    if c.stop_after_checkpoint is not None:
+        _int_at_least(vars(c), "stop_after_checkpoint", "", 1, " (query sessions), or null")
+    _check_logger_installed(c.logger)
     from ..envs.make import parse_env_cfg
 
     c.env = parse_env_cfg(c.env)  # names the offending env key and the allowed values
@@ -365,6 +387,17 @@ def parse_config(cfg: Any) -> TrainConfig:
     _require(int(c.frames_per_batch) >= 1 and c.frames_per_batch % per_batch == 0, "frames_per_batch",
              c.frames_per_batch, f"must be a multiple of num_envs x episode length = {c.num_envs} x "
                                  f"{c.episode_length} (or null for one episode per env)")
+    # the first query session comes after the random steps and the warm-up: a run that ends
+    # before then asks nothing
+    _require(c.total_frames > c.random_steps + c.warmup_steps, "total_frames", c.total_frames,
+             f"must be > random_steps + warmup_steps = {c.random_steps + c.warmup_steps} (no query is asked "
+             "before the warm-up ends)")
+    _require(c.buffer_size >= c.frames_per_batch, "buffer_size", c.buffer_size,
+             f"must be >= frames_per_batch = {c.frames_per_batch} (a collected batch must fit in the buffer)")
+    room = min(c.buffer_size, c.total_frames) // int(f["segment_length"])
+    _require(int(f["num_candidates"]) <= room, "feedback.num_candidates", f["num_candidates"],
+             f"must be <= min(buffer_size, total_frames) // feedback.segment_length = {room} (the segments "
+             "one query session draws from the buffer)")
     _int_at_least(c.entropy, "k", "entropy.", 1)
     _int_at_least(c.eval, "every", "eval.", 1)
     _int_at_least(c.eval, "heldout_segments", "eval.", 10)

@@ -34,13 +34,14 @@ from ..envs.pools import true_returns
 from ..graph import check_finite
 from ..metrics import spearman_rho
 from ..reward import EnsembleTrainer, RewardEnsemble
-from ..teachers import LoggedTeacher, make_teacher
+from ..teachers import LoggedTeacher, PreferenceLog, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig, make_graph, parse_config
 from .heldout import make_heldout_segments
 from .methods import make_method
+from .run_lock import RunDirLock
 
 __all__ = ["train"]
 
@@ -48,8 +49,17 @@ logger = logging.getLogger(__name__)
 
 
 def resolve_device(name: str) -> torch.device:
+    """``auto``, ``cpu``, ``cuda`` or ``cuda:N`` as a device this machine has, or an error naming ``device``."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ValueError(f"device={name!r} is not allowed: this machine has no CUDA device "
+                             "(torch.cuda.is_available() is False); use device=cpu or device=auto")
+        index = torch.device(name).index
+        if index is not None and index >= torch.cuda.device_count():
+            raise ValueError(f"device={name!r} is not allowed: this machine has {torch.cuda.device_count()} "
+                             f"CUDA device(s), cuda:0..cuda:{torch.cuda.device_count() - 1}")
     return torch.device(name)
 
 
@@ -92,11 +102,28 @@ _CHECKED_KEYS = ("observation", "action", ("next", "observation"), ("next", "rew
 
 
 def train(cfg: Any) -> dict:
-    """Runs one PbRL training job; returns its summary (also written to ``summary.json``)."""
+    """Runs one PbRL training job; returns its summary (also written to ``summary.json``).
+
+    The run holds ``<run_dir>/run.lock`` while it runs: a second run started in the same
+    directory stops at once with :class:`~pref_torchrl.trainers.run_lock.RunDirLocked`
+    naming the holder's pid.
+    """
     c: TrainConfig = parse_config(cfg)  # every setting checked before anything is built
-    run_dir = Path(c.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
     device = resolve_device(c.device)
+    with RunDirLock(c.run_dir):
+        return _train(c, device)
+
+
+def _train(c: TrainConfig, device: torch.device) -> dict:
+    run_dir = Path(c.run_dir)
+    if c.resume and not (run_dir / "checkpoint.pt").exists():
+        logged = len(PreferenceLog(run_dir / "preferences.jsonl").read())
+        if logged:
+            logger.warning("resume=true: %s holds no checkpoint.pt; starting from frame 0 and replaying the %d "
+                           "answers of its preference log", run_dir, logged)
+        else:
+            logger.warning("resume=true but %s holds no checkpoint.pt and no preference log: starting a fresh "
+                           "run (is run_dir the directory you meant?)", run_dir.resolve())
     seed_everything(c.seed)
     start_time = time.perf_counter()
 
