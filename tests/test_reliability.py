@@ -250,3 +250,75 @@ def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):
     with caplog.at_level(logging.WARNING), pytest.raises(Built):
         pbrl.train(_cfg(tmp_path / "typo", resume=True))
     assert "resume=true but" in caplog.text and "holds no checkpoint.pt and no preference log" in caplog.text
+
+
+# ---------------------------------------------------------------- case 6: loading a checkpoint runs no code
+
+
+class _Payload:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_crafted_checkpoint_runs_no_code(tmp_path):
+    """Case 6: a checkpoint.pt whose pickle calls os.system is refused, and the command never runs."""
+    from pref_torchrl.trainers.checkpoint import load_checkpoint
+
+    marker = tmp_path / "pwned"
+    path = tmp_path / "checkpoint.pt"
+    torch.save({"version": 2, "config": {}, "evil": _Payload(marker)}, path)
+    with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint .*could run code"):
+        load_checkpoint(path, expected_config={"seed": 0})
+    assert not marker.exists()
+
+
+def test_checkpoints_keep_numpy_arrays_and_tensordicts_exactly(tmp_path):
+    """Case 6: what a run's state holds (NumPy's RNG state, the segment store) loads back as it was."""
+    import numpy as np
+    from tensordict import TensorDict
+
+    from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
+
+    rng = np.random.RandomState(3).get_state()
+    td = TensorDict({"observation": torch.randn(4, 2, 3), ("next", "reward"): torch.randn(4, 2, 1)}, [4, 2])
+    save_checkpoint(tmp_path / "c.pt", {"config": {"a": (1, 2)}, "rng": rng, "store": {"data": td}, "n": np.int64(5)})
+    back = load_checkpoint(tmp_path / "c.pt", expected_config={"a": (1, 2)})
+    assert back["rng"][0] == rng[0] and back["rng"][1].dtype == np.uint32 and (back["rng"][1] == rng[1]).all()
+    assert back["rng"][2:] == rng[2:] and back["n"] == 5
+    np.random.set_state(back["rng"])  # a valid RNG state
+    assert back["store"]["data"].batch_size == td.batch_size and (back["store"]["data"] == td).all()
+    with pytest.raises(TypeError, match=r"checkpoint payload\['bad'\]: a builtins.set cannot be checkpointed"):
+        save_checkpoint(tmp_path / "d.pt", {"bad": {1, 2}})
+    assert not (tmp_path / "d.pt").exists()
+
+
+# ---------------------------------------------------------------- case 13: the entropy reward on an env
+
+
+def test_state_entropy_on_an_env_is_finite_from_the_first_step_and_updates_its_statistics():
+    """Case 13: no division by the std of one sample; on an env (eval mode) the statistics do update."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    from torchrl.envs import GymEnv, TransformedEnv
+
+    from pref_torchrl.transforms import StateEntropyReward
+
+    torch.manual_seed(0)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(500))
+    base = GymEnv("Pendulum-v1")
+    base.set_seed(0)
+    rb.extend(base.rollout(100))
+    t = StateEntropyReward(k=2, reference="storage", reference_buffer=rb)
+    env = TransformedEnv(base, t)
+    assert not t.training  # what TransformedEnv does to its transforms
+    roll = env.rollout(30)
+    r = roll["next", "intrinsic_reward"].squeeze(-1)
+    raw = StateEntropyReward(k=2, reference="storage", reference_buffer=rb, normalize=False)
+    assert int(t.count) == 30  # the docstring's promise: statistics update on an env
+    assert torch.isfinite(r).all() and r.abs().max() < 50  # it was 5e5 on the first step
+    # the first min_count steps pass unscaled: the same as the raw reward's scale
+    assert r[:9].abs().max() < 10 and raw.min_count == 10
+    with pytest.raises(ValueError, match="min_count must be an integer >= 2, got 1"):
+        StateEntropyReward(min_count=1)

@@ -88,13 +88,15 @@ class StateEntropyReward(Transform):
     registered buffers, so ``state_dict`` (and ``rb.dumps``) saves them. Statistics are
     folded in (Welford, before normalising the batch) only when allowed by ``update_stats``:
 
-    - ``None`` (default): when ``self.training``. A ``ReplayBuffer`` calls ``.eval()`` on its
-      transform, so on a buffer this means *never*: set ``update_stats=True`` (attribute or
-      argument) during warm-up, then ``False`` to freeze, or feed values explicitly with
-      :meth:`update_statistics`. On an env (train mode) statistics update every step.
+    - ``None`` (default): on an env, every step (``TransformedEnv`` keeps its transforms in
+      eval mode, so the mode cannot say); as a module, when ``self.training``. A
+      ``ReplayBuffer`` calls ``.eval()`` on its transform, so on a buffer this means *never*:
+      set ``update_stats=True`` (attribute or argument) during warm-up, then ``False`` to
+      freeze, or feed values explicitly with :meth:`update_statistics`.
     - ``True`` / ``False``: always / never, whatever the mode.
 
-    Before any update the std is 1 (``r_int`` passes unscaled).
+    Until ``min_count`` raw values have been folded in, the std is 1 (``r_int`` passes
+    unscaled): the std of one step is 0, and dividing by it gave first rewards of 5e5 on an env.
 
     **Env**: supported with ``reference="storage"`` (each step's next state is compared with a
     sample of the buffer being filled; steps taken while the buffer holds ``<= k`` states get
@@ -114,6 +116,7 @@ class StateEntropyReward(Transform):
         normalize (bool): divide by the running std.
         eps (float): inside the log, ``log(eps + d)``.
         update_stats (bool | None): see above.
+        min_count (int): raw values the statistics need before they scale the reward.
 
     Examples:
         >>> import torch
@@ -147,6 +150,7 @@ class StateEntropyReward(Transform):
         eps: float = 1e-6,
         *,
         update_stats: bool | None = None,
+        min_count: int = 10,
     ) -> None:
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise ValueError(f"StateEntropyReward: k must be an integer >= 1, got k={k!r}")
@@ -168,6 +172,8 @@ class StateEntropyReward(Transform):
             raise ValueError(f"StateEntropyReward: chunk_size must be >= 1, got {chunk_size}")
         if not eps > 0:
             raise ValueError(f"StateEntropyReward: eps must be > 0, got {eps}")
+        if isinstance(min_count, bool) or not isinstance(min_count, int) or min_count < 2:
+            raise ValueError(f"StateEntropyReward: min_count must be an integer >= 2, got {min_count!r}")
         super().__init__(in_keys=in_keys, out_keys=out_keys)
         self.k = int(k)
         self.reference = reference
@@ -176,6 +182,7 @@ class StateEntropyReward(Transform):
         self.normalize = bool(normalize)
         self.eps = float(eps)
         self.update_stats = update_stats
+        self.min_count = min_count
         # Outside the registry: a buffer is no module, and the transform may sit inside it.
         self.__dict__["_reference_buffer"] = reference_buffer
         if reference_buffer is not None:
@@ -193,12 +200,14 @@ class StateEntropyReward(Transform):
 
     @property
     def running_std(self) -> torch.Tensor:
-        """Current running std of the raw reward (1 before any update)."""
+        """Current running std of the raw reward (1 until ``min_count`` values were folded in)."""
+        if self.count < self.min_count:
+            return torch.ones_like(self.running_var)
         return self.running_var.clamp_min(1e-12).sqrt()
 
-    def _should_update(self) -> bool:
+    def _should_update(self, on_env: bool = False) -> bool:
         if self.update_stats is None:
-            return self.training
+            return on_env or self.training
         return bool(self.update_stats)
 
     @torch.no_grad()
@@ -304,7 +313,7 @@ class StateEntropyReward(Transform):
         if raw is None:
             return torch.zeros(*batch, 1, dtype=torch.float32, device=device)
         if self.normalize:
-            if self._should_update():
+            if self._should_update(on_env):
                 self.update_statistics(raw)
             raw = raw / self.running_std
         return raw.to(device=device, dtype=torch.float32).reshape(*batch, 1)
