@@ -3,6 +3,7 @@ browser (Debian's chromium driven by Playwright) answering a CartPole training r
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import socket
 import subprocess
@@ -35,9 +36,17 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _token(url: str) -> str:
+    """The run's token, as the labeler's page carries it (a loopback labeler serves its page at the plain URL)."""
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return re.search(r'const TOKEN = "([A-Za-z0-9_-]+)"', r.read().decode()).group(1)
+
+
 def _post(url: str, body) -> tuple[int, dict]:
+    """Answers as the page does: JSON with the page's token."""
     data = body if isinstance(body, bytes) else json.dumps(body).encode()
-    req = urllib.request.Request(url + "api/answer", data=data, headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(url + "api/answer", data=data,
+                                 headers={"Content-Type": "application/json", "X-Labeler-Token": _token(url)})
     try:
         with urllib.request.urlopen(req, timeout=10) as r:
             return r.status, json.loads(r.read())
@@ -82,7 +91,7 @@ def test_cartpole_frames_show_the_pole_where_the_state_puts_it():
     assert 100 < diff.sum() < 0.2 * diff.size  # the pole moved, the track and cart did not
 
 
-def test_renderer_caches_by_segment_id_and_refuses_metaworld(tmp_path):
+def test_renderer_caches_by_content_and_refuses_metaworld(tmp_path):
     r = SegmentRenderer("cartpole", tmp_path, stride=2, width=120)
     path = r.path(_segment(4))
     stamp = path.stat().st_mtime_ns

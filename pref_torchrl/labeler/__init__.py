@@ -2,6 +2,6 @@
 from __future__ import annotations
 
 from .render import SegmentRenderer, render_cartpole_frames
-from .server import CHOICES, LabelServer
+from .server import CHOICES, LabelServer, PortInUseError, check_port
 
-__all__ = ["CHOICES", "LabelServer", "SegmentRenderer", "render_cartpole_frames"]
+__all__ = ["CHOICES", "LabelServer", "PortInUseError", "SegmentRenderer", "check_port", "render_cartpole_frames"]

@@ -3,6 +3,9 @@
     python -m pref_torchrl.labeler --pool ~/.cache/pref_torchrl/pools/cartpole-e60-h200-l50-s10-b40 --budget 30
     # then open http://127.0.0.1:8765/ ; answers go to preferences.jsonl (--log), fsynced one by one
 
+With a --host other than loopback (0.0.0.0: every interface) any machine on the network can
+reach the labeler: it warns, and the page opens only at the printed URL, which carries the token.
+
 Pairs of distinct segments are drawn at random from the pool (seeded by ``--seed``, never the
 same pair twice). Run the same command again after closing the tab or a crash and it resumes at
 the next unanswered pair: the log's pairs must be the ones this seed draws, else it stops and
@@ -50,6 +53,12 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--budget must be >= 1, got {args.budget}")
     if not 0 <= args.port <= 65535:
         p.error(f"--port must be in [0, 65535], got {args.port}")
+    from .server import check_port
+
+    try:
+        check_port(args.host, args.port, "--port N")  # a busy port is named now, not as a traceback later
+    except ValueError as err:
+        p.error(str(err))
 
     from ..envs.pools import load_pool
     from ..teachers import HumanTeacher, PreferenceLog

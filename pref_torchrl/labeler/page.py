@@ -1,7 +1,15 @@
-"""The labeler's single page (HTML + a little JavaScript, no build step, no external files)."""
+"""The labeler's single page (HTML + a little JavaScript, no build step, no external files).
+
+The page carries its run's token (:func:`page`) and sends it with every request: the server
+takes answers only from a page it served (see :class:`~pref_torchrl.labeler.LabelServer`).
+"""
 from __future__ import annotations
 
-__all__ = ["PAGE"]
+import string
+
+__all__ = ["PAGE", "page"]
+
+_URL_SAFE = set(string.ascii_letters + string.digits + "-_")
 
 PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>pref_torchrl labeler</title>
@@ -37,12 +45,14 @@ PAGE = """<!doctype html>
 <div id="status"></div>
 <table id="counters"></table>
 <script>
+const TOKEN = "{{TOKEN}}";  // this run's token: the server takes answers only with it
+const AUTH = {"X-Labeler-Token": TOKEN};
 let current = null;
 const $ = (id) => document.getElementById(id);
 function setButtons(on) { for (const b of document.querySelectorAll("button")) b.disabled = !on; }
 async function poll() {
   try {
-    const r = await fetch("/api/query", {cache: "no-store"});
+    const r = await fetch("/api/query", {cache: "no-store", headers: AUTH});
     const s = await r.json();
     const budget = s.budget ? " / " + s.budget : "";
     $("progress").textContent = "answered " + s.answered + budget + (s.query ? " \u00b7 query " + s.query.query : " \u00b7 waiting for the next query...");
@@ -50,8 +60,8 @@ async function poll() {
       "<tr><td>" + k + "</td><td>" + (Number.isInteger(v) ? v : v.toFixed(2)) + "</td></tr>").join("");
     if (s.query && (!current || current.query !== s.query.query)) {
       current = s.query;
-      $("left-img").src = s.query.media[0];
-      $("right-img").src = s.query.media[1];
+      $("left-img").src = s.query.media[0] + "?token=" + encodeURIComponent(TOKEN);
+      $("right-img").src = s.query.media[1] + "?token=" + encodeURIComponent(TOKEN);
       document.body.dataset.query = String(current.query);
       setButtons(true);
     } else if (!s.query) { current = null; delete document.body.dataset.query; setButtons(false); }
@@ -61,7 +71,7 @@ async function answer(choice) {
   if (!current) return;
   const q = current.query;
   setButtons(false);
-  const r = await fetch("/api/answer", {method: "POST", headers: {"Content-Type": "application/json"},
+  const r = await fetch("/api/answer", {method: "POST", headers: {"Content-Type": "application/json", ...AUTH},
                                         body: JSON.stringify({query: q, choice: choice})});
   const body = await r.json();
   if (r.ok) { $("status").textContent = "saved query " + q + ": " + choice; $("status").className = ""; current = null; }
@@ -79,3 +89,10 @@ setInterval(poll, 400);
 </script>
 </body></html>
 """
+
+
+def page(token: str) -> str:
+    """The page with ``token`` (``secrets.token_urlsafe``: letters, digits, ``-`` and ``_``) in its script."""
+    if not token or not set(token) <= _URL_SAFE:
+        raise ValueError(f"token={token!r} is not allowed: URL-safe letters, digits, '-' and '_' only")
+    return PAGE.replace("{{TOKEN}}", token)

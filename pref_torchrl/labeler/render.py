@@ -1,4 +1,4 @@
-"""Segments as short animated images for a human labeler, rendered once and cached by segment id.
+"""Segments as short animated images for a human labeler, rendered once and cached by content.
 
 CartPole segments are drawn by gymnasium's own CartPole renderer (``render_mode="rgb_array"``,
 pygame, no display needed) from each step's observation, which is the full cart-pole state.
@@ -6,10 +6,12 @@ MetaWorld segments are drawn by MuJoCo's offscreen renderer from each step's rec
 (``("next", "sim_state")``: joints, mocap, and the body and site positions a reset randomises;
 ``env.record_sim_state=true``, which ``teacher=human`` turns on). With no display, OSMesa
 (``MUJOCO_GL=osmesa``, Debian's ``libosmesa6``) renders about 8 frames of 128x128 per second
-here once warm, so segments are drawn small, every few steps, and once (cached by segment id).
+here once warm, so segments are drawn small, every few steps, and once (cached by content: a
+segment id alone is not enough, since a second run or another pool reuses the ids).
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 from pathlib import Path
@@ -93,11 +95,15 @@ def render_metaworld_frames(task: str, sim_states: Any, *, stride: int = 5, widt
 
 
 class SegmentRenderer:
-    """Renders segments to animated GIFs in ``cache_dir``, once per segment id.
+    """Renders segments to animated GIFs in ``cache_dir``, once per segment content.
+
+    A GIF is named ``<segment_id>-<digest>.gif``, the digest a sha256 of the data it is drawn from
+    (and of the drawing settings): a second run in the same directory, or another pool, whose
+    segment 7 holds other steps gets its own picture, and the same segment is drawn once.
 
     Args:
         env_name (str): ``"cartpole"`` or ``"metaworld"`` (then give ``task``).
-        cache_dir: where ``<segment_id>.gif`` files go; a rendered id is never drawn again.
+        cache_dir: where the GIFs go; a rendered segment is never drawn again.
         stride (int): draw every ``stride``-th step.
         width (int): frame width in pixels.
         fps (int): playback speed of the GIF.
@@ -111,8 +117,8 @@ class SegmentRenderer:
         >>> from pref_torchrl.labeler import SegmentRenderer
         >>> seg = TensorDict({"observation": torch.zeros(4, 4), "segment_id": torch.full((4,), 7)}, [4])
         >>> r = SegmentRenderer("cartpole", tempfile.mkdtemp(), stride=2, width=120)
-        >>> r.path(seg).name
-        '7.gif'
+        >>> r.path(seg).name.startswith("7-"), r.path(seg).suffix
+        (True, '.gif')
     """
 
     def __init__(self, env_name: str = "cartpole", cache_dir: str | Path = ".", *, stride: int = 2,
@@ -134,19 +140,22 @@ class SegmentRenderer:
     def path(self, segment) -> Path:
         """The GIF of one segment (``[H]`` TensorDict with ``segment_id``), rendered if not cached."""
         segment_id = int(torch.as_tensor(segment.get("segment_id")).reshape(-1)[0])
-        out = self.cache_dir / f"{segment_id}.gif"
-        if out.exists():
-            return out
         if self.env_name == "cartpole":
-            frames = render_cartpole_frames(segment.get(self.observation_key), stride=self.stride, width=self.width)
+            data = torch.as_tensor(segment.get(self.observation_key))
         else:
             if self.sim_state_key not in segment.keys(include_nested=True):
                 raise KeyError(f"segment {segment_id} has no {self.sim_state_key!r}: collect with "
                                f"env.record_sim_state=true (teacher=human turns it on)")
+            data = torch.as_tensor(segment.get(self.sim_state_key))
+        out = self.cache_dir / f"{segment_id}-{self._digest(data)}.gif"
+        if out.exists():
+            return out
+        if self.env_name == "cartpole":
+            frames = render_cartpole_frames(data, stride=self.stride, width=self.width)
+        else:
             if self._env is None:
                 self._env = metaworld_render_env(self.task, self.width)
-            frames = render_metaworld_frames(self.task, segment.get(self.sim_state_key), stride=self.stride,
-                                             width=self.width, env=self._env)
+            frames = render_metaworld_frames(self.task, data, stride=self.stride, width=self.width, env=self._env)
         from PIL import Image
 
         self.cache_dir.mkdir(parents=True, exist_ok=True)
@@ -157,3 +166,11 @@ class SegmentRenderer:
         os.replace(tmp, out)  # a half-written GIF is never served
         logger.debug("rendered segment %d (%d frames) to %s", segment_id, len(frames), out)
         return out
+
+    def _digest(self, data: torch.Tensor) -> str:
+        """16 hex digits of a sha256 of what the picture shows: the steps and how they are drawn."""
+        arr = data.detach().cpu().contiguous().numpy()
+        h = hashlib.sha256(repr((self.env_name, self.task, self.stride, self.width, self.fps, arr.dtype.str,
+                                 arr.shape)).encode())
+        h.update(arr.tobytes())
+        return h.hexdigest()[:16]

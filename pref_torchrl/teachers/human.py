@@ -29,7 +29,8 @@ class HumanTeacher:
     Args:
         log (PreferenceLog | str | Path): the run's preference log.
         renderer: a :class:`~pref_torchrl.labeler.SegmentRenderer` (segments to GIFs, cached).
-        host (str): interface of the labeler (``127.0.0.1``: this machine only).
+        host (str): interface of the labeler (``127.0.0.1``: this machine only; any other host is
+            reachable from the network: a warning, and the page opens only at the token URL).
         port (int): its port (0: any free one; see :attr:`url`).
         budget (int | None): shown as progress.
         timeout (float | None): seconds to wait for each answer (None: for ever).

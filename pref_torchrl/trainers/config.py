@@ -195,6 +195,8 @@ def _check_human_teacher(preset: str, t: dict, where: str) -> dict:
             _int_at_least(t, "render_stride", where, 1)
         if t["render_width"] is not None:  # null: 300 px for CartPole, 128 for MetaWorld (software rendering)
             _int_at_least(t, "render_width", where, 16)
+        from ..labeler.server import check_port
+        check_port(t["host"], t["port"], f"{where}port=N")  # a busy port is named before the env is built
     else:
         _require(isinstance(t["path"], str) and Path(t["path"]).is_file(), f"{where}path", t["path"],
                  "must be an existing preference log (preferences.jsonl)")
