@@ -38,6 +38,14 @@ RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries",
               "wrong_transitive_mass", "spread")
 
 
+_TEXT_FIELDS = ("pool_label", "teacher", "method", "env", "pool", "config")
+
+
+def _numbers_from_null(summary: dict) -> dict:
+    """A summary's top-level nulls as NaN: summary.json writes a metric that is not a finite number as null."""
+    return {k: float("nan") if v is None and k not in _TEXT_FIELDS else v for k, v in summary.items()}
+
+
 def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
     """Every complete run below ``dirs`` (summary + curve), and a line per skipped one."""
     runs, skipped = [], []
@@ -50,7 +58,7 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             if not curve_path.exists() and (summary_path.parent / "history.csv").exists():
                 curve_path = summary_path.parent / "history.csv"  # an online run (python -m pref_torchrl)
             try:
-                summary = json.loads(summary_path.read_text())
+                summary = _numbers_from_null(json.loads(summary_path.read_text()))
                 summary.setdefault("pool_label", summary.get("env"))
                 with open(curve_path) as f:
                     curve = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]

@@ -30,11 +30,12 @@ from pref_torchrl.envs.pools import (
     save_pool,
     true_returns,
 )
-from pref_torchrl.metrics import queries_to_threshold
+from pref_torchrl.metrics import queries_to_threshold, strict_json
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import LoggedTeacher, make_teacher
 from pref_torchrl.trainers import make_method, run_reward_learning
 from pref_torchrl.trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
+from pref_torchrl.trainers.reward_only import check_benchmark_pool
 
 log = logging.getLogger("reward_benchmark")
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -93,9 +94,13 @@ def main(cfg: DictConfig) -> float:
             raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
                              "use another hydra.sweep.dir, or skip_done=false to overwrite it")
         log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
-        return float(done["final_rho"])
+        return float("nan") if done["final_rho"] is None else float(done["final_rho"])  # null: not a number
     torch.manual_seed(cfg.seed)
     pool, source = get_pool(cfg)
+    # a pool too small or with constant true returns fails here, before the model and the teacher
+    # (teacher=human opens the labeler) are built, not after
+    check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates, eval_bins=cfg.eval_bins,
+                         seed=cfg.seed, name=source)
     obs_dim = pool.get("observation").shape[-1]
     act = pool.get("action")
     discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
@@ -142,10 +147,12 @@ def main(cfg: DictConfig) -> float:
                 "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
                "replayed": teacher.num_replayed,
                "config": settings}
-    # summary.json marks the job done (skip_done): write it last, atomically
-    Path("summary.json.tmp").write_text(json.dumps(summary, indent=2, default=float))
+    # summary.json marks the job done (skip_done): write it last, atomically; strict JSON, so a
+    # metric that is not a finite number (auto_precision with no pseudo-label, a threshold never
+    # reached) is null, not a bare NaN / Infinity that other JSON readers refuse
+    Path("summary.json.tmp").write_text(strict_json(summary, indent=2))
     os.replace("summary.json.tmp", "summary.json")
-    log.info("summary %s", json.dumps(summary, default=float))
+    log.info("summary %s", strict_json(summary))
     return float(rho[-1])
 
 

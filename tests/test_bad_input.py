@@ -104,3 +104,74 @@ def test_the_shipped_configs_pass_the_checks():
             check_benchmark_config(compose("reward_benchmark", overrides=[f"graph={graph}"]))
         for pool in ("cartpole", "door_open", "drawer_open", "button_press", "navigation"):
             check_benchmark_config(compose("reward_benchmark", overrides=[f"pool={pool}"]))
+
+
+# ------------------------------------------------------------------ pools the benchmark cannot use (issue 14)
+def _pool(num_segments, constant_reward=False):
+    from pref_torchrl.envs import make_navigation_pool
+
+    pool = make_navigation_pool(num_segments=max(2, num_segments), horizon=5)[:num_segments]
+    if constant_reward:
+        pool["next", "reward"].fill_(0.5)
+    return pool
+
+
+@pytest.mark.parametrize("num_segments,eval_size,num_candidates,message", [
+    (1, 100, 50, "pool p holds 1 segment; the benchmark needs at least 200 = max(2 x eval_size, eval_size + "
+                 "num_candidates) for eval_size=100 and num_candidates=50 (the held-out set takes at most half of "
+                 "the pool, the candidates are drawn from the rest): use a larger pool or a smaller eval_size"),
+    (30, 20, 5, "pool p holds 30 segments; the benchmark needs at least 40 = max(2 x eval_size"),
+    (60, 20, 50, "num_candidates=50 exceeds the 40 training segments"),
+])
+def test_benchmark_pool_too_small_says_so(num_segments, eval_size, num_candidates, message):
+    from pref_torchrl.trainers.reward_only import check_benchmark_pool
+
+    with pytest.raises(ValueError) as err:
+        check_benchmark_pool(_pool(num_segments), eval_size=eval_size, num_candidates=num_candidates, name="p")
+    assert message in str(err.value)
+
+
+def test_benchmark_refuses_a_pool_whose_true_returns_are_constant():
+    """rho against a constant is undefined: the run used to end rc 0 with final_rho NaN and no word."""
+    from pref_torchrl.trainers.reward_only import check_benchmark_pool
+
+    with pytest.raises(ValueError, match=r"pool p: the true returns of the 20 held-out segments are all 2.5, so "
+                                         r"the rank correlation rho with them is undefined; use a pool whose true "
+                                         r"reward varies between segments"):
+        check_benchmark_pool(_pool(60, constant_reward=True), eval_size=20, num_candidates=10, name="p")
+    train, ev = check_benchmark_pool(_pool(60), eval_size=20, num_candidates=10, name="p")
+    assert len(train) == 40 and len(ev) == 20
+
+
+def test_run_reward_learning_checks_the_pool_before_asking_anything():
+    from pref_torchrl.trainers.reward_only import run_reward_learning
+
+    class NoTeacher:
+        def __call__(self, *args, **kwargs):
+            raise AssertionError("asked a teacher before the pool was checked")
+
+    with pytest.raises(ValueError, match="^the pool holds 1 segment; the benchmark needs at least 200"):
+        run_reward_learning(_pool(1), None, None, None, NoTeacher(), eval_size=100, num_candidates=50)
+    with pytest.raises(ValueError, match="^the pool: the true returns of the 20 held-out segments are all 2.5"):
+        run_reward_learning(_pool(60, constant_reward=True), None, None, None, NoTeacher(), eval_size=20,
+                            num_candidates=10)
+
+
+@pytest.mark.parametrize("num_segments,constant,message", [
+    (1, False, "holds 1 segment; the benchmark needs at least 200"),
+    (60, True, "true returns of the 20 held-out segments are all 2.5"),
+])
+def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, num_segments, constant, message):
+    import os
+    import subprocess
+    import sys
+
+    from pref_torchrl.envs.pools import save_pool
+
+    save_pool(_pool(num_segments, constant), tmp_path / "pool", env="navigation")
+    size = [] if num_segments == 1 else ["eval_size=20", "num_candidates=10"]
+    out = subprocess.run([sys.executable, str(Path(CONF).parent / "launch" / "reward_benchmark.py"),
+                          "pool=path", f"pool.path={tmp_path / 'pool'}", f"hydra.run.dir={tmp_path / 'run'}", *size],
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert out.returncode != 0 and f"pool {tmp_path / 'pool'}" in out.stderr and message in out.stderr
+    assert not (tmp_path / "run" / "curve.csv").exists()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import torch
@@ -123,3 +124,103 @@ def test_metaworld_pool_does_not_depend_on_the_global_rng():
                                          random_episodes=1, seed=0))
     assert torch.equal(pools[0]["action"], pools[1]["action"])
     assert torch.equal(pools[0]["observation"], pools[1]["observation"])
+
+
+# ------------------------------------------------------------------ damaged or odd pools (issue 14)
+def _saved(tmp_path, num_segments=6, horizon=4):
+    pool = make_navigation_pool(num_segments=num_segments, horizon=horizon)
+    save_pool(pool, tmp_path / "p", env="navigation")
+    return pool, tmp_path / "p"
+
+
+@pytest.mark.parametrize("name", ["observation.memmap", "next/reward.memmap"])
+def test_a_truncated_data_file_is_refused_naming_it_and_its_sizes(tmp_path, name):
+    """A file cut short used to load as zeros (and the benchmark ran on them)."""
+    _, path = _saved(tmp_path)
+    f = path / "data" / name
+    full = f.stat().st_size
+    with open(f, "r+b") as fh:
+        fh.truncate(full // 2)
+    with pytest.raises(ValueError, match=rf"{re.escape(str(f))} holds {full // 2} bytes; its entry in "
+                                         rf".*meta.json \(shape \[6, 4, \d\], torch.float32\) needs {full}"):
+        load_pool(path)
+
+
+def test_a_missing_or_grown_data_file_is_refused(tmp_path):
+    _, path = _saved(tmp_path)
+    f = path / "data" / "action.memmap"
+    with open(f, "ab") as fh:
+        fh.write(b"\0" * 8)
+    with pytest.raises(ValueError, match=r"action.memmap holds 200 bytes; .* needs 192"):
+        load_pool(path)
+    f.unlink()
+    with pytest.raises(ValueError, match=r"action.memmap is missing; its entry in .*meta.json"):
+        load_pool(path)
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("num_segments", 7, r"pool.json says num_segments=7, segment_length=4, but its data holds 6 segments of length 4"),
+    ("segment_length", 5,
+     r"pool.json says num_segments=6, segment_length=5, but its data holds 6 segments of length 4"),
+    ("num_segments", "6", r"pool.json: num_segments='6' is not allowed: must be an integer >= 1"),
+    ("num_segments", 0, r"pool.json: num_segments=0 is not allowed: must be an integer >= 1 \(a pool with no "
+                        r"segments cannot be benchmarked or labelled\)"),
+])
+def test_pool_json_counts_must_match_the_data(tmp_path, key, value, message):
+    _, path = _saved(tmp_path)
+    info = json.loads((path / "pool.json").read_text())
+    (path / "pool.json").write_text(json.dumps({**info, key: value}))
+    with pytest.raises(ValueError, match=re.escape(str(path)) + ".*" + message):
+        load_pool(path)
+
+
+@pytest.mark.parametrize("damage,message", [
+    (lambda p: (p / "pool.json").write_text("[1, 2]"), r"pool.json holds a JSON list, not an object"),
+    (lambda p: (p / "pool.json").write_text((p / "pool.json").read_text()[:40]), r"pool.json is not valid JSON"),
+    (lambda p: (p / "pool.json").write_bytes(b"\0" * 64), r"pool.json is not valid JSON"),
+    (lambda p: (p / "data" / "meta.json").write_bytes(b"\0" * 362), r"data/meta.json is not valid JSON"),
+    (lambda p: (p / "data" / "next" / "meta.json").write_text('{"reward": '), r"data/next/meta.json is not valid JSON"),
+    (lambda p: (p / "data" / "meta.json").write_text("3"), r"data/meta.json holds a JSON int, not an object"),
+    (lambda p: (p / "data" / "meta.json").unlink(), r"data/meta.json is missing"),
+])
+def test_an_unreadable_pool_json_or_meta_json_is_named(tmp_path, damage, message):
+    _, path = _saved(tmp_path)
+    damage(path)
+    with pytest.raises(ValueError, match=re.escape(str(path)) + "/" + message):
+        load_pool(path)
+
+
+def test_an_empty_pool_is_refused_on_save_and_on_load(tmp_path):
+    pool = make_navigation_pool(num_segments=6, horizon=4)
+    with pytest.raises(ValueError, match=r"the segment pool is empty \(batch shape \(0, 4\)\); a pool needs at "
+                                         r"least 1 segment"):
+        save_pool(pool[:0], tmp_path / "empty", env="navigation")
+    assert not (tmp_path / "empty").exists()
+    # an empty pool written before save_pool refused them
+    (tmp_path / "old").mkdir()
+    pool[:0].to_tensordict().memmap(tmp_path / "old" / "data")
+    (tmp_path / "old" / "pool.json").write_text(json.dumps({"format": "pref_torchrl.segment_pool", "version": 1,
+                                                            "env": "navigation", "num_segments": 0,
+                                                            "segment_length": 4}))
+    with pytest.raises(ValueError, match=r"old/pool.json: num_segments=0 is not allowed"):
+        load_pool(tmp_path / "old")
+
+
+def test_float_segment_ids_are_refused_naming_the_value():
+    """Ids 1.0 and 1.5 used to pass check_pool and become the same segment 1 in the graph."""
+    from pref_torchrl.graph import SegmentStore
+
+    pool = make_navigation_pool(num_segments=4, horizon=3)
+    ids = torch.tensor([0.0, 1.0, 1.5, 3.0]).unsqueeze(1).expand(4, 3).clone()
+    bad = pool.clone().set("segment_id", ids)
+    with pytest.raises(ValueError, match=r"segment_id must hold integers; got 1.5 \(torch.float32\)"):
+        check_pool(bad)
+    with pytest.raises(ValueError, match=r"'segment_id' must hold integers; got 1.5 \(torch.float32\)"):
+        SegmentStore().add(bad)
+    nan_ids = pool.clone().set("segment_id", ids.clone().fill_(float("nan")))
+    with pytest.raises(ValueError, match=r"segment_id must hold integers; got nan"):
+        check_pool(nan_ids)
+    # integral floats still read as the ids they spell
+    whole = pool.clone().set("segment_id", pool["segment_id"].float())
+    check_pool(whole)
+    assert SegmentStore().add(whole).tolist() == [0, 1, 2, 3]

@@ -129,14 +129,22 @@ POOL_REQUIRED_KEYS = ("observation", "action", ("next", "reward"), "segment_id")
 
 def check_pool(pool: TensorDictBase, *, env: str | None = None, meta: dict | None = None,
                observation_dim: int | None = None) -> None:
-    """Raises ``ValueError`` naming what is wrong with a segment pool (keys, shapes, ids, NaN, env)."""
+    """Raises ``ValueError`` naming what is wrong with a segment pool (empty, keys, shapes, ids, NaN, env)."""
     if pool.batch_dims != 2:
         raise ValueError(f"a segment pool has batch shape [N, H]; got {tuple(pool.batch_size)}")
+    if pool.batch_size[0] == 0:
+        raise ValueError(f"the segment pool is empty (batch shape {tuple(pool.batch_size)}); a pool needs at "
+                         "least 1 segment")
     keys = set(pool.keys(include_nested=True))
     missing = [k for k in POOL_REQUIRED_KEYS if k not in keys]
     if missing:
         raise ValueError(f"segment pool lacks {missing}; a pool needs {list(POOL_REQUIRED_KEYS)}")
     ids = pool.get("segment_id")
+    if torch.is_floating_point(ids):
+        # ids become integers in the graph (segment_ids_of): 1.0 and 1.5 would both be segment 1
+        wrong = ids[~torch.isfinite(ids) | (ids != ids.round())]
+        if wrong.numel():
+            raise ValueError(f"segment_id must hold integers; got {wrong[0].item():g} ({ids.dtype})")
     if not (ids == ids[:, :1]).all() or ids[:, 0].unique().numel() != ids.shape[0]:
         raise ValueError("segment_id must be constant along each segment and unique across segments")
     for key in ("observation", "action", ("next", "reward")):
@@ -158,7 +166,9 @@ def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
     ``("next", "reward")`` (the true per-step reward, ``[N, H, 1]``) and ``segment_id``
     (``[N, H]``, constant per segment); ``path/pool.json`` holds
     ``{"format": "pref_torchrl.segment_pool", "version": 1, "env": ..., "num_segments": N,
-    "segment_length": H, ...}``. Any data written this way can be benchmarked.
+    "segment_length": H, ...}``. Any data written this way can be benchmarked (given enough
+    segments: see :func:`~pref_torchrl.trainers.reward_only.check_benchmark_pool`). An empty pool,
+    or one whose ``segment_id`` is not whole numbers, is refused (:func:`check_pool`).
 
     Examples:
         >>> import tempfile
@@ -197,9 +207,64 @@ def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
             raise
 
 
-def load_pool(path, *, env: str | None = None, observation_dim: int | None = None) -> TensorDictBase:
-    """Loads a pool written by :func:`save_pool`, checking format, version, env and contents."""
+def _read_json_object(path, what: str) -> dict:
+    """The JSON object in ``path``; a ``ValueError`` naming the file if it is missing, cut or not an object."""
     import json
+
+    try:
+        text = path.read_bytes().decode("utf-8")
+        value = json.loads(text)
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing; {what}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:  # cut short, zeroed, or another file
+        raise ValueError(f"{path} is not valid JSON ({err}); {what}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{path} holds a JSON {type(value).__name__}, not an object; {what}")
+    return value
+
+
+def _check_memmap_files(prefix) -> None:
+    """Checks every ``.memmap`` file below ``prefix`` against the shape and dtype in its ``meta.json``.
+
+    ``TensorDict.load_memmap`` maps whatever is on disk: a file cut short reads as zeros past
+    its end, and a missing one silently drops the entry.
+    """
+    import math
+
+    meta_path = prefix / "meta.json"
+    meta = _read_json_object(meta_path, "it is tensordict's description of the pool data (write pools with save_pool)")
+    for key, entry in meta.items():
+        if not isinstance(entry, dict):
+            continue  # the TensorDict's own batch shape, device and type
+        if "type" in entry:  # a nested TensorDict: a folder with its own meta.json
+            _check_memmap_files(prefix / key)
+            continue
+        shape, dtype_name = entry.get("shape"), entry.get("dtype")
+        dtype = getattr(torch, str(dtype_name).removeprefix("torch."), None)
+        if (not isinstance(shape, list) or not all(isinstance(d, int) and d >= 0 for d in shape)
+                or not isinstance(dtype, torch.dtype) or entry.get("is_nested")):
+            raise ValueError(f"{meta_path}: entry {key!r} has shape {shape!r} and dtype {dtype_name!r}; a pool "
+                             "entry is a dense tensor with a list of sizes and a torch dtype")
+        f = prefix / f"{key}.memmap"
+        need = math.prod(shape) * dtype.itemsize
+        where = f"its entry in {meta_path} (shape {shape}, {dtype_name}) needs {need} bytes"
+        if not f.exists():
+            if need:  # tensordict writes no file for an entry with no elements
+                raise ValueError(f"{f} is missing; {where}")
+            continue
+        size = f.stat().st_size
+        if size != need:
+            raise ValueError(f"{f} holds {size} bytes; {where} (the file is damaged or was cut short)")
+
+
+def load_pool(path, *, env: str | None = None, observation_dim: int | None = None) -> TensorDictBase:
+    """Loads a pool written by :func:`save_pool`, checking format, version, env and contents.
+
+    Every file is checked before it is read: ``pool.json`` must be a JSON object of this format
+    and version whose ``num_segments`` (>= 1) and ``segment_length`` match the data, and every
+    data file must have the size its ``meta.json`` shape and dtype give. Each ``ValueError``
+    names the file.
+    """
     from pathlib import Path
 
     from tensordict import TensorDict
@@ -208,11 +273,23 @@ def load_pool(path, *, env: str | None = None, observation_dim: int | None = Non
     info_path = path / "pool.json"
     if not info_path.exists():
         raise ValueError(f"{path} is not a segment pool: no pool.json (write pools with save_pool)")
-    info = json.loads(info_path.read_text())
+    info = _read_json_object(info_path, f"a segment pool's pool.json is a JSON object with format {POOL_FORMAT!r} "
+                                        "(write pools with save_pool)")
     if info.get("format") != POOL_FORMAT or info.get("version") != POOL_VERSION:
         raise ValueError(f"{path}: pool format {info.get('format')!r} version {info.get('version')!r}; "
                          f"this library reads {POOL_FORMAT!r} version {POOL_VERSION}")
+    for key in ("num_segments", "segment_length"):
+        value = info.get(key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            empty = " (a pool with no segments cannot be benchmarked or labelled)" if value == 0 else ""
+            raise ValueError(f"{info_path}: {key}={value!r} is not allowed: must be an integer >= 1{empty}")
+    _check_memmap_files(path / "data")
     pool = TensorDict.load_memmap(path / "data").to_tensordict()
+    if tuple(pool.batch_size[:2]) != (info["num_segments"], info["segment_length"]) or pool.batch_dims != 2:
+        raise ValueError(f"{info_path} says num_segments={info['num_segments']}, segment_length="
+                         f"{info['segment_length']}, but its data holds {pool.batch_size[0]} segments of length "
+                         f"{pool.batch_size[1] if pool.batch_dims > 1 else None} (batch shape "
+                         f"{tuple(pool.batch_size)} in {path / 'data'})")
     check_pool(pool, env=env, meta=info, observation_dim=observation_dim)
     return pool
 

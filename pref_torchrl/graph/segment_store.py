@@ -23,7 +23,7 @@ def segment_ids_of(segments: TensorDictBase, key: str = SEGMENT_ID_KEY) -> torch
 
     Raises:
         KeyError: if the batch has no ``segment_id`` entry.
-        ValueError: if the id changes along a segment.
+        ValueError: if the id changes along a segment, or is not a whole number.
     """
     if key not in segments.keys():
         raise KeyError(
@@ -37,6 +37,10 @@ def segment_ids_of(segments: TensorDictBase, key: str = SEGMENT_ID_KEY) -> torch
         if not (ids == ids[..., :1]).all():
             raise ValueError(f"{key!r} must be constant along a segment's time axis")
         ids = ids[..., 0]
+    if torch.is_floating_point(ids):  # .long() would merge 1.0 and 1.5 into one segment
+        wrong = ids[~torch.isfinite(ids) | (ids != ids.round())]
+        if wrong.numel():
+            raise ValueError(f"{key!r} must hold integers; got {wrong[0].item():g} ({ids.dtype})")
     return ids.long()
 
 

@@ -1,9 +1,12 @@
 """Metrics of reward learning: correlation, augmentation, pseudo-label precision, calibration.
 
 Plain functions on array-likes (numpy, lists or CPU tensors); no torch-heavy imports.
+:func:`strict_json` writes a dict of metrics as standard JSON.
 """
 from __future__ import annotations
 
+import json
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -20,6 +23,7 @@ __all__ = [
     "pearson_r",
     "queries_to_threshold",
     "spearman_rho",
+    "strict_json",
 ]
 
 
@@ -268,3 +272,35 @@ def mean_ci(values, level: float = 0.95) -> tuple[float, float]:
         return m, m
     half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
     return m - half, m + half
+
+
+def _finite_or_none(value):
+    if isinstance(value, Mapping):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()  # numpy scalars and one-element tensors -> Python numbers
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value  # json.dumps names what it cannot write
+
+
+def strict_json(obj, **kwargs) -> str:
+    """``json.dumps`` of ``obj`` with every NaN or infinite number written as ``null``.
+
+    Python's ``json`` writes bare ``NaN`` and ``Infinity``, which are not JSON: strict readers
+    (``jq``, JavaScript, Go) refuse the whole file. A metric that is undefined (rho against a
+    constant) or never reached (queries to a threshold) reads as ``null`` instead. numpy scalars
+    and one-element tensors are written as numbers.
+
+    Args:
+        obj: dicts, lists, tuples, strings, numbers, ``None``.
+        **kwargs: passed to ``json.dumps`` (e.g. ``indent``).
+
+    Examples:
+        >>> from pref_torchrl.metrics import strict_json
+        >>> strict_json({"final_rho": float("nan"), "queries_to_0.9": float("inf"), "queries": 100})
+        '{"final_rho": null, "queries_to_0.9": null, "queries": 100}'
+    """
+    return json.dumps(_finite_or_none(obj), allow_nan=False, **kwargs)

@@ -32,7 +32,7 @@ from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector
 from ..envs import env_dims, make_env, make_parallel_env
 from ..envs.pools import true_returns
 from ..graph import check_finite
-from ..metrics import spearman_rho
+from ..metrics import spearman_rho, strict_json
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
@@ -312,7 +312,8 @@ def _finish(c, run_dir: Path, prefs, history, state, start_time) -> dict:
         "replayed": getattr(prefs.teacher, "num_replayed", 0),  # answers taken from preferences.jsonl
         "wall_time_s": round(time.perf_counter() - start_time, 1),
     }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    # strict JSON: a metric that is not a finite number (no evaluation yet, rho undefined) is null
+    (run_dir / "summary.json").write_text(strict_json(summary, indent=2))
     _write_history(run_dir, history)
     return summary
 

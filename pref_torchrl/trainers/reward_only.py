@@ -20,7 +20,7 @@ from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
 from .methods import Method
 
-__all__ = ["RoundLog", "run_reward_learning", "CALIBRATIONS"]
+__all__ = ["RoundLog", "check_benchmark_pool", "run_reward_learning", "CALIBRATIONS"]
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +59,52 @@ class RoundLog:
         return asdict(self)
 
 
+def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates: int, eval_bins: int = 10,
+                         seed: int = 0, name: str | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Checks that a segment pool can be benchmarked; returns its (train, eval) split.
+
+    Cheap (no model, no teacher), so a launcher calls it before building anything. The
+    held-out set takes at most half of each return bin (:func:`~pref_torchrl.envs.pools.stratified_split`),
+    so the pool needs ``2 x eval_size`` segments, and ``num_candidates`` more than ``eval_size``
+    to draw candidates from. A pool whose held-out true returns are all equal is refused:
+    Spearman rho against a constant is undefined, so every evaluation would be NaN.
+
+    Args:
+        pool: segments ``[N, H]`` with the true reward ``("next", "reward")``.
+        eval_size / eval_bins / seed: the held-out split, as in :func:`run_reward_learning`.
+        num_candidates: M, segments drawn per round from the rest.
+        name: how the pool is named in the errors (its path, for a saved pool).
+
+    Raises:
+        ValueError: naming the pool, its size and what the settings need.
+
+    Examples:
+        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.trainers.reward_only import check_benchmark_pool
+        >>> train, ev = check_benchmark_pool(make_navigation_pool(num_segments=60), eval_size=20, num_candidates=10)
+        >>> len(train), len(ev)
+        (40, 20)
+    """
+    n = pool.batch_size[0]
+    what = "the pool" if name is None else f"pool {name}"
+    need = max(2 * eval_size, eval_size + num_candidates)
+    if n < 2 * eval_size:
+        raise ValueError(f"{what} holds {n} segment{'' if n == 1 else 's'}; the benchmark needs at least {need} "
+                         f"= max(2 x eval_size, eval_size + num_candidates) for eval_size={eval_size} and "
+                         f"num_candidates={num_candidates} (the held-out set takes at most half of the pool, the "
+                         "candidates are drawn from the rest): use a larger pool or a smaller eval_size")
+    returns_true = true_returns(pool)
+    train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
+    if num_candidates > train_idx.numel():
+        raise ValueError(f"num_candidates={num_candidates} exceeds the {train_idx.numel()} training segments")
+    held_out = returns_true[eval_idx]
+    if bool((held_out == held_out[0]).all()):
+        raise ValueError(f"{what}: the true returns of the {eval_idx.numel()} held-out segments are all "
+                         f"{held_out[0].item():g}, so the rank correlation rho with them is undefined; use a pool "
+                         "whose true reward varies between segments")
+    return train_idx, eval_idx
+
+
 def run_reward_learning(
     pool: TensorDictBase,
     method: Method,
@@ -91,7 +137,8 @@ def run_reward_learning(
         update_at: the query counts to update (and evaluate) at instead, e.g. every 2 queries
             early and every 10 later; the budget is always one, counts past it are not reached.
         eval_size / eval_bins: the held-out set, stratified by true return; it never
-            reaches the teacher.
+            reaches the teacher. The pool must hold ``max(2 x eval_size, eval_size +
+            num_candidates)`` segments and vary in true return (:func:`check_benchmark_pool`).
         min_labels_for_auto: human labels the graph must hold before pseudo-labels are
             allowed (an ensemble fitted on a handful of labels is confidently wrong: its
             members share the same few data, so their spread says little).
@@ -119,6 +166,8 @@ def run_reward_learning(
         raise ValueError(f"update_at must hold query counts >= 1, got {update_at}")
     points = sorted({q for q in (update_at if update_at is not None else range(update_every, budget, update_every))
                      if q < budget} | {budget})
+    train_idx, eval_idx = check_benchmark_pool(pool, eval_size=eval_size, num_candidates=num_candidates,
+                                               eval_bins=eval_bins, seed=seed)
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
@@ -127,9 +176,6 @@ def run_reward_learning(
         # B-Pref scales eps_skip / eps_equal by mean episode return x H / episode length, the
         # expected return of a segment: on a fixed pool that is the pool's mean segment return
         teacher.set_return_scale(float(returns_true.mean()), 1, 1)
-    train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
-    if num_candidates > train_idx.numel():
-        raise ValueError(f"num_candidates={num_candidates} exceeds the {train_idx.numel()} training segments")
     eval_pool, eval_true = pool[eval_idx], returns_true[eval_idx]
     gen = torch.Generator().manual_seed(seed)
     logs: list[RoundLog] = []
