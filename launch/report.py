@@ -26,8 +26,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import torch
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from aggregate import load_runs, select_runs  # launch/ is a folder of scripts, not a package
 from run_all import SCALES, Experiment
@@ -41,7 +39,13 @@ def load_model_run(path: Path):
     from pref_torchrl.graph import PreferenceGraph
     from pref_torchrl.reward import RewardEnsemble
 
-    state = torch.load(path, weights_only=False)
+    from pref_torchrl.trainers.checkpoint import load_checkpoint
+
+    try:  # loaded without running code from the file (weights_only)
+        state = load_checkpoint(path)
+    except ValueError as err:
+        raise ValueError(f"{err}\n(a model.pt written before checkpoint version 2: rerun the model run with "
+                         "skip_done=false, or run_all after deleting its summary.json)") from None
     graph = PreferenceGraph()
     graph.load_state_dict(state["graph"])
     ensemble = RewardEnsemble(**state["ensemble_args"])

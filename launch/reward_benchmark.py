@@ -36,6 +36,8 @@ from pref_torchrl.teachers import LoggedTeacher, make_teacher
 from pref_torchrl.trainers import make_method, run_reward_learning
 from pref_torchrl.trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
 from pref_torchrl.trainers.reward_only import check_benchmark_pool
+from pref_torchrl.trainers.checkpoint import save_checkpoint
+from pref_torchrl.trainers.run_lock import RunDirLock
 
 log = logging.getLogger("reward_benchmark")
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -80,6 +82,14 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
 
 @hydra.main(version_base=None, config_path=CONF, config_name="reward_benchmark")
 def main(cfg: DictConfig) -> float:
+    # one job per directory: a second benchmark in this job's directory (two sweeps into one
+    # hydra.sweep.dir) stops here instead of mixing preference logs
+    with RunDirLock(Path.cwd()):
+        return run_job(cfg)
+
+
+def run_job(cfg: DictConfig) -> float:
+    """One benchmark job in the current directory (Hydra's job directory)."""
     def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
         # runs from before the graph group existed used what is now its default
         return {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
@@ -128,8 +138,8 @@ def main(cfg: DictConfig) -> float:
     if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
         answerer.close()
     if cfg.save_model:  # for the report's decision-boundary and graph figures
-        torch.save({"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
-                    "graph": collector.graph.state_dict(), "pool": source}, "model.pt")
+        save_checkpoint(Path("model.pt"), {"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
+                                           "graph": collector.graph.state_dict(), "pool": source})
     rows = [l.as_dict() for l in logs]
     with open("curve.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

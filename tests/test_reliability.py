@@ -322,3 +322,22 @@ def test_state_entropy_on_an_env_is_finite_from_the_first_step_and_updates_its_s
     assert r[:9].abs().max() < 10 and raw.min_count == 10
     with pytest.raises(ValueError, match="min_count must be an integer >= 2, got 1"):
         StateEntropyReward(min_count=1)
+
+
+def test_two_benchmarks_in_one_job_directory_do_not_mix(tmp_path):
+    """Case 3 for the benchmark: a job directory held by a live run refuses a second benchmark job."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    proc = _holder(tmp_path)
+    try:
+        out = subprocess.run([sys.executable, str(root / "launch" / "reward_benchmark.py"), "pool=navigation",
+                              "budget=4", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert out.returncode != 0 and f"is in use by another run (pid {proc.pid} " in out.stderr
+    assert not (tmp_path / "preferences.jsonl").exists()
