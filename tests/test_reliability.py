@@ -175,8 +175,9 @@ def test_the_lock_is_released_when_a_run_ends_or_fails(tmp_path):
     ({"stop_after_checkpoint": "x"}, "stop_after_checkpoint='x' is not allowed: must be an integer"),
     ({"stop_after_checkpoint": 0}, "stop_after_checkpoint=0 is not allowed: must be >= 1"),
     ({"feedback": {"num_candidates": 100000}},
-     r"feedback.num_candidates=100000 is not allowed: must be <= min\(buffer_size, total_frames\) // "
-     r"feedback.segment_length = 300"),
+     r"feedback.num_candidates=100000 is not allowed: must be <= min\(buffer_size, total_frames, 5000\) = 5000"),
+    ({"total_frames": 4000, "feedback": {"num_candidates": 4001}},
+     r"feedback.num_candidates=4001 is not allowed: must be <= min\(buffer_size, total_frames, 5000\) = 4000"),
     ({"buffer_size": 10}, "buffer_size=10 is not allowed: must be >= frames_per_batch = 200"),
     ({"total_frames": 500}, r"total_frames=500 is not allowed: must be > random_steps \+ warmup_steps = 3000"),
     ({"device": "cuda:banana"}, "device='cuda:banana' is not allowed: 'auto', 'cpu' or 'cuda\\[:N\\]'"),

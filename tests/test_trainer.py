@@ -234,13 +234,13 @@ def test_reward_loop_bad_input():
     ens = RewardEnsemble(2, 2, num_members=2, num_cells=[8])
     args = (pool, make_method("hybrid"), ens, EnsembleTrainer(ens), ScriptedTeacher())
     with pytest.raises(ValueError, match="calibration"):
-        run_reward_learning(*args, calibration="platt", eval_size=20)
+        run_reward_learning(*args, calibration="platt", eval_size=20, num_candidates=10)
     with pytest.raises(ValueError, match="budget"):
         run_reward_learning(*args, budget=0, eval_size=20)
     with pytest.raises(ValueError, match="num_candidates"):
         run_reward_learning(*args, num_candidates=50, eval_size=20)
     with pytest.raises(ValueError, match="UCB/LCB"):
         run_reward_learning(pool, make_method("seqrank_root"), ens, EnsembleTrainer(ens), ScriptedTeacher(),
-                            calibration="temperature", eval_size=20)
+                            calibration="temperature", eval_size=20, num_candidates=10)
     with pytest.raises(ValueError, match="allowed"):
         make_method("rlhf")

@@ -139,6 +139,9 @@ def _number(group: dict, key: str, where: str, kind: type = float) -> float | in
     return kind(value)
 
 
+#: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
+MAX_CANDIDATES = 5000
+
 #: the package each torchrl logger needs, and the extra of ours that installs it
 _LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
 
@@ -396,10 +399,12 @@ def parse_config(cfg: Any) -> TrainConfig:
              "before the warm-up ends)")
     _require(c.buffer_size >= c.frames_per_batch, "buffer_size", c.buffer_size,
              f"must be >= frames_per_batch = {c.frames_per_batch} (a collected batch must fit in the buffer)")
-    room = min(c.buffer_size, c.total_frames) // int(f["segment_length"])
+    # a candidate is a window starting at a step of the buffer; some acquisition rules score all
+    # M x M pairs, so a huge M never finishes a session
+    room = min(c.buffer_size, c.total_frames, MAX_CANDIDATES)
     _require(int(f["num_candidates"]) <= room, "feedback.num_candidates", f["num_candidates"],
-             f"must be <= min(buffer_size, total_frames) // feedback.segment_length = {room} (the segments "
-             "one query session draws from the buffer)")
+             f"must be <= min(buffer_size, total_frames, {MAX_CANDIDATES}) = {room} (candidate windows of one "
+             "query session; some acquisition rules score all M x M pairs)")
     _int_at_least(c.entropy, "k", "entropy.", 1)
     _int_at_least(c.eval, "every", "eval.", 1)
     _int_at_least(c.eval, "heldout_segments", "eval.", 10)
