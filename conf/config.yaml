@@ -12,7 +12,7 @@ seed: 0
 device: auto            # auto | cpu | cuda[:N]
 run_dir: .              # Hydra chdirs into outputs/<date>/<time> (or multirun/...), so "." is the job dir
 resume: false           # continue from <run_dir>/checkpoint.pt
-progress: true
+progress: true          # tqdm bar on stderr, drawn only when stderr is a terminal (none in log files)
 logger: csv             # csv | tensorboard | wandb | mlflow | "" (none)
 
 total_frames: 15000
@@ -53,6 +53,11 @@ eval:
   heldout_segments: 200
 
 hydra:
+  help:   # pref-torchrl --help: the app's name and what it does, over Hydra's default groups and config listing
+    app_name: pref-torchrl
+    header: |
+      ${hydra.help.app_name}: train a SAC agent on a reward learned from preference queries (PbRL, PEBBLE-style).
+      Main groups: method=<how queries are chosen> teacher=<who answers> env=<task> preset=<named settings>.
   callbacks:
     job_status:   # job_status.json per job, <sweep dir>/jobs.jsonl per sweep: failed jobs are listed
       _target_: pref_torchrl.hydra_callbacks.JobStatusCallback

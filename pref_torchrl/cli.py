@@ -13,7 +13,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+_HERE = Path(__file__).resolve().parent
+# A wheel installs the configs as pref_torchrl/conf (pyproject.toml maps the repository's conf/ there);
+# a checkout and an editable install keep them at the top of the repository, beside this package.
+CONF_DIR = str(_HERE / "conf" if (_HERE / "conf" / "config.yaml").is_file() else _HERE.parent / "conf")
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")

@@ -22,11 +22,25 @@ def _run(args, cwd):
 
 
 def test_cli_runs_a_tiny_job_and_writes_its_outputs(tmp_path):
-    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/run", "method=seqrank_root", "teacher=mistake"], tmp_path)
+    # progress=true (the default) with stderr piped, as under a scheduler: no progress bar in the log
+    overrides = [o for o in TINY_OVERRIDES if o != "progress=false"]
+    out = _run([*overrides, f"hydra.run.dir={tmp_path}/run", "method=seqrank_root", "teacher=mistake"], tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
+    assert "frames:" not in out.stderr and "\r" not in out.stderr, out.stderr[-3000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["method"] == "seqrank_root" and summary["teacher"] == "mistake" and summary["queries"] == 4
     assert (tmp_path / "run" / ".hydra" / "config.yaml").exists()
+
+
+def test_cli_help_names_the_app_and_its_main_groups(tmp_path):
+    out = _run(["--help"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    head = out.stdout.splitlines()[:2]
+    assert head[0].startswith("pref-torchrl: train a SAC agent on a reward learned from preference queries"), head
+    assert all(f"{group}=<" in head[1] for group in ("method", "teacher", "env", "preset")), head
+    # Hydra's group listing follows, read from conf/
+    assert any(line.startswith("method: ") and "pebble_uniform" in line for line in out.stdout.splitlines())
+    assert not list(tmp_path.iterdir())  # no job ran
 
 
 def test_cli_metaworld_by_config_group(tmp_path):

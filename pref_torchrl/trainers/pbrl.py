@@ -183,7 +183,8 @@ def train(cfg: Any) -> dict:
 
     from tqdm import tqdm
 
-    bar = tqdm(total=c.total_frames, initial=state["frames"], disable=not c.progress, desc="frames")
+    # progress=true: a bar only if stderr (tqdm's stream) is a terminal (disable=None), none in logs or Slurm .err
+    bar = tqdm(total=c.total_frames, initial=state["frames"], disable=None if c.progress else True, desc="frames")
     for batch in collector:
         n = batch.numel()
         batch = batch.reshape(-1)  # [num_envs, T] -> row by row: each env's episodes stay contiguous
