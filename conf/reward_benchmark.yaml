@@ -37,6 +37,7 @@ hydra:
     job_status:   # job_status.json per job, <sweep dir>/jobs.jsonl per sweep: failed jobs are listed
       _target_: pref_torchrl.hydra_callbacks.JobStatusCallback
   job:
+    name: reward_benchmark   # the job's log file, whichever entry point started it
     chdir: true
     config:
       override_dirname:

@@ -1,4 +1,4 @@
-"""The main job until the SAC trainer lands: learn a reward from scripted preferences.
+"""A reward-learning demo without RL (about a minute): learn a reward from scripted preferences.
 
 Runs one method of the reward-only loop on the built-in 2-D navigation pool (true reward
 ``-||s - goal||``) with a scripted teacher, and prints Spearman rho of the learned reward

@@ -2,6 +2,7 @@
 ``pref-torchrl`` from any directory (its configs ship inside the package)."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import site
@@ -143,6 +144,21 @@ def test_installed_pref_torchrl_runs_outside_the_checkout(wheel_venv, tmp_path):
 
     assert "usage: pref-torchrl-demo" in _check([bin_ / "pref-torchrl-demo", "--help"], tmp_path).stdout
     assert not list(tmp_path.iterdir())  # --help and --cfg run no job: nothing is written
+
+
+def test_installed_benchmark_runs_a_job_outside_the_checkout(wheel_venv, tmp_path):
+    """The reward benchmark is part of the package: ``pref-torchrl-benchmark`` needs no checkout."""
+    bin_ = wheel_venv / "bin"
+    job = yaml.safe_load(_check([bin_ / "pref-torchrl-benchmark", "method=ranked_insertion", "--cfg", "job"],
+                                tmp_path).stdout)
+    assert job["method"]["name"] == "ranked_insertion" and job["reward_model"]["max_steps"] == 100
+    run = tmp_path / "job"
+    _check([bin_ / "pref-torchrl-benchmark", "pool=navigation", "budget=4", "update_every=2", "update_at=null",
+            "eval_size=20", "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3",
+            f"hydra.run.dir={run}"], tmp_path)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["queries"] == 4 and summary["method"] == "hybrid"
+    assert (run / "curve.csv").is_file() and (run / "reward_benchmark.log").is_file()
 
 
 def test_installed_pref_torchrl_tab_completes_in_bash(wheel_venv, tmp_path):

@@ -68,8 +68,9 @@ def test_bad_env_counts_name_the_key(over, message):
     assert parse_config({"num_envs": 2}).frames_per_batch == 400  # default: one episode per env
 
 
-def test_fingerprint_of_one_env_matches_checkpoints_from_before_num_envs():
-    assert "num_envs" not in parse_config({}).fingerprint()
+def test_fingerprint_holds_num_envs():
+    """A checkpoint of a 1-env run does not resume as a 2-env run (the batches differ)."""
+    assert parse_config({}).fingerprint()["num_envs"] == 1
     assert parse_config({"num_envs": 2}).fingerprint()["num_envs"] == 2
 
 

@@ -640,10 +640,9 @@ class PreferenceGraph:
 
     def load_state_dict(self, state: dict) -> None:
         """Rebuilds the graph (and its closure) from :meth:`state_dict`."""
-        # graphs saved before the export settings existed hold only transitive_weight
-        self.__init__(transitive_weight=state["transitive_weight"], max_depth=state.get("max_depth"),
-                      propagation=state.get("propagation", "closure"), rating_prior=state.get("rating_prior", 1.0),
-                      equal_closure=state.get("equal_closure", False))
+        self.__init__(transitive_weight=state["transitive_weight"], max_depth=state["max_depth"],
+                      propagation=state["propagation"], rating_prior=state["rating_prior"],
+                      equal_closure=state["equal_closure"])
         self.store.load_state_dict(state["store"])
         for sid in state["segment_of"]:
             self.add_node(sid)
@@ -653,4 +652,4 @@ class PreferenceGraph:
             self.add_equal(self._segment_of[a], self._segment_of[b], source=s, weight=w)
         self.contradictions = [Contradiction(c[0], c[1], EdgeSource(c[2]), *c[3:]) for c in state["contradictions"]]
         self.n_duplicates = state["n_duplicates"]
-        self.duplicates_by_source = dict(state.get("duplicates_by_source", self.duplicates_by_source))
+        self.duplicates_by_source = dict(state["duplicates_by_source"])

@@ -328,8 +328,6 @@ class LoggedTeacher:
 
     def load_state_dict(self, state: dict) -> None:
         """Restores a checkpoint; the answers logged after it become the replay queue."""
-        if "answered" not in state:  # a checkpoint of the bare teacher, from before the log existed
-            state = {"teacher": state, "answered": 0}
         if state.get("teacher") is not None and hasattr(self.teacher, "load_state_dict"):
             self.teacher.load_state_dict(state["teacher"])
         self.answered = int(state["answered"])

@@ -96,10 +96,6 @@ class TrainConfig:
         d = asdict(self)
         for k in ("run_dir", "resume", "progress", "stop_after_checkpoint", "device"):
             d.pop(k)
-        if d["num_envs"] == 1:  # checkpoints written before num_envs existed still resume
-            d.pop("num_envs")
-        if d["env"].get("record_sim_state") is False:  # nor those from before record_sim_state
-            d["env"] = {k: v for k, v in d["env"].items() if k != "record_sim_state"}
         return d
 
 

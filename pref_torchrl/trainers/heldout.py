@@ -3,7 +3,7 @@
 The learned reward is scored by Spearman rho against the true reward on segments that
 never reach the teacher. Their returns must spread: for CartPole a balancing controller
 with several noise levels (from "balances" to "falls at once"), for other envs random
-actions (issue 4 brings MetaWorld's scripted policies).
+actions.
 """
 from __future__ import annotations
 

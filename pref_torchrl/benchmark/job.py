@@ -1,0 +1,169 @@
+"""The reward-learning benchmark, one job: one method, one seed, one segment pool; no RL.
+
+    pref-torchrl-benchmark method=hybrid seed=0
+    python -m pref_torchrl.benchmark -m method=hybrid,pebble_uniform,seqrank_root 'seed=range(10)'
+    python launch/reward_benchmark.py ...     # the same, from a checkout
+
+Each job writes ``curve.csv`` (one row per ensemble update: queries, rho, label counts by
+source, R_aug, auto-label precision) and ``summary.json`` into its Hydra job directory;
+``launch/aggregate.py`` turns a multirun directory into the results tables. The pools are
+made once and cached on disk in the pool format (:func:`get_pool`).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from ..collectors import PreferenceCollector
+from ..envs import make_navigation_pool
+from ..envs.metaworld import normalize_task_name
+from ..envs.pools import (
+    balance_pool,
+    load_pool,
+    make_cartpole_pool,
+    make_metaworld_pool,
+    save_pool,
+    true_returns,
+)
+from ..metrics import queries_to_threshold, strict_json
+from ..reward import EnsembleTrainer, RewardEnsemble
+from ..teachers import LoggedTeacher, make_teacher
+from ..trainers import make_method, run_reward_learning
+from ..trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
+from ..trainers.checkpoint import save_checkpoint
+from ..trainers.reward_only import check_benchmark_pool
+from ..trainers.run_lock import RunDirLock
+from ..cli import CONF_DIR  # pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
+
+log = logging.getLogger("pref_torchrl.benchmark")
+
+
+def get_pool(cfg) -> tuple[torch.Tensor, str]:
+    """The segment pool named by ``cfg.pool``, made once and cached on disk in the pool format."""
+    p = cfg.pool
+    if p.name == "path":
+        if not p.path:
+            raise ValueError("pool.name=path needs pool.path (a directory written by save_pool)")
+        return balance_pool(load_pool(p.path), max_per_bin=p.max_per_bin), str(p.path)
+    if p.name == "navigation":
+        return make_navigation_pool(num_segments=400, horizon=p.segment_length, seed=0), "navigation"
+    if p.name not in ("cartpole", "metaworld"):
+        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']")
+    env = "cartpole" if p.name == "cartpole" else normalize_task_name(p.task)
+    # every setting that changes the pool names its cache directory
+    random_part = f"-r{p.random_episodes}" if p.name == "metaworld" else ""
+    # "-p2": pools built since random episodes draw from the pool's seed (before, from the global RNG)
+    cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
+                                 f"-b{p.max_per_bin}-p2")
+    if (cache / "pool.json").exists():
+        return load_pool(cache, env=env), str(cache)
+    if p.name == "cartpole":
+        pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
+                                  stride=p.stride, seed=0)
+        how = "push toward theta + 0.5 theta_dot, random action with probability e/(episodes-1)"
+    else:
+        pool = make_metaworld_pool(env, episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
+                                   stride=p.stride, random_episodes=p.random_episodes, seed=0)
+        how = (f"metaworld.policies expert + N(0, 0.1), random action with probability e/(episodes-1); "
+               f"{p.random_episodes} random episodes")
+    pool = balance_pool(pool, max_per_bin=p.max_per_bin)
+    try:
+        save_pool(pool, cache, env=env, episodes=p.episodes, horizon=p.horizon, stride=p.stride,
+                  max_per_bin=p.max_per_bin, controller=how)
+    except FileExistsError:  # a parallel job of the sweep saved it first: the same seed, the same pool
+        pass
+    return pool, str(cache)
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="reward_benchmark")
+def main(cfg: DictConfig) -> float:
+    # one job per directory: a second benchmark in this job's directory (two sweeps into one
+    # hydra.sweep.dir) stops here instead of mixing preference logs
+    with RunDirLock(Path.cwd()):
+        return run_job(cfg)
+
+
+def run_job(cfg: DictConfig) -> float:
+    """One benchmark job in the current directory (Hydra's job directory)."""
+    def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
+        # runs from before the graph group existed used what is now its default
+        return {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
+
+    checked = check_benchmark_config(cfg)  # every key, before the pool is made or loaded
+    settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
+    if cfg.skip_done and Path("summary.json").exists():
+        done = json.loads(Path("summary.json").read_text())
+        old = result_settings(done.get("config") or {})
+        if old != settings:
+            differ = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
+            raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
+                             "use another hydra.sweep.dir, or skip_done=false to overwrite it")
+        log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
+        return float("nan") if done["final_rho"] is None else float(done["final_rho"])  # null: not a number
+    torch.manual_seed(cfg.seed)
+    pool, source = get_pool(cfg)
+    # a pool too small or with constant true returns fails here, before the model and the teacher
+    # (teacher=human opens the labeler) are built, not after
+    check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates, eval_bins=cfg.eval_bins,
+                         seed=cfg.seed, name=source)
+    obs_dim = pool.get("observation").shape[-1]
+    act = pool.get("action")
+    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
+    reward_model = OmegaConf.to_container(cfg.reward_model)
+    ensemble_args = {"observation_dim": obs_dim, "action_dim": act.shape[-1], "num_members": cfg.method.num_members,
+                     "num_actions": act.shape[-1] if discrete else None, "num_cells": reward_model.pop("num_cells")}
+    ensemble = RewardEnsemble(**ensemble_args, seed=cfg.seed)
+    trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **reward_model)
+    m = cfg.method
+    method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
+                         queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
+    # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
+    log_path = Path("preferences.jsonl").resolve()  # Hydra chdirs into the job's directory
+    answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=log_path, env_name=cfg.pool.name,
+                            budget=cfg.budget)
+    teacher = LoggedTeacher(answerer, log_path, resume=True)
+    collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
+                                    min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
+                                    reask_contradictions=checked["graph"]["reask_contradictions"])
+    logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
+                               num_candidates=cfg.num_candidates, update_every=cfg.update_every,
+                               update_at=None if cfg.update_at is None else list(cfg.update_at),
+                               eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
+                               collector=collector)
+    if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
+        answerer.close()
+    if cfg.save_model:  # for the report's decision-boundary and graph figures
+        save_checkpoint(Path("model.pt"), {"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
+                                           "graph": collector.graph.state_dict(), "pool": source})
+    rows = [l.as_dict() for l in logs]
+    with open("curve.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    q = [r["queries"] for r in rows]
+    rho = [r["rho"] for r in rows]
+    summary = {"method": m.name, "teacher": cfg.teacher.preset, "pool_label": cfg.pool.label, "seed": cfg.seed,
+               "pool": source,
+               "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(),
+               "final_rho": rho[-1], "queries": q[-1],
+               "queries_to_0.9": queries_to_threshold(q, rho, 0.9),
+               "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
+               ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
+                "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
+               "replayed": teacher.num_replayed,
+               "config": settings}
+    # summary.json marks the job done (skip_done): write it last, atomically; strict JSON, so a
+    # metric that is not a finite number (auto_precision with no pseudo-label, a threshold never
+    # reached) is null, not a bare NaN / Infinity that other JSON readers refuse
+    Path("summary.json.tmp").write_text(strict_json(summary, indent=2))
+    os.replace("summary.json.tmp", "summary.json")
+    log.info("summary %s", strict_json(summary))
+    return float(rho[-1])
+
