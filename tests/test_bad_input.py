@@ -161,17 +161,17 @@ def test_run_reward_learning_checks_the_pool_before_asking_anything():
     (1, False, "holds 1 segment; the benchmark needs at least 200"),
     (60, True, "true returns of the 20 held-out segments are all 2.5"),
 ])
-def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, num_segments, constant, message):
-    import os
-    import subprocess
-    import sys
-
+def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, monkeypatch, num_segments, constant, message):
+    """The benchmark job itself (in this process: Hydra's main takes a composed config) refuses the pool."""
+    from pref_torchrl.benchmark import main
     from pref_torchrl.envs.pools import save_pool
 
     save_pool(_pool(num_segments, constant), tmp_path / "pool", env="navigation")
     size = [] if num_segments == 1 else ["eval_size=20", "num_candidates=10"]
-    out = subprocess.run([sys.executable, str(Path(CONF).parent / "launch" / "reward_benchmark.py"),
-                          "pool=path", f"pool.path={tmp_path / 'pool'}", f"hydra.run.dir={tmp_path / 'run'}", *size],
-                         capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    assert out.returncode != 0 and f"pool {tmp_path / 'pool'}" in out.stderr and message in out.stderr
-    assert not (tmp_path / "run" / "curve.csv").exists()
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        cfg = compose("reward_benchmark", overrides=["pool=path", f"pool.path={tmp_path / 'pool'}", *size])
+    (tmp_path / "run").mkdir()
+    monkeypatch.chdir(tmp_path / "run")  # Hydra's job directory
+    with pytest.raises(ValueError, match=f"pool {tmp_path / 'pool'}.*{message}"):
+        main(cfg)
+    assert not (tmp_path / "run" / "curve.csv").exists() and not (tmp_path / "run" / "preferences.jsonl").exists()

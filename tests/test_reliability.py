@@ -111,10 +111,13 @@ def test_a_log_record_of_the_wrong_type_is_refused_naming_the_line(tmp_path, fie
 
 # ---------------------------------------------------------------- case 3: one run per directory
 
+# run_lock.py imports only the standard library: loaded by path, the holder starts in a blink
 HOLD = """
-import sys, time
-from pref_torchrl.trainers.run_lock import RunDirLock
-with RunDirLock(sys.argv[1]):
+import importlib.util, sys, time
+spec = importlib.util.spec_from_file_location("run_lock", sys.argv[2])
+run_lock = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(run_lock)
+with run_lock.RunDirLock(sys.argv[1]):
     print("locked", flush=True)
     time.sleep(60)
 """
@@ -124,7 +127,10 @@ def _holder(run_dir):
     import subprocess
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run_dir)], stdout=subprocess.PIPE, text=True)
+    import pref_torchrl.trainers.run_lock as run_lock
+
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run_dir), run_lock.__file__], stdout=subprocess.PIPE,
+                            text=True)
     assert proc.stdout.readline().strip() == "locked"
     return proc
 
@@ -325,20 +331,24 @@ def test_state_entropy_on_an_env_is_finite_from_the_first_step_and_updates_its_s
         StateEntropyReward(min_count=1)
 
 
-def test_two_benchmarks_in_one_job_directory_do_not_mix(tmp_path):
+def test_two_benchmarks_in_one_job_directory_do_not_mix(tmp_path, monkeypatch):
     """Case 3 for the benchmark: a job directory held by a live run refuses a second benchmark job."""
     import signal
-    import subprocess
-    import sys
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark import main
+    from pref_torchrl.trainers.run_lock import RunDirLocked
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base=None):
+        cfg = compose("reward_benchmark", overrides=["pool=navigation", "budget=4"])
     proc = _holder(tmp_path)
+    monkeypatch.chdir(tmp_path)  # Hydra's job directory
     try:
-        out = subprocess.run([sys.executable, str(root / "launch" / "reward_benchmark.py"), "pool=navigation",
-                              "budget=4", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+        with pytest.raises(RunDirLocked, match=rf"is in use by another run \(pid {proc.pid} "):
+            main(cfg)  # Hydra's main runs a composed config in this process
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    assert out.returncode != 0 and f"is in use by another run (pid {proc.pid} " in out.stderr
     assert not (tmp_path / "preferences.jsonl").exists()

@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import logging
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -55,20 +53,26 @@ def test_training_summary_json_holds_null_for_nan(tmp_path):
     assert written["r_aug"] is None and written["human"] == 0
 
 
-def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path):
+def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monkeypatch, caplog):
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark import main
+
     run = tmp_path / "sweep" / "job"
-    cmd = [sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={run}", "pool=navigation", "budget=4",
-           "update_every=4", "update_at=null", "eval_size=20", "num_candidates=10", "reward_model.max_steps=5",
-           "method.num_members=3"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
-    assert out.returncode == 0, out.stderr[-2000:]
+    run.mkdir(parents=True)
+    with initialize_config_dir(config_dir=str(LAUNCH.parent / "conf"), version_base=None):
+        cfg = compose("reward_benchmark", overrides=[
+            "pool=navigation", "budget=4", "update_every=4", "update_at=null", "eval_size=20", "num_candidates=10",
+            "reward_model.max_steps=5", "method.num_members=3"])
+    monkeypatch.chdir(run)  # Hydra's job directory; its main runs a composed config in this process
+    main(cfg)
     summary = _strict_load((run / "summary.json").read_text())
     # oracle answers: no wrong direct label (spread 0/0) and no pseudo-label to check
     assert summary["spread"] is None and summary["auto_precision"] is None
     assert summary["config"]["graph"]["max_depth"] is None  # null settings stay null
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)  # skip_done reads it back
-    assert again.returncode == 0 and "skipping" in again.stderr + again.stdout, again.stderr[-2000:]
+    with caplog.at_level(logging.INFO, logger="pref_torchrl.benchmark"):
+        main(cfg)  # skip_done reads it back
+    assert "already holds summary.json; skipping" in caplog.text
 
     spec = importlib.util.spec_from_file_location("aggregate", LAUNCH / "aggregate.py")
     aggregate = importlib.util.module_from_spec(spec)
