@@ -213,12 +213,12 @@ def test_float_segment_ids_are_refused_naming_the_value():
     pool = make_navigation_pool(num_segments=4, horizon=3)
     ids = torch.tensor([0.0, 1.0, 1.5, 3.0]).unsqueeze(1).expand(4, 3).clone()
     bad = pool.clone().set("segment_id", ids)
-    with pytest.raises(ValueError, match=r"segment_id must hold integers; got 1.5 \(torch.float32\)"):
+    with pytest.raises(ValueError, match=r"'segment_id' must hold integers; got 1.5 \(torch.float32\)"):
         check_pool(bad)
     with pytest.raises(ValueError, match=r"'segment_id' must hold integers; got 1.5 \(torch.float32\)"):
         SegmentStore().add(bad)
     nan_ids = pool.clone().set("segment_id", ids.clone().fill_(float("nan")))
-    with pytest.raises(ValueError, match=r"segment_id must hold integers; got nan"):
+    with pytest.raises(ValueError, match=r"'segment_id' must hold integers; got nan"):
         check_pool(nan_ids)
     # integral floats still read as the ids they spell
     whole = pool.clone().set("segment_id", pool["segment_id"].float())

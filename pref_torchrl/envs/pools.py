@@ -5,6 +5,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
+from ..graph.segment_store import segment_ids_of
+
 __all__ = [
     "balance_pool",
     "cartpole_controller",
@@ -139,14 +141,9 @@ def check_pool(pool: TensorDictBase, *, env: str | None = None, meta: dict | Non
     missing = [k for k in POOL_REQUIRED_KEYS if k not in keys]
     if missing:
         raise ValueError(f"segment pool lacks {missing}; a pool needs {list(POOL_REQUIRED_KEYS)}")
-    ids = pool.get("segment_id")
-    if torch.is_floating_point(ids):
-        # ids become integers in the graph (segment_ids_of): 1.0 and 1.5 would both be segment 1
-        wrong = ids[~torch.isfinite(ids) | (ids != ids.round())]
-        if wrong.numel():
-            raise ValueError(f"segment_id must hold integers; got {wrong[0].item():g} ({ids.dtype})")
-    if not (ids == ids[:, :1]).all() or ids[:, 0].unique().numel() != ids.shape[0]:
-        raise ValueError("segment_id must be constant along each segment and unique across segments")
+    ids = segment_ids_of(pool)  # whole numbers, constant along each segment: the graph's own reading
+    if ids.unique().numel() != ids.numel():
+        raise ValueError("'segment_id' must be unique across segments")
     for key in ("observation", "action", ("next", "reward")):
         value = pool.get(key)
         if torch.is_floating_point(value) and not torch.isfinite(value).all():

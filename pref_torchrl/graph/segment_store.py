@@ -33,14 +33,14 @@ def segment_ids_of(segments: TensorDictBase, key: str = SEGMENT_ID_KEY) -> torch
     ids = segments.get(key)
     if ids.ndim == segments.batch_dims + 1 and ids.shape[-1] == 1:
         ids = ids.squeeze(-1)
-    if ids.ndim >= 2:
-        if not (ids == ids[..., :1]).all():
-            raise ValueError(f"{key!r} must be constant along a segment's time axis")
-        ids = ids[..., 0]
     if torch.is_floating_point(ids):  # .long() would merge 1.0 and 1.5 into one segment
         wrong = ids[~torch.isfinite(ids) | (ids != ids.round())]
         if wrong.numel():
             raise ValueError(f"{key!r} must hold integers; got {wrong[0].item():g} ({ids.dtype})")
+    if ids.ndim >= 2:
+        if not (ids == ids[..., :1]).all():
+            raise ValueError(f"{key!r} must be constant along a segment's time axis")
+        ids = ids[..., 0]
     return ids.long()
 
 
