@@ -226,7 +226,7 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match=r"other settings \(\['env'\]\)"):
         load_checkpoint(path, expected_config={"env": {"name": "metaworld"}, "seed": 0})
     torch.save({"version": 99, "config": {}}, path)
-    with pytest.raises(ValueError, match="checkpoint version 99 is not the supported version 2"):
+    with pytest.raises(ValueError, match="checkpoint version 99 is not the supported version 3"):
         load_checkpoint(path)
     path.write_bytes(b"\x80\x04 truncated by a crash")
     with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint"):

@@ -3,21 +3,26 @@
 One query round of the thesis's Algorithm 3 (steps 1-4), for any method: the candidates
 come from a replay buffer (:class:`BufferSegmentSampler`) during RL, or from a fixed pool
 in the reward-only benchmark. The collector owns the graph, drives the defender strategy,
-asks the teacher and keeps the counters the metrics need.
+asks the teacher and keeps the counters the metrics need. It never reads the true reward:
+auto-label precision and wrong-label counts are evaluation
+(:class:`~pref_torchrl.metrics.ground_truth.GroundTruthEvaluator`, which watches the
+pseudo-labels through :meth:`PreferenceCollector.register_auto_label_hook`).
 """
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import torch
 from tensordict import TensorDictBase
+from torch.utils.hooks import RemovableHandle
 
 from ..acquisition import (AdaptiveBeta, DefenderChallengerAcquisition, TemperatureScaling, UCBLCBFilter,
                            delta_stats, segment_features)
-from ..envs.pools import true_returns
-from ..graph import SOURCE_CODES, AddOutcome, PreferenceGraph, segment_ids_of
-from ..metrics import augmentation_ratio, expected_calibration_error, label_errors
+from ..graph import AddOutcome, PreferenceGraph, segment_ids_of
+from ..metrics import augmentation_ratio, expected_calibration_error
 from ..reward import RewardEnsemble
 from ..teachers import Teacher
 
@@ -37,15 +42,9 @@ class CollectorCounters:
     queries: int = 0  # teacher queries asked (a skipped one costs one)
     skipped: int = 0
     equal: int = 0
-    auto_checked: int = 0  # pseudo-labels compared with the ground truth
-    auto_correct: int = 0
     stale_defenders: int = 0
     reasked: int = 0  # contradicted answers asked again (each costs a query)
     reask_changed: int = 0  # ... where the second answer agreed with the closure
-
-    @property
-    def auto_precision(self) -> float:
-        return self.auto_correct / self.auto_checked if self.auto_checked else float("nan")
 
 
 class PreferenceCollector:
@@ -62,8 +61,6 @@ class PreferenceCollector:
             the same few labels).
         calibration (str): ``"none"``, ``"temperature"`` or ``"adaptive_beta"`` (thesis
             3.5.3), fitted prequentially in :meth:`before_update`.
-        reward_key: the ground-truth reward of the segments (for auto-label precision and
-            :meth:`label_errors` only).
         reask_contradictions (bool): ask the teacher again about a pair whose answer
             contradicted the closure (thesis 3.5.2), while the round's query allowance
             lasts; the second answer is added if it agrees with the graph.
@@ -94,7 +91,6 @@ class PreferenceCollector:
         graph: PreferenceGraph | None = None,
         min_labels_for_auto: int = 10,
         calibration: str = "none",
-        reward_key=("next", "reward"),
         reask_contradictions: bool = False,
     ) -> None:
         if min_labels_for_auto < 0:
@@ -110,7 +106,6 @@ class PreferenceCollector:
         self.graph = graph if graph is not None else PreferenceGraph()
         self.min_labels_for_auto = int(min_labels_for_auto)
         self.calibration = calibration
-        self.reward_key = reward_key
         self.reask_contradictions = bool(reask_contradictions)
         self.counters = CollectorCounters()
         self.ensemble_updates = 0
@@ -120,6 +115,17 @@ class PreferenceCollector:
         if self._schedule is not None:
             self.filter.beta = self._schedule.beta
         self.ece = float("nan")
+        self._auto_label_hooks: OrderedDict[int, Callable] = OrderedDict()
+
+    def register_auto_label_hook(self, hook: Callable[[PreferenceCollector, TensorDictBase], None]) -> RemovableHandle:
+        """Calls ``hook(collector, labels)`` with each round's pseudo-labels ``[A]`` (``seg_0``,
+        ``seg_1``, ``label``) once they are in the graph (whatever the graph made of them: a
+        contradiction or a duplicate is passed too). Returns a handle; ``handle.remove()``
+        unregisters the hook. Used by
+        :class:`~pref_torchrl.metrics.ground_truth.GroundTruthEvaluator`."""
+        handle = RemovableHandle(self._auto_label_hooks)
+        self._auto_label_hooks[handle.id] = hook
+        return handle
 
     # ------------------------------------------------------------------ one round
     def round(self, candidates: TensorDictBase, max_queries: int) -> dict:
@@ -171,12 +177,11 @@ class PreferenceCollector:
 
         n_auto = sel.auto.batch_size[0]
         if n_auto:
-            truth = self._true_labels(sel.auto["seg_0"], sel.auto["seg_1"])
-            for s0, s1, lab, true in zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(),
-                                         sel.auto["label"].tolist(), truth.tolist()):
+            for s0, s1, lab in zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(),
+                                   sel.auto["label"].tolist()):
                 graph.add_preference(s0, s1, lab, source="auto")
-                self.counters.auto_checked += 1
-                self.counters.auto_correct += int(lab == true)
+            for hook in list(self._auto_label_hooks.values()):
+                hook(self, sel.auto)
         if defender is not None:
             defender.set_defender(sel.defender)
 
@@ -219,34 +224,13 @@ class PreferenceCollector:
         return {"queries": asked, "auto": n_auto, "skipped": skipped,
                 "contradictions": len(graph.contradictions) - contradictions_before, **sel.info}
 
-    def _true_labels(self, seg_0: torch.Tensor, seg_1: torch.Tensor) -> torch.Tensor:
-        r0 = true_returns(self.graph.store.get(seg_0), self.reward_key)
-        r1 = true_returns(self.graph.store.get(seg_1), self.reward_key)
-        return (r1 > r0).float()
-
     # ------------------------------------------------------------------ labels out
     def preferences(self) -> TensorDictBase:
         """The training preference batch (closure included when the method uses it)."""
         return self.graph.training_edges(include_transitive=self.method.include_transitive)
 
-    def label_errors(self, preferences: TensorDictBase | None = None) -> dict:
-        """Wrong labels in the training set by source, judged by the segments' true reward.
-
-        See :func:`pref_torchrl.metrics.label_errors` (``spread``: wrong transitive labels
-        per wrong direct label). ``preferences`` defaults to :meth:`preferences`.
-        """
-        prefs = self.preferences() if preferences is None else preferences
-        if prefs.batch_size[0] == 0:
-            return label_errors([], [], [], [], [])
-        ids = torch.cat([prefs["seg_0"], prefs["seg_1"]]).unique()
-        returns = true_returns(self.graph.store.get(ids), self.reward_key)
-        r0 = returns[torch.searchsorted(ids, prefs["seg_0"])]
-        r1 = returns[torch.searchsorted(ids, prefs["seg_1"])]
-        codes = {src.value: code for src, code in SOURCE_CODES.items()}
-        return label_errors(prefs["label"], prefs["source"], prefs["weight"], r0, r1, codes)
-
     def counts(self) -> dict:
-        """Label counts by source, queries, augmentation ratio, precision and calibration."""
+        """Label counts by source, queries, augmentation ratio and calibration."""
         counts = self.graph.counts()
         if not self.method.include_transitive:
             counts["transitive"] = 0
@@ -256,7 +240,7 @@ class PreferenceCollector:
         return {**counts, "queries": self.counters.queries, "skipped": self.counters.skipped,
                 "reasked": self.counters.reasked,
                 "r_aug": r_aug, "r_aug_auto": parts["auto"], "r_aug_transitive": parts["transitive"],
-                "auto_precision": self.counters.auto_precision, "stale_defenders": self.counters.stale_defenders,
+                "stale_defenders": self.counters.stale_defenders,
                 "beta": getattr(self.filter, "beta", float("nan")),
                 "std_scale": getattr(self.filter, "std_scale", 1.0), "ece": self.ece}
 
@@ -315,7 +299,7 @@ class PreferenceCollector:
         acq.load_state_dict(state["acquisition"])
         if defender is not None:
             defender.load_state_dict(state["defender"])
-        self.counters = CollectorCounters(**state["counters"])  # older checkpoints lack the re-ask fields
+        self.counters = CollectorCounters(**state["counters"])
         self.ensemble_updates = state["ensemble_updates"]
         self._window = [tuple(w) for w in state["window"]]
         self._calib = list(state["calib"])

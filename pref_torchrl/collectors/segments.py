@@ -1,15 +1,67 @@
-"""Candidate segments from a replay buffer: fixed-length slices inside one trajectory."""
+"""Candidate segments from a replay buffer: fixed-length slices inside one trajectory.
+
+:class:`StepIds` numbers the collected frames (``step_id``) that the sampler turns into
+segment ids.
+"""
 from __future__ import annotations
 
+import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.data.replay_buffers import SliceSampler
 
-__all__ = ["BufferSegmentSampler", "STEP_ID_KEY"]
+__all__ = ["BufferSegmentSampler", "StepIds", "STEP_ID_KEY"]
 
 #: a global, never-reused index of each transition; a segment's id is its first step's id
 STEP_ID_KEY = "step_id"
+
+
+class StepIds:
+    """Numbers collected frames across batches: writes a global, never-reused ``step_id``.
+
+    A collector postproc (``Collector(..., postproc=StepIds())``) or a plain call on each
+    batch before it is written to the replay buffer. The frames of a batch ``[*B]`` get the
+    next ``batch.numel()`` integers in row-major order (a ``[num_envs, T]`` batch: env 0's
+    ``T`` frames first, as ``batch.reshape(-1)`` lists them). :class:`BufferSegmentSampler`
+    makes each segment's ``segment_id`` from them. The counter is checkpointed with
+    :meth:`state_dict`, so a resumed run continues the numbering exactly.
+
+    Args:
+        out_key (NestedKey): where the ids are written. Defaults to ``"step_id"``.
+        start (int): the first id. Defaults to ``0``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.collectors import StepIds
+        >>> step_ids = StepIds()
+        >>> step_ids(TensorDict({"observation": torch.zeros(2, 3, 4)}, [2, 3]))["step_id"]
+        tensor([[0, 1, 2],
+                [3, 4, 5]])
+        >>> _ = step_ids(TensorDict({}, [4]))
+        >>> step_ids.state_dict()
+        {'next_id': 10}
+    """
+
+    def __init__(self, out_key: NestedKey = STEP_ID_KEY, start: int = 0) -> None:
+        if start < 0:
+            raise ValueError(f"start must be >= 0, got {start}")
+        self.out_key = out_key
+        self.next_id = int(start)
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        n = batch.numel()
+        ids = torch.arange(self.next_id, self.next_id + n, device=batch.device).reshape(batch.batch_size)
+        self.next_id += n
+        # a shallow copy: a collector's own rollout buffer is left as it is
+        return batch.copy().set(self.out_key, ids)
+
+    def state_dict(self) -> dict:
+        return {"next_id": self.next_id}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.next_id = int(state["next_id"])
 
 
 class BufferSegmentSampler:
@@ -18,7 +70,7 @@ class BufferSegmentSampler:
     A second ``TensorDictReplayBuffer`` over the *same* storage with a ``SliceSampler``
     (``strict_length=True``: every slice lies inside one trajectory and is complete). Each
     transition must carry ``step_id``, a global counter that is never reused even when the
-    ring storage overwrites old data; a segment's ``segment_id`` is the ``step_id`` of its
+    ring storage overwrites old data (:class:`StepIds` writes it); a segment's ``segment_id`` is the ``step_id`` of its
     first step, so the same slice always gets the same id and an overwritten one a new id.
 
     Args:

@@ -1,6 +1,8 @@
 """Metrics of reward learning: correlation, augmentation, pseudo-label precision, calibration.
 
 Plain functions on array-likes (numpy, lists or CPU tensors); no torch-heavy imports.
+:class:`~pref_torchrl.metrics.ground_truth.GroundTruthEvaluator` (loaded on first use) judges
+a preference graph's labels by the true reward.
 :func:`strict_json` writes a dict of metrics as standard JSON.
 """
 from __future__ import annotations
@@ -17,6 +19,7 @@ __all__ = [
     "auto_label_precision",
     "bootstrap_ci",
     "expected_calibration_error",
+    "GroundTruthEvaluator",
     "iqm",
     "label_errors",
     "mean_ci",
@@ -304,3 +307,12 @@ def strict_json(obj, **kwargs) -> str:
         '{"final_rho": null, "queries_to_0.9": null, "queries": 100}'
     """
     return json.dumps(_finite_or_none(obj), allow_nan=False, **kwargs)
+
+
+def __getattr__(name: str):
+    # the ground-truth evaluator reads segment stores (torch, tensordict): imported on first use
+    if name == "GroundTruthEvaluator":
+        from .ground_truth import GroundTruthEvaluator
+
+        return GroundTruthEvaluator
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

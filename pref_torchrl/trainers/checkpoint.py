@@ -19,8 +19,10 @@ from tensordict import TensorDict, TensorDictBase
 
 __all__ = ["save_checkpoint", "load_checkpoint", "CHECKPOINT_VERSION"]
 
-#: 2: numpy arrays and TensorDicts stored as tensors, loaded with ``weights_only=True``
-CHECKPOINT_VERSION = 2
+#: 2: numpy arrays and TensorDicts stored as tensors, loaded with ``weights_only=True``;
+#: 3: the collector's counters without the ground-truth auto-label counts (now the run's
+#: ``ground_truth`` entry) and the frame counter of ``StepIds`` (``step_ids``)
+CHECKPOINT_VERSION = 3
 
 _ND, _TD = "__pref_torchrl_ndarray__", "__pref_torchrl_tensordict__"
 _PLAIN = (int, float, str, bool, type(None), torch.Tensor, torch.Size, torch.dtype, torch.device)

@@ -4,7 +4,9 @@ A readable sota-style loop rather than ``torchrl.trainers.Trainer`` with hooks: 
 and the query sessions happen at points a reader should see in order, and resuming needs
 every RNG and counter in one place. Built from TorchRL parts: ``Collector``,
 ``TensorDictReplayBuffer``, ``SACLoss`` / ``DiscreteSACLoss``, ``SoftUpdate``, torchrl loggers;
-and ours: ``PreferenceReward`` / ``StateEntropyReward`` transforms, ``PreferenceCollector``.
+and ours: ``PreferenceReward`` / ``StateEntropyReward`` transforms, ``StepIds`` (the collector's
+postproc), ``PreferenceCollector`` and its query-and-update step ``query_and_update``, and the
+``GroundTruthEvaluator`` of its pseudo-labels.
 
 Phase 1: ``random_steps`` random actions, then SAC on the kNN state-entropy reward until
 ``random_steps + warmup_steps``; then the critic is reset. Phase 2/3: every ``query_every``
@@ -28,11 +30,12 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector
+from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
 from ..envs import env_dims, make_env, make_parallel_env
 from ..envs.pools import true_returns
 from ..graph import check_finite
 from ..metrics import spearman_rho, strict_json
+from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, PreferenceLog, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
@@ -158,6 +161,9 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                                 reask_contradictions=c.graph["reask_contradictions"])
     if hasattr(answerer, "attach"):  # the labeler page shows the augmentation counters
         answerer.attach(prefs.counts)
+    truth = GroundTruthEvaluator(prefs.graph)  # auto-label precision (evaluation: reads the true reward)
+    truth.watch(prefs)
+    step_ids = StepIds()  # the collector's postproc: global frame ids, the segments' ids
 
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
                                 batch_size=agent_cfg.batch_size)
@@ -194,16 +200,18 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
         ensemble.load_state_dict(ckpt["ensemble"])
         reward_trainer.load_state_dict(ckpt["reward_trainer"])
         prefs.load_state_dict(ckpt["collector"])
+        truth.load_state_dict(ckpt["ground_truth"])
+        step_ids.load_state_dict(ckpt["step_ids"])
         rb.load_state_dict(ckpt["replay_buffer"])
         entropy_reward.load_state_dict(ckpt["entropy_reward"])
         logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], prefs.counters.queries)
 
     remaining = c.total_frames - state["frames"]
     if remaining <= 0:
-        return _finish(c, run_dir, prefs, history, state, start_time)
+        return _finish(c, run_dir, prefs, truth, history, state, start_time)
     collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
-                          device=device)
+                          device=device, postproc=step_ids)
     collector.set_seed(c.seed + state["iteration"])  # each batch starts from a reset seeded by its index
     if c.resume and ckpt_path.exists():
         _set_rng_state(ckpt["rng"])
@@ -214,8 +222,7 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     bar = tqdm(total=c.total_frames, initial=state["frames"], disable=None if c.progress else True, desc="frames")
     for batch in collector:
         n = batch.numel()
-        batch = batch.reshape(-1)  # [num_envs, T] -> row by row: each env's episodes stay contiguous
-        batch.set(STEP_ID_KEY, torch.arange(state["frames"], state["frames"] + n, device=batch.device))
+        batch = batch.reshape(-1)  # [num_envs, T] -> row by row: each env's episodes stay contiguous (and step ids)
         # a NaN that reaches the buffer poisons the entropy reward, the segments and the ensemble: stop here
         check_finite(batch, f"env {c.env['name']} (collected batch)", keys=_CHECKED_KEYS, index_key=STEP_ID_KEY)
         pref_reward.add_placeholder(batch)
@@ -243,7 +250,12 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                     state["critic_reset"] = True
                 budget_left = c.feedback["budget"] - prefs.counters.queries
                 if budget_left > 0 and frames - state["last_session"] >= c.feedback["query_every"]:
-                    session = _query_session(c, prefs, segments, reward_trainer, teacher, state, budget_left)
+                    if state["episode_returns"]:
+                        teacher.set_return_scale(float(np.mean(state["episode_returns"])),
+                                                 c.feedback["segment_length"], c.episode_length)
+                    session = _session_log(prefs, query_and_update(
+                        prefs, segments.sample, reward_trainer,
+                        max_queries=min(c.feedback["queries_per_session"], budget_left)))
                     if c.relabel == "eager":
                         pref_reward.relabel(rb)
                     state["last_session"] = frames
@@ -262,7 +274,7 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
             collector.update_policy_weights_()
 
         if frames % c.eval["every"] < n or frames >= c.total_frames:
-            row = _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info)
+            row = _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, truth, frames, update_info)
             history.append(row)
             if metrics_logger is not None:
                 for k, v in row.items():
@@ -278,7 +290,8 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                 "loss": loss.state_dict(), "target": target.state_dict(),
                 "optimizers": {k: o.state_dict() for k, o in optimizers.items()},
                 "ensemble": ensemble.state_dict(), "reward_trainer": reward_trainer.state_dict(),
-                "collector": prefs.state_dict(), "replay_buffer": rb.state_dict(),
+                "collector": prefs.state_dict(), "ground_truth": truth.state_dict(),
+                "step_ids": step_ids.state_dict(), "replay_buffer": rb.state_dict(),
                 "entropy_reward": entropy_reward.state_dict(),
             })
             if c.stop_after_checkpoint is not None and state["sessions"] >= c.stop_after_checkpoint:
@@ -288,55 +301,42 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     collector.shutdown()
     if hasattr(answerer, "close"):  # the labeler's web server
         answerer.close()
-    return _finish(c, run_dir, prefs, history, state, start_time)
+    return _finish(c, run_dir, prefs, truth, history, state, start_time)
 
 
-def _query_session(c: TrainConfig, prefs: PreferenceCollector, segments, reward_trainer, teacher, state,
-                   budget_left: int) -> dict:
-    """Queries until ``queries_per_session`` are asked (or the budget ends), then updates the ensemble."""
-    if state["episode_returns"]:
-        teacher.set_return_scale(float(np.mean(state["episode_returns"])), c.feedback["segment_length"],
-                                 c.episode_length)
-    start = time.perf_counter()
-    want = min(c.feedback["queries_per_session"], budget_left)
-    asked = auto = 0
-    for _ in range(50 * want):  # rounds can be pseudo-labels only; bounded
-        if asked >= want:
-            break
-        stats = prefs.round(segments.sample(), max_queries=want - asked)
-        asked += stats["queries"]
-        auto += stats["auto"]
-    prefs.before_update()
-    result = reward_trainer.train(prefs.preferences(), prefs.graph.store.data)
-    prefs.after_update()
+def _session_log(prefs: PreferenceCollector, session) -> dict:
+    """The log line of one query session (a :class:`~pref_torchrl.collectors.SessionResult`)."""
     counts = prefs.counts()
-    return {"queries": counts["queries"], "asked": asked, "auto_this_session": auto, "human": counts["human"],
-            "auto": counts["auto"], "transitive": counts["transitive"], "r_aug": counts["r_aug"],
-            "contradictions": counts["contradictions"], "skipped": counts["skipped"],
-            "ensemble_loss": result.loss, "ensemble_accuracy": result.accuracy, "ensemble_steps": result.steps,
-            "seconds": round(time.perf_counter() - start, 3)}  # queries + ensemble update (relabel not included)
+    train = session.train  # None: no training label yet (every answer skipped), no update
+    return {"queries": counts["queries"], "asked": session.queries, "auto_this_session": session.auto,
+            "human": counts["human"], "auto": counts["auto"], "transitive": counts["transitive"],
+            "r_aug": counts["r_aug"], "contradictions": counts["contradictions"], "skipped": counts["skipped"],
+            "ensemble_loss": train.loss if train else float("nan"),
+            "ensemble_accuracy": train.accuracy if train else float("nan"),
+            "ensemble_steps": train.steps if train else 0,
+            "seconds": session.seconds}  # queries + ensemble update (relabel not included)
 
 
-def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, frames, update_info) -> dict:
+def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, truth, frames, update_info) -> dict:
     eval_env.set_seed(c.seed + 10_000 + frames)  # the same start states whether or not the run was resumed
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         rollout = eval_env.rollout(c.episode_length, actor, break_when_any_done=True)
         mu, _ = ensemble.segment_stats(heldout)
     row = {"frames": frames, "true_return": rollout.get(("next", "reward")).sum().item(),
-           "rho": spearman_rho(mu, heldout_true), **{k: v for k, v in prefs.counts().items()}}
+           "rho": spearman_rho(mu, heldout_true), **prefs.counts(), "auto_precision": truth.auto_precision}
     if ("next", "success") in rollout.keys(include_nested=True):
         row["success"] = float(rollout.get(("next", "success")).any())
     row.update(update_info)
     return row
 
 
-def _finish(c, run_dir: Path, prefs, history, state, start_time) -> dict:
+def _finish(c, run_dir: Path, prefs, truth, history, state, start_time) -> dict:
     last = history[-1] if history else {}
     summary = {
         "env": c.env["name"], "method": c.method["name"], "teacher": c.teacher["preset"], "seed": c.seed,
         "frames": state["frames"], "queries": prefs.counters.queries,
         "final_true_return": last.get("true_return", float("nan")), "final_rho": last.get("rho", float("nan")),
-        "success": last.get("success", float("nan")), **{k: v for k, v in prefs.counts().items()},
+        "success": last.get("success", float("nan")), **prefs.counts(), "auto_precision": truth.auto_precision,
         "replayed": getattr(prefs.teacher, "num_replayed", 0),  # answers taken from preferences.jsonl
         "wall_time_s": round(time.perf_counter() - start_time, 1),
     }

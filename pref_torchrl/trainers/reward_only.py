@@ -2,7 +2,9 @@
 
 This is the fast benchmark of the design card (no SAC): it answers "how many queries
 until the learned reward ranks segments like the true one?" for any method, with the same
-:class:`~pref_torchrl.collectors.PreferenceCollector` the SAC trainer uses.
+:class:`~pref_torchrl.collectors.PreferenceCollector` and the same query-and-update step
+(:func:`~pref_torchrl.collectors.query_and_update`) the SAC trainer uses. The true reward
+is read by the evaluation only (:class:`~pref_torchrl.metrics.ground_truth.GroundTruthEvaluator`).
 """
 from __future__ import annotations
 
@@ -13,9 +15,10 @@ from typing import Callable
 import torch
 from tensordict import TensorDictBase
 
-from ..collectors import CALIBRATIONS, PreferenceCollector
+from ..collectors import CALIBRATIONS, PreferenceCollector, query_and_update
 from ..envs.pools import stratified_split, true_returns
 from ..metrics import pearson_r, spearman_rho
+from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
 from .methods import Method
@@ -48,7 +51,7 @@ class RoundLog:
     std_scale: float = 1.0  # the temperature applied to ensemble stds
     ece: float = float("nan")  # ECE of P(win) on labels the ensemble had not seen yet
     reasked: int = 0  # contradicted answers asked again
-    # wrong labels in the training set, judged by the true reward (PreferenceCollector.label_errors)
+    # wrong labels in the training set, judged by the true reward (GroundTruthEvaluator.label_errors)
     wrong_human: int = 0
     wrong_auto: int = 0
     wrong_transitive: int = 0
@@ -151,7 +154,8 @@ def run_reward_learning(
         callback: called with each :class:`RoundLog`.
         collector: a :class:`PreferenceCollector` over ``method``, ``ensemble`` and
             ``teacher`` to use instead of a new one (pass one to read its graph afterwards);
-            ``min_labels_for_auto`` and ``calibration`` are then its own.
+            ``min_labels_for_auto`` and ``calibration`` are then its own. Its pseudo-labels
+            are checked against the true reward from this call on.
 
     Returns:
         One :class:`RoundLog` per ensemble update.
@@ -171,6 +175,8 @@ def run_reward_learning(
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
+    truth = GroundTruthEvaluator(collector.graph)
+    watching = truth.watch(collector)  # auto-label precision: every pseudo-label as it is made
     returns_true = true_returns(pool)
     if hasattr(teacher, "set_return_scale"):
         # B-Pref scales eps_skip / eps_equal by mean episode return x H / episode length, the
@@ -178,47 +184,44 @@ def run_reward_learning(
         teacher.set_return_scale(float(returns_true.mean()), 1, 1)
     eval_pool, eval_true = pool[eval_idx], returns_true[eval_idx]
     gen = torch.Generator().manual_seed(seed)
+
+    def draw() -> TensorDictBase:
+        return pool[train_idx[torch.randperm(train_idx.numel(), generator=gen)[:num_candidates]]]
+
     logs: list[RoundLog] = []
-    since_update = 0
     upcoming = list(points)
-    for _ in range(20 * budget):  # rounds can be all pseudo-labels; never loop forever
-        queries = collector.counters.queries
-        if queries >= budget:
-            break
-        candidates = pool[train_idx[torch.randperm(train_idx.numel(), generator=gen)[:num_candidates]]]
-        # a round never runs past the next update: every method is evaluated at the same query counts
-        since_update += collector.round(candidates, max_queries=upcoming[0] - queries)["queries"]
-        if collector.counters.queries < upcoming[0]:
-            continue
-        while upcoming and upcoming[0] <= collector.counters.queries:
-            upcoming.pop(0)
-        if since_update == 0:
-            continue
-        since_update = 0
-        edges = collector.preferences()
-        if edges.batch_size[0] == 0:
-            continue
-        collector.before_update()
-        result = trainer.train(edges, collector.graph.store.data)
-        collector.after_update()
-        with torch.no_grad():
-            mu, _ = ensemble.segment_stats(eval_pool)
-        c = collector.counts()
-        errors = collector.label_errors(edges)
-        log = RoundLog(
-            queries=c["queries"], rho=spearman_rho(mu, eval_true), pearson=pearson_r(mu, eval_true),
-            human=c["human"], auto=c["auto"], transitive=c["transitive"], equal=c["equal"], skipped=c["skipped"],
-            contradictions=c["contradictions"], r_aug=c["r_aug"], auto_precision=c["auto_precision"],
-            n_auto_checked=collector.counters.auto_checked, train_accuracy=result.accuracy,
-            train_steps=result.steps, stale_defenders=c["stale_defenders"], beta=c["beta"],
-            std_scale=c["std_scale"], ece=c["ece"], reasked=c["reasked"],
-            wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
-            wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
-            spread=errors["spread"],
-        )
-        logs.append(log)
-        logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",
-                    log.queries, log.rho, log.r_aug, log.auto, log.auto_precision)
-        if callback is not None:
-            callback(log)
+    rounds_left = 20 * budget  # rounds can be all pseudo-labels; never loop forever
+    try:
+        while rounds_left > 0 and collector.counters.queries < budget:
+            # a session never runs past the next update: every method is evaluated at the same query counts
+            session = query_and_update(collector, draw, trainer, max_queries=upcoming[0] - collector.counters.queries,
+                                       max_rounds=rounds_left, update_when_short=False)
+            rounds_left -= session.rounds
+            while upcoming and upcoming[0] <= collector.counters.queries:
+                upcoming.pop(0)
+            if not session.updated:
+                continue
+            result = session.train
+            with torch.no_grad():
+                mu, _ = ensemble.segment_stats(eval_pool)
+            c = collector.counts()
+            errors = truth.label_errors(session.preferences)
+            log = RoundLog(
+                queries=c["queries"], rho=spearman_rho(mu, eval_true), pearson=pearson_r(mu, eval_true),
+                human=c["human"], auto=c["auto"], transitive=c["transitive"], equal=c["equal"], skipped=c["skipped"],
+                contradictions=c["contradictions"], r_aug=c["r_aug"], auto_precision=truth.auto_precision,
+                n_auto_checked=truth.checked, train_accuracy=result.accuracy,
+                train_steps=result.steps, stale_defenders=c["stale_defenders"], beta=c["beta"],
+                std_scale=c["std_scale"], ece=c["ece"], reasked=c["reasked"],
+                wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
+                wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
+                spread=errors["spread"],
+            )
+            logs.append(log)
+            logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",
+                        log.queries, log.rho, log.r_aug, log.auto, log.auto_precision)
+            if callback is not None:
+                callback(log)
+    finally:
+        watching.remove()
     return logs
