@@ -1,4 +1,4 @@
-"""PreferenceCollector and BufferSegmentSampler."""
+"""PreferenceCollector, the query-and-update step, BufferSegmentSampler and StepIds."""
 from __future__ import annotations
 
 import copy
@@ -8,9 +8,10 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from pref_torchrl.collectors import BufferSegmentSampler, PreferenceCollector
+from pref_torchrl.collectors import BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
 from pref_torchrl.envs import make_navigation_pool
-from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
+from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, TrainResult
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method
 
@@ -42,6 +43,8 @@ def test_collector_counts_add_up_and_auto_labels_wait_for_training():
     ens = RewardEnsemble(2, 2, num_members=5, num_cells=[32], seed=0)
     collector = PreferenceCollector(make_method("hybrid", epsilon=0.0), ens, ScriptedTeacher("oracle"),
                                     min_labels_for_auto=4)
+    truth = GroundTruthEvaluator(collector.graph)
+    watching = truth.watch(collector)
     # PEBBLE's early stop, as when this was first measured: trained to convergence on a few
     # labels the ensemble grows overconfident and its pseudo-labels less precise (checkpoint 3)
     trainer = EnsembleTrainer(ens, lr=3e-3, max_steps=100, target_accuracy=0.97, seed=0)
@@ -59,10 +62,16 @@ def test_collector_counts_add_up_and_auto_labels_wait_for_training():
     c = collector.counts()
     assert c["queries"] == collector.counters.queries <= 30
     # every answer and pseudo-label ends up in exactly one bucket
-    attempts = c["queries"] + collector.counters.auto_checked
+    attempts = c["queries"] + truth.checked
+    assert truth.checked == sum(autos)  # the evaluator saw every pseudo-label the rounds made
     assert attempts == c["human"] + c["auto"] + c["equal"] + c["duplicates"] + c["contradictions"] + c["skipped"]
-    assert c["auto_precision"] > 0.9
+    assert truth.auto_precision > 0.9 and "auto_precision" not in c  # the collector never reads the true reward
     assert c["r_aug"] == pytest.approx((c["human"] + c["auto"] + c["transitive"]) / c["human"])
+    watching.remove()  # no longer watching: later pseudo-labels are not counted
+    checked = truth.checked
+    made = sum(collector.round(pool[torch.randperm(120, generator=gen)[:20]], max_queries=1)["auto"]
+               for _ in range(5))
+    assert made > 0 and truth.checked == checked
 
 
 def test_collector_state_dict_resumes_identically():
@@ -96,3 +105,75 @@ def test_collector_bad_input():
     c = PreferenceCollector(make_method("hybrid"), ens, ScriptedTeacher())
     with pytest.raises(ValueError, match="max_queries"):
         c.round(make_navigation_pool(num_segments=10, horizon=3), max_queries=0)
+
+
+def test_step_ids_number_frames_across_batches_and_resume_exactly():
+    ids = StepIds()
+    a = ids(TensorDict({"observation": torch.zeros(2, 3, 1)}, [2, 3]))  # [num_envs, T]
+    assert torch.equal(a["step_id"], torch.arange(6).reshape(2, 3))
+    assert torch.equal(a.reshape(-1)["step_id"], torch.arange(6))  # env 0's frames first, as reshape(-1) lists them
+    source = TensorDict({"observation": torch.zeros(4, 1)}, [4])
+    b = ids(source)
+    assert torch.equal(b["step_id"], torch.arange(6, 10)) and "step_id" not in source.keys()  # input untouched
+    resumed = StepIds()
+    resumed.load_state_dict(ids.state_dict())
+    assert torch.equal(resumed(source)["step_id"], ids(source)["step_id"]) and resumed.next_id == 14
+    custom = StepIds(out_key=("meta", "frame"), start=100)
+    assert custom(source)["meta", "frame"].tolist() == [100, 101, 102, 103]
+    with pytest.raises(ValueError, match="start must be >= 0"):
+        StepIds(start=-1)
+
+
+def _step_setup(seed: int = 0, teacher=None):
+    torch.manual_seed(seed)  # the ensemble's template MLP draws from the global generator
+    pool = make_navigation_pool(num_segments=80, horizon=5, seed=seed)
+    ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=seed)
+    collector = PreferenceCollector(make_method("hybrid", seed=seed), ens, teacher or ScriptedTeacher("oracle"),
+                                    min_labels_for_auto=2)
+    gen = torch.Generator().manual_seed(seed)
+
+    def draw():
+        return pool[torch.randperm(80, generator=gen)[:10]]
+
+    return ens, collector, EnsembleTrainer(ens, max_steps=5, seed=seed), draw
+
+
+def test_query_and_update_is_the_rounds_then_one_update():
+    ens, collector, trainer, draw = _step_setup()
+    results = [query_and_update(collector, draw, trainer, max_queries=3) for _ in range(3)]
+    assert [r.queries for r in results] == [3, 3, 3] and collector.counters.queries == 9
+    assert collector.ensemble_updates == 3 and all(isinstance(r.train, TrainResult) and r.updated for r in results)
+    assert sum(r.rounds for r in results) == collector.counters.rounds
+    assert results[-1].preferences.batch_size[0] == collector.preferences().batch_size[0]
+    # the same as the hand-written loop it replaces: rounds until the queries are asked, then the update
+    ens_b, b, trainer_b, draw_b = _step_setup()
+    for _ in range(3):
+        asked = 0
+        while asked < 3:
+            asked += b.round(draw_b(), max_queries=3 - asked)["queries"]
+        b.before_update()
+        trainer_b.train(b.preferences(), b.graph.store.data)
+        b.after_update()
+    assert collector.graph.direct_edges() == b.graph.direct_edges()
+    assert collector.counts() == pytest.approx(b.counts(), nan_ok=True)
+    for k, v in ens.state_dict().items():
+        assert torch.equal(v, ens_b.state_dict()[k]), k
+    with pytest.raises(ValueError, match="max_queries must be >= 1"):
+        query_and_update(collector, draw, trainer, max_queries=0)
+    with pytest.raises(ValueError, match="max_rounds must be >= 1"):
+        query_and_update(collector, draw, trainer, max_queries=1, max_rounds=0)
+
+
+def test_query_and_update_without_a_training_label_or_short_of_queries_does_not_update():
+    skipper = ScriptedTeacher("oracle", eps_skip=1.0)
+    skipper.set_return_scale(1e6, 1, 1)  # every pair is "both poor": skipped
+    _, collector, trainer, draw = _step_setup(teacher=skipper)
+    result = query_and_update(collector, draw, trainer, max_queries=2)  # would raise in trainer.train
+    assert result.queries == 2 and collector.counters.skipped == 2
+    assert not result.updated and result.preferences is None and collector.ensemble_updates == 0
+    # the rounds run out before the queries are asked: update anyway, or (update_when_short=False) not
+    _, collector, trainer, draw = _step_setup()
+    short = query_and_update(collector, draw, trainer, max_queries=5, max_rounds=2, update_when_short=False)
+    assert short.rounds == 2 and short.queries == 2 and not short.updated and collector.ensemble_updates == 0
+    anyway = query_and_update(collector, draw, trainer, max_queries=5, max_rounds=1)
+    assert anyway.queries == 1 and anyway.updated and collector.ensemble_updates == 1

@@ -228,6 +228,10 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     torch.save({"version": 99, "config": {}}, path)
     with pytest.raises(ValueError, match="checkpoint version 99 is not the supported version 3"):
         load_checkpoint(path)
+    # version 2 kept the auto-label precision counts in the collector's counters (now "ground_truth")
+    torch.save({"version": 2, "config": {}, "collector": {"counters": {"auto_checked": 3}}}, path)
+    with pytest.raises(ValueError, match="checkpoint version 2 is not the supported version 3"):
+        load_checkpoint(path)
     path.write_bytes(b"\x80\x04 truncated by a crash")
     with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint"):
         load_checkpoint(path)

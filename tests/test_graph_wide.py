@@ -11,6 +11,7 @@ from pref_torchrl.acquisition import (ClosureGainPairs, DefenderChallengerAcquis
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import PreferenceGraph
+from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method
@@ -36,18 +37,20 @@ class _TrueReturnEnsemble:
         return ret[None] + 0.01 * torch.arange(3.0)[:, None]
 
 
-def _insert_all(pool, method, ensemble=None, teacher=None, allow_auto=False, max_rounds=2000):
+def _insert_all(pool, method, ensemble=None, teacher=None, allow_auto=False, max_rounds=2000, with_truth=False):
     ens = ensemble if ensemble is not None else RewardEnsemble(2, 2, num_members=3, num_cells=[8], seed=0)
     teacher = teacher if teacher is not None else ScriptedTeacher("oracle", ties="equal")
     collector = PreferenceCollector(method, ens, teacher, graph=PreferenceGraph(equal_closure=True),
                                     min_labels_for_auto=0)
     collector.ensemble_updates = int(allow_auto)  # as if trained: pseudo-labels allowed
+    truth = GroundTruthEvaluator(collector.graph)  # with_truth: also return the pseudo-labels' precision
+    truth.watch(collector)
     n = pool.batch_size[0]
     for _ in range(max_rounds):
         if sum(map(len, method.acquisition.ranking())) == n:
             break
         collector.round(pool, max_queries=1)
-    return collector
+    return (collector, truth) if with_truth else collector
 
 
 def test_insertion_orders_n_distinct_segments_in_n_log_n_oracle_queries():
@@ -84,10 +87,11 @@ def test_pseudo_labels_replace_the_search_steps_the_ensemble_is_sure_of():
     n = 30
     returns = torch.randperm(n, generator=torch.Generator().manual_seed(2)).float().tolist()
     method = make_method("ranked_insertion", seed=0)
-    collector = _insert_all(_pool(returns), method, ensemble=_TrueReturnEnsemble(), allow_auto=True)
+    collector, truth = _insert_all(_pool(returns), method, ensemble=_TrueReturnEnsemble(), allow_auto=True,
+                                   with_truth=True)
     g = collector.graph
     assert collector.counters.queries == 0  # every step decided by the filter
-    assert collector.counters.auto_checked > 0 and collector.counters.auto_precision == 1.0
+    assert truth.checked > 0 and truth.auto_precision == 1.0
     assert all(g.prefers(a, b) == (returns[a] > returns[b]) for a in range(n) for b in range(n) if a != b)
     assert method.acquisition.placed_free == n
 

@@ -67,3 +67,51 @@ def test_iqm_bootstrap_and_t_intervals():
     assert bootstrap_ci([0.3]) == (0.3, 0.3) and mean_ci([0.3]) == (0.3, 0.3)
     with pytest.raises(ValueError, match="statistic"):
         bootstrap_ci(x, "median")
+
+
+def _graph_with_returns(returns):
+    """A preference graph whose store holds one-step segments with these true returns."""
+    from tensordict import TensorDict
+
+    from pref_torchrl.graph import PreferenceGraph
+
+    n = len(returns)
+    g = PreferenceGraph()
+    g.add_segments(TensorDict({"observation": torch.zeros(n, 1, 2), "segment_id": torch.arange(n).unsqueeze(-1),
+                               ("next", "reward"): torch.tensor(returns).reshape(n, 1, 1),
+                               ("next", "other"): torch.tensor([5.0, 0.0, 1.0, 1.0][:n]).reshape(n, 1, 1)},
+                              [n, 1]))
+    return g
+
+
+def test_ground_truth_evaluator_counts_pseudo_labels_as_made():
+    from tensordict import TensorDict
+
+    from pref_torchrl.graph import AddOutcome
+    from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+
+    g = _graph_with_returns([0.0, 1.0, 2.0, 2.0])
+    truth = GroundTruthEvaluator(g)
+    assert math.isnan(truth.auto_precision) and truth.metrics()["n_auto_checked"] == 0
+    # label = P(seg_1 wins): 0 > 1 is wrong, 2 > 1 right; on a tie (2, 3) "seg_0 wins" counts as right
+    # and "seg_1 wins" as wrong, whichever way the graph stores the edge
+    labels = TensorDict({"seg_0": torch.tensor([0, 1, 2, 2]), "seg_1": torch.tensor([1, 2, 3, 3]),
+                         "label": torch.tensor([0.0, 1.0, 0.0, 1.0])}, [4])
+    outcomes = [g.add_preference(s0, s1, lab, source="auto")
+                for s0, s1, lab in zip(*(labels[k].tolist() for k in ("seg_0", "seg_1", "label")))]
+    # the last label contradicts the one before it: the graph rejects it, the evaluator still counts it
+    assert outcomes[-1] is AddOutcome.CONTRADICTION and g.counts()["auto"] == 3
+    truth.observe(labels)
+    assert (truth.checked, truth.correct) == (4, 2) and truth.auto_precision == 0.5
+    again = GroundTruthEvaluator(g)
+    again.load_state_dict(truth.state_dict())
+    assert (again.checked, again.correct) == (4, 2)
+    # wrong labels of the training set (edges 0 > 1, 2 > 1, 2 > 3): 0 > 1 is wrong, a tie is never wrong
+    errors = truth.label_errors(g.training_edges())
+    assert (errors["labels_auto"], errors["wrong_auto"], errors["wrong_transitive"]) == (3, 1, 0)
+    assert truth.label_errors(g.training_edges()[:0])["wrong_auto"] == 0
+    # another ground truth, returns (5, 0, 1, 1): 3 of the 4 pseudo-labels right, no edge wrong
+    other = GroundTruthEvaluator(g, reward_key=("next", "other"))
+    other.observe(labels)
+    assert (other.checked, other.correct) == (4, 3)
+    assert other.label_errors(g.training_edges())["wrong_auto"] == 0

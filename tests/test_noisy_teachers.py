@@ -13,6 +13,7 @@ from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.graph import SOURCE_CODES, AddOutcome, EdgeSource, PreferenceGraph
 from pref_torchrl.metrics import label_errors
+from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method, run_reward_learning
@@ -147,7 +148,7 @@ def test_every_teacher_runs_and_the_counters_add_up(method, preset, over):
     # inferred labels: the closure's strict pairs plus the tied pairs the tie closure implies
     assert counts["transitive"] + len(g.direct_edges()) == g.num_edges() + g.num_inferred_ties()
     assert g.num_edges() == len(g.closure_edges())
-    errors = collector.label_errors()
+    errors = GroundTruthEvaluator(g).label_errors(collector.preferences())
     assert errors["wrong_human"] == logs[-1].wrong_human
     if preset == "skip" and method == "pebble_uniform":  # a good champion is never skipped: both must be poor
         assert c.skipped > 0
@@ -169,10 +170,10 @@ def test_equal_answers_train_as_one_half_and_skips_add_no_edge():
 
 def test_mistakes_spread_through_the_closure_in_a_real_run_and_soft_transitivity_discounts_them():
     hard, _ = _run("seqrank_root", ScriptedTeacher("mistake", eps_mistake=0.3, seed=3), budget=60)
-    e = hard.label_errors()
+    e = GroundTruthEvaluator(hard.graph).label_errors(hard.preferences())
     assert e["wrong_human"] > 0 and e["wrong_transitive"] > e["wrong_human"]
     soft, _ = _run("seqrank_root", ScriptedTeacher("mistake", eps_mistake=0.3, seed=3), "soft", budget=60)
-    s = soft.label_errors()
+    s = GroundTruthEvaluator(soft.graph).label_errors(soft.preferences())
     # the same answers (the acquisition does not read the weights), at 0.8 of the weight
     assert s["wrong_transitive"] == e["wrong_transitive"]
     assert s["wrong_transitive_mass"] == pytest.approx(0.8 * e["wrong_transitive_mass"], rel=1e-5)

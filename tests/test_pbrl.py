@@ -50,11 +50,16 @@ def test_resume_reaches_the_same_graph(tmp_path):
     part = train(_cfg(tmp_path / "part", stop_after_checkpoint=2))
     assert part["queries"] < full["queries"]
     resumed = train(_cfg(tmp_path / "part", resume=True))
-    a = load_checkpoint(tmp_path / "full" / "checkpoint.pt")["collector"]["graph"]
-    b = load_checkpoint(tmp_path / "part" / "checkpoint.pt")["collector"]["graph"]
+    ckpt_a = load_checkpoint(tmp_path / "full" / "checkpoint.pt")
+    ckpt_b = load_checkpoint(tmp_path / "part" / "checkpoint.pt")
+    a, b = ckpt_a["collector"]["graph"], ckpt_b["collector"]["graph"]
     assert a["direct"] == b["direct"] and a["equal"] == b["equal"]
-    for key in ("queries", "human", "auto", "transitive", "frames"):
+    for key in ("queries", "human", "auto", "transitive", "frames", "auto_precision"):
         assert resumed[key] == full[key], key
+    # the step ids went on from the checkpoint (the segment ids agree), and so did the auto-label checks
+    assert ckpt_a["step_ids"] == ckpt_b["step_ids"] == {"next_id": full["frames"]}
+    assert ckpt_a["ground_truth"] == ckpt_b["ground_truth"] and ckpt_a["ground_truth"]["checked"] > 0
+    assert "auto_checked" not in ckpt_a["collector"]["counters"]
     assert resumed["final_rho"] == pytest.approx(full["final_rho"], abs=1e-5)
     assert resumed["final_true_return"] == full["final_true_return"]
 

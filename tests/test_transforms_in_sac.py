@@ -4,11 +4,15 @@ The loop below is the stock recipe (Pendulum-v1 via ``GymEnv``, ``torchrl.collec
 ``TensorDictReplayBuffer(LazyTensorStorage)``, ``SACLoss``, ``SoftUpdate``); the only PbRL parts
 are the buffer's ``transform=PreferenceReward(ens)`` and ``loss.set_keys(reward="pref_reward")``.
 The same example is in the docstring of ``pref_torchrl.transforms`` ("Using the transforms in
-your own TorchRL SAC loop").
+your own TorchRL SAC loop"). The README's own-loop example (the whole PbRL loop: step ids,
+buffer segments, the collector and teacher, ``query_and_update``, relabel, SAC) is run here as
+the README writes it, with tiny sizes.
 """
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import torch
 from tensordict import TensorDict
@@ -98,3 +102,48 @@ def test_preference_reward_in_plain_torchrl_sac_loop():
     assert not any(id(p) in loss_params for p in ens0.parameters())
     for k, v in ens0.members.params_td.items(True, True):
         torch.testing.assert_close(v, ens_before[k])
+
+
+# --------------------------------------------------------------------------- the README's own loop
+README = Path(__file__).resolve().parents[1] / "README.md"
+_SIZES = "FRAMES, RANDOM, BUDGET, PER_SESSION, UPDATES = 20_000, 1_000, 100, 10, 200"
+
+
+def _readme_loop() -> str:
+    """The python block of the README section "Using the transforms in your own TorchRL loop"."""
+    text = README.read_text()
+    section = text[text.index("## Using the transforms in your own TorchRL loop"):]
+    section = section[: section.index("\n## ", 1)]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 1, "the section holds one python block"
+    return blocks[0]
+
+
+def test_readme_own_loop_runs_the_whole_pbrl_loop_on_a_tiny_budget():
+    """The README's example, run as it is written, with only its sizes made tiny."""
+    code = _readme_loop()
+    assert code.count(_SIZES) == 1, "the README block's sizes line changed: update _SIZES here"
+    assert len(code.splitlines()) <= 70
+    code = code.replace(_SIZES, "FRAMES, RANDOM, BUDGET, PER_SESSION, UPDATES = 600, 200, 4, 2, 5")
+    torch.manual_seed(0)
+    ns: dict = {}
+    exec(compile(code, str(README), "exec"), ns)
+
+    prefs, ens, rb, session = ns["prefs"], ns["ens"], ns["rb"], ns["session"]
+    assert prefs.counters.queries == 4 and prefs.ensemble_updates == 2  # two sessions of two queries
+    assert session.queries == 2 and session.updated and session.train.steps > 0
+    stored = rb.storage[:]
+    # StepIds numbered every frame once, across batches
+    torch.testing.assert_close(stored["step_id"], torch.arange(600))
+    # the stored labels follow the last update (relabel, then extend with the current ensemble)
+    mean, std = _labels(ens, stored)
+    torch.testing.assert_close(stored["next", "pref_reward"], mean)
+    torch.testing.assert_close(stored["next", "pref_reward_std"], std)
+    # the graph's segments: ids are their first step's id; the ground truth came along
+    labelled = ns["labelled"]
+    assert labelled.batch_size[0] == len(prefs.graph) >= 2 and labelled.batch_size[1] == 50
+    torch.testing.assert_close(labelled["segment_id"][:, 0], labelled["step_id"][:, 0])
+    assert ("next", "reward") in labelled.keys(True)
+    edges = prefs.preferences()
+    assert set(edges["seg_0"].tolist()) | set(edges["seg_1"].tolist()) <= set(prefs.graph.nodes)
+    assert math.isfinite(ns["total"].item())  # SAC trained on the learned reward
