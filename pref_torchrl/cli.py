@@ -13,6 +13,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from . import schema  # noqa: F401  (registers train_schema and benchmark_schema in Hydra's ConfigStore; no torch)
+
 _HERE = Path(__file__).resolve().parent
 # A wheel installs the configs as pref_torchrl/conf (pyproject.toml maps the repository's conf/ there);
 # a checkout and an editable install keep them at the top of the repository, beside this package.

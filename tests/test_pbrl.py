@@ -79,7 +79,7 @@ def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):
     ({"env": {"name": "atari"}}, "env cfg key 'name'"),
     ({"feedback": {"bugdet": 10}}, "feedback.bugdet"),
     ({"totl_frames": 10}, "totl_frames"),
-    ({"relabel": "lazy"}, "relabel"),
+    ({"relabel": "sample"}, "relabel"),  # its name is lazy now
     ({"agent": {"gamma": 1.0}}, "agent.gamma"),
     ({"frames_per_batch": 150}, "frames_per_batch"),
     ({"method": {"reset_every": -1}}, "method.reset_every"),

@@ -5,52 +5,15 @@ Plain helper functions in the style of TorchRL's sota-implementations (``make_ag
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import DiscreteSACLoss, SACLoss, SoftUpdate
 
+from ..schema import AgentConfig  # the settings (and their checks) live in the schema
+
 __all__ = ["AgentConfig", "make_agent", "make_qvalue", "make_loss", "make_optimizers"]
-
-
-@dataclass
-class AgentConfig:
-    """SAC hyperparameters (the sota-implementations defaults where they exist).
-
-    Attributes:
-        hidden: widths of the actor and critic MLPs.
-        lr: Adam learning rate of actor, critic and temperature.
-        gamma: discount. tau: target-network soft update rate (``SoftUpdate(eps=1 - tau)``).
-        alpha_init: initial entropy temperature.
-        target_entropy_weight: discrete SAC's target entropy as a fraction of the maximum.
-        batch_size: transitions per SAC update.
-        utd_ratio: SAC updates per collected frame.
-    """
-
-    hidden: tuple[int, ...] = (256, 256)
-    lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    alpha_init: float = 1.0
-    target_entropy_weight: float = 0.2
-    batch_size: int = 256
-    utd_ratio: float = 1.0
-
-    def validate(self) -> None:
-        if not self.hidden or any(h < 1 for h in self.hidden):
-            raise ValueError(f"agent.hidden must be a non-empty list of positive widths, got {self.hidden}")
-        for key in ("lr", "alpha_init", "utd_ratio"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"agent.{key} must be > 0, got {getattr(self, key)}")
-        if not 0 < self.gamma < 1:
-            raise ValueError(f"agent.gamma must be in (0, 1), got {self.gamma}")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"agent.tau must be in (0, 1], got {self.tau}")
-        if self.batch_size < 1:
-            raise ValueError(f"agent.batch_size must be >= 1, got {self.batch_size}")
 
 
 def make_agent(cfg: AgentConfig, action_spec, dims: dict, device="cpu") -> ProbabilisticActor:

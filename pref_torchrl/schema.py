@@ -1,0 +1,722 @@
+"""One config schema: a dataclass per settings group, each default written once, registered in Hydra's ConfigStore.
+
+The dataclasses are the settings of the two entry points: :class:`TrainConfig` (``pref-torchrl``,
+with :class:`AgentConfig`, :class:`RewardModelConfig`, :class:`FeedbackConfig`,
+:class:`EntropyConfig`, :class:`EvalConfig` and :class:`GraphConfig` as its groups) and
+:class:`BenchmarkConfig` (``pref-torchrl-benchmark``: the same reward-model and graph groups with
+the benchmark's own defaults). Each default stands once, as a field default here; each range check
+stands once, in the class's ``__post_init__``, and names the setting, its value and what is allowed
+(``feedback.budget=0 is not allowed: must be >= 1``). ``env``, ``method``, ``teacher`` and ``pool``
+stay dicts: their options are files of ``conf/<group>/`` with keys of their own, checked by
+``envs.make.parse_env_cfg``, ``trainers.config.check_method`` / ``check_teacher`` and
+:meth:`BenchmarkConfig.__post_init__`.
+
+Hydra sees the schema as two ConfigStore nodes, ``train_schema`` and ``benchmark_schema``, first in
+the defaults lists of ``conf/config.yaml`` and ``conf/reward_benchmark.yaml`` (Hydra's "schema as
+base config"), so those files hold no values, only the groups to compose and the ``hydra``
+section; ``pref-torchrl --cfg job`` prints every setting with its default.
+
+Why the ConfigStore nodes are not the dataclasses themselves: OmegaConf enforces a structured
+config's field types before any check of ours runs, and converts where it can: for a ``bool``
+field, ``resume=no`` becomes ``False`` (a typo silently accepted) and for an ``int`` field
+``seed='3'`` becomes ``3``, while the values it refuses get OmegaConf's message, not the one that
+names what is allowed. So each node is generated from its dataclass (:func:`schema_node`): the
+same fields and defaults, every leaf typed ``Any``. Hydra keeps its part, struct mode: a key that
+is not in the schema is refused on the command line (``Could not override 'feedback.bugdet'`` ...
+``Key 'bugdet' not in 'FeedbackNode'``, naming the key), and a typo in a group file fails
+composition. A config given as a dict (:meth:`TrainConfig.from_dict`) gets our own message,
+``unknown setting(s) ['feedback.bugdet']; allowed: [...]``. The values reach ``__post_init__``
+as written, so ``resume=no`` is refused as ``resume='no' is not allowed: must be true or false``.
+
+Importing this module is light (no torch): the CLI imports it to register the nodes before Hydra
+composes, and ``--help`` and tab completion stay fast. The vocabularies and the env, method and
+teacher checks are imported when a config is checked.
+
+The groups read like the dicts they were (``c.feedback["budget"]``, ``c.reward_model.items()``,
+``AgentConfig(**c.agent)``); :meth:`TrainConfig.fingerprint` is a plain dict.
+"""
+from __future__ import annotations
+
+import copy
+import importlib.util
+import re
+from collections.abc import Mapping
+from dataclasses import MISSING, Field, asdict, dataclass, field, fields, is_dataclass, make_dataclass
+from functools import partial
+from typing import Any, ClassVar, Dict
+
+__all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
+           "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "defaults_of", "schema_node",
+           "register_configs"]
+
+#: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
+MAX_CANDIDATES = 5000
+
+#: where the buffer's ``pref_reward`` is written (the ``mode`` of ``PreferenceReward``)
+RELABEL_MODES = ("eager", "lazy")
+
+_LOGGERS = ("", "csv", "tensorboard", "wandb", "mlflow")
+
+#: the package each torchrl logger needs, and the extra of ours that installs it
+_LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+
+_POOL_NAMES = ("cartpole", "metaworld", "navigation", "path")
+
+
+# ------------------------------------------------------------------------------------ checks
+
+
+def _require(cond: bool, key: str, value: Any, allowed: str) -> None:
+    if not cond:
+        raise ValueError(f"{key}={value!r} is not allowed: {allowed}")
+
+
+def _number(group: Mapping, key: str, where: str, kind: type = float) -> float | int:
+    """``group[key]`` as a number, or an error naming ``where.key`` (a string, a bool or a list is not one)."""
+    value = group.get(key)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is int:
+        ok = ok and float(value) == int(value)
+    _require(ok, f"{where}{key}", value, "must be an integer" if kind is int else "must be a number")
+    return kind(value)
+
+
+def _int_at_least(group: Mapping, key: str, where: str, low: int, why: str = "") -> int:
+    """``group[key]`` as an int ``>= low``, or an error naming ``where.key``."""
+    value = _number(group, key, where, int)
+    _require(value >= low, f"{where}{key}", group[key], f"must be >= {low}{why}")
+    return value
+
+
+def _bool(group: Mapping, key: str, where: str) -> bool:
+    # `resume=no` is the string 'no' to Hydra (and stays one: the nodes are typed Any), not false
+    _require(isinstance(group.get(key), bool), f"{where}{key}", group.get(key), "must be true or false")
+    return group[key]
+
+
+def _widths(value: Any) -> bool:
+    return isinstance(value, (list, tuple)) and len(value) >= 1 and all(
+        isinstance(c, int) and not isinstance(c, bool) and c >= 1 for c in value)
+
+
+def _check_known(given: Mapping, allowed: list[str], where: str) -> None:
+    unknown = set(given) - set(allowed)
+    if unknown:
+        raise ValueError(f"unknown setting(s) {sorted(f'{where}{k}' for k in unknown)}; "
+                         f"allowed: {sorted(f'{where}{k}' for k in allowed)}")
+
+
+def _check_logger_installed(name: str) -> None:
+    package = _LOGGER_PACKAGES.get(name)
+    if package is not None and importlib.util.find_spec(package) is None:
+        raise ValueError(f"logger={name!r} is not allowed here: it needs the {package} package, which is not "
+                         f"installed; pip install 'pref_torchrl[{name}]' (or logger=csv)")
+
+
+def _plain(cfg: Any) -> dict:
+    """A plain, deep-copied dict of ``cfg`` (a dict, a ``DictConfig``, interpolations resolved, or a schema dataclass)."""
+    if cfg is None:
+        return {}
+    if type(cfg).__module__.startswith("omegaconf"):
+        from omegaconf import OmegaConf
+
+        return OmegaConf.to_container(cfg, resolve=True)
+    if is_dataclass(cfg) and not isinstance(cfg, type):
+        return asdict(cfg)
+    return copy.deepcopy(dict(cfg))
+
+
+# ------------------------------------------------------------------------------------ groups
+
+
+def _group(cls: type, **overrides: Any) -> Field:
+    """A field holding settings group ``cls``, with ``overrides`` of its defaults (the benchmark's own)."""
+    return field(default_factory=partial(cls, **overrides) if overrides else cls,
+                 metadata={"group": cls, "overrides": overrides})
+
+
+def _open(default: dict) -> Field:
+    """A field holding a dict group whose options are files of ``conf/<group>/``, each with keys of its own."""
+    return field(default_factory=partial(copy.deepcopy, default), metadata={"open": True})
+
+
+class _Group(Mapping):
+    """A settings group: a dataclass that also reads like the dict it replaced (``g["key"]``, ``g.items()``)."""
+
+    _where: ClassVar[str] = ""
+
+    def __getitem__(self, key: str) -> Any:
+        if isinstance(key, str) and key in {f.name for f in fields(self)}:
+            return getattr(self, key)
+        raise KeyError(key)
+
+    def __iter__(self):
+        return iter([f.name for f in fields(self)])
+
+    def __len__(self) -> int:
+        return len(fields(self))
+
+    @classmethod
+    def from_dict(cls, given: Any, **overrides: Any):
+        """The group from a dict of some of its settings (the others keep their defaults, or ``overrides``).
+
+        An unknown key is refused by name: ``unknown setting(s) ['feedback.bugdet']; allowed: [...]``.
+        """
+        given = _plain(given)
+        _check_known(given, [f.name for f in fields(cls)], cls._where)
+        return cls(**{**overrides, **given})
+
+
+def _coerce_groups(obj: Any) -> None:
+    """Turns each group field given as a dict (or left as None) into its dataclass, checking it."""
+    for f in fields(obj):
+        cls = f.metadata.get("group")
+        value = getattr(obj, f.name)
+        if cls is not None and not isinstance(value, cls):
+            setattr(obj, f.name, cls.from_dict(value, **f.metadata["overrides"]))
+
+
+@dataclass
+class AgentConfig(_Group):
+    """SAC hyperparameters (the sota-implementations defaults where they exist).
+
+    Attributes:
+        hidden: widths of the actor and critic MLPs.
+        lr: Adam learning rate of actor, critic and temperature.
+        gamma: discount. tau: target-network soft update rate (``SoftUpdate(eps=1 - tau)``).
+        alpha_init: initial entropy temperature.
+        target_entropy_weight: discrete SAC's target entropy as a fraction of the maximum.
+        batch_size: transitions per SAC update.
+        utd_ratio: SAC updates per collected frame.
+
+    Examples:
+        >>> from pref_torchrl.schema import AgentConfig
+        >>> AgentConfig(hidden=[64, 64]).hidden
+        (64, 64)
+        >>> AgentConfig(gamma=1.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: agent.gamma=1.0 is not allowed: must be in (0, 1)
+    """
+
+    _where: ClassVar[str] = "agent."
+
+    hidden: tuple[int, ...] = (256, 256)
+    lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    alpha_init: float = 1.0
+    target_entropy_weight: float = 0.2
+    batch_size: int = 256
+    utd_ratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        w = self._where
+        _require(_widths(self.hidden), f"{w}hidden", self.hidden,
+                 "must be a non-empty list of hidden-layer widths >= 1, e.g. [256, 256]")
+        self.hidden = tuple(self.hidden)
+        g = vars(self)
+        for key in ("lr", "alpha_init", "utd_ratio"):
+            _require(_number(g, key, w) > 0, f"{w}{key}", g[key], "must be > 0")
+        _require(0 < _number(g, "gamma", w) < 1, f"{w}gamma", self.gamma, "must be in (0, 1)")
+        _require(0 < _number(g, "tau", w) <= 1, f"{w}tau", self.tau, "must be in (0, 1]")
+        _number(g, "target_entropy_weight", w)
+        self.batch_size = _int_at_least(g, "batch_size", w, 1)
+
+    def validate(self) -> None:
+        """Checks the settings again (after they were changed in place)."""
+        self.__post_init__()
+
+
+@dataclass
+class RewardModelConfig(_Group):
+    """The reward ensemble's network and how each update trains it.
+
+    Attributes:
+        lr: Adam learning rate.
+        batch_size: pairs per member per step. Each step forwards every *unique* segment once, and a
+            closure reuses a few hundred segments in thousands of pairs, so 512 pairs cost about what
+            128 do (the default run measured 25 s -> a few s per query session); PEBBLE uses 128.
+        max_steps: gradient steps per update at most.
+        target_accuracy: PEBBLE's early stop at this train accuracy; None trains exactly ``max_steps``.
+        num_cells: each member's hidden widths.
+    """
+
+    _where: ClassVar[str] = "reward_model."
+
+    lr: float = 3e-4
+    batch_size: int = 512
+    max_steps: int = 300
+    target_accuracy: float | None = 0.97
+    num_cells: list[int] = field(default_factory=lambda: [256, 256, 256])
+
+    def __post_init__(self) -> None:
+        w, g = self._where, vars(self)
+        _require(_number(g, "lr", w) > 0, f"{w}lr", self.lr, "must be > 0")
+        _require(_widths(self.num_cells), f"{w}num_cells", self.num_cells,
+                 "must be a list of hidden-layer widths >= 1, e.g. [64, 64, 64]")
+        self.num_cells = list(self.num_cells)
+        self.batch_size = _int_at_least(g, "batch_size", w, 1)
+        self.max_steps = _int_at_least(g, "max_steps", w, 1)
+        _require(self.target_accuracy is None or 0 < _number(g, "target_accuracy", w) <= 1,
+                 f"{w}target_accuracy", self.target_accuracy, "must be in (0, 1] or null")
+
+
+@dataclass
+class FeedbackConfig(_Group):
+    """When queries are asked and how many.
+
+    Attributes:
+        budget: teacher queries in the whole run.
+        query_every: env frames between query sessions.
+        queries_per_session: queries of one session at most.
+        segment_length: steps per segment (within one episode).
+        num_candidates: M, candidate segments drawn per session.
+        min_labels_for_auto: labels before the UCB/LCB rule may add pseudo-labels.
+        calibration: none | temperature | adaptive_beta.
+    """
+
+    _where: ClassVar[str] = "feedback."
+
+    budget: int = 100
+    query_every: int = 1_000
+    queries_per_session: int = 10
+    segment_length: int = 50
+    num_candidates: int = 50
+    min_labels_for_auto: int = 10
+    calibration: str = "none"
+
+    def __post_init__(self) -> None:
+        from .collectors import CALIBRATIONS
+
+        w, g = self._where, vars(self)
+        for key in ("budget", "query_every", "queries_per_session"):
+            setattr(self, key, _int_at_least(g, key, w, 1))
+        self.num_candidates = _int_at_least(g, "num_candidates", w, 2, " (M)")
+        self.segment_length = _int_at_least(g, "segment_length", w, 1)
+        _require(self.calibration in CALIBRATIONS, f"{w}calibration", self.calibration, f"one of {list(CALIBRATIONS)}")
+        self.min_labels_for_auto = _int_at_least(g, "min_labels_for_auto", w, 0)
+
+
+@dataclass
+class EntropyConfig(_Group):
+    """The warm-up's kNN state-entropy reward (PEBBLE phase 1).
+
+    Attributes:
+        k: the k of the kNN distance.
+        reference_size: buffer states the distance is taken over.
+    """
+
+    _where: ClassVar[str] = "entropy."
+
+    k: int = 5
+    reference_size: int = 10_000
+
+    def __post_init__(self) -> None:
+        self.k = _int_at_least(vars(self), "k", self._where, 1)
+        self.reference_size = _int_at_least(vars(self), "reference_size", self._where, 1)
+
+
+@dataclass
+class EvalConfig(_Group):
+    """Evaluation during training.
+
+    Attributes:
+        every: env frames between evaluations (true return, success, rho).
+        heldout_segments: segments of the held-out set rho is measured on.
+    """
+
+    _where: ClassVar[str] = "eval."
+
+    every: int = 2_000
+    heldout_segments: int = 200
+
+    def __post_init__(self) -> None:
+        self.every = _int_at_least(vars(self), "every", self._where, 1)
+        self.heldout_segments = _int_at_least(vars(self), "heldout_segments", self._where, 10)
+
+
+@dataclass
+class GraphConfig(_Group):
+    """How the preference graph turns answers into training labels (thesis 3.5.2 mitigations).
+
+    The defaults are ``graph=hard``: the whole transitive closure, each inferred pair labelled like
+    an answer; ``conf/graph/`` holds the other options (``soft``, ``depth2``, ``ratings``, ``reask``).
+
+    Attributes:
+        transitive_weight: lambda, the weight of inferred (transitive) labels; soft transitivity < 1
+            (the thesis's example: 0.8).
+        max_depth: export inferred pairs joined by at most this many direct edges (None: whole closure).
+        propagation: closure | ratings (Bradley-Terry ratings give inferred pairs soft labels).
+        rating_prior: precision of the ratings' Gaussian prior (larger: softer labels).
+        reask_contradictions: ask again about an answer that contradicts the closure (costs a query).
+        equal_closure: "equal" answers join tie classes the closure reasons over (a = b > c: a > c).
+    """
+
+    _where: ClassVar[str] = "graph."
+
+    transitive_weight: float = 1.0
+    max_depth: int | None = None
+    propagation: str = "closure"
+    rating_prior: float = 1.0
+    reask_contradictions: bool = False
+    equal_closure: bool = True
+
+    def __post_init__(self) -> None:
+        from .graph import PROPAGATIONS
+
+        w, g = self._where, vars(self)
+        _require(0 < _number(g, "transitive_weight", w) <= 1, f"{w}transitive_weight", self.transitive_weight,
+                 "must be in (0, 1] (the thesis's soft transitivity uses 0.8)")
+        if self.max_depth is not None:
+            self.max_depth = _int_at_least(g, "max_depth", w, 1,
+                                           " (1: direct labels only), or null for the whole closure")
+        _require(self.propagation in PROPAGATIONS, f"{w}propagation", self.propagation, f"one of {list(PROPAGATIONS)}")
+        _require(_number(g, "rating_prior", w) > 0, f"{w}rating_prior", self.rating_prior, "must be > 0")
+        for key in ("reask_contradictions", "equal_closure"):
+            _bool(g, key, w)
+
+
+# ------------------------------------------------------------------------------------ the two configs
+
+
+def _with_method_defaults(given: dict, strict: bool) -> dict:
+    """The method group over ``trainers.config.DEFAULTS["method"]`` (strict: an unknown key is refused)."""
+    from .trainers.config import DEFAULTS
+
+    if strict:
+        _check_known(given, list(DEFAULTS["method"]), "method.")
+    return {**DEFAULTS["method"], **given}
+
+
+class _FromDict:
+    @classmethod
+    def from_dict(cls, cfg: Any):
+        """Checks ``cfg`` (a dict or a Hydra ``DictConfig``; missing settings keep their defaults).
+
+        Raises ``ValueError`` naming the first bad setting; an unknown one is refused with
+        ``unknown setting(s) [...]; allowed: [...]``.
+        """
+        given = _plain(cfg)
+        given.pop("hydra", None)
+        _check_known(given, [f.name for f in fields(cls)], "")
+        return cls(**given)
+
+
+@dataclass
+class TrainConfig(_FromDict):
+    """The settings of one PbRL training job (``pref-torchrl``); every one is checked on construction.
+
+    Attributes:
+        seed: seeds the env, the agent, the ensemble and the teacher.
+        device: auto | cpu | cuda[:N].
+        run_dir: where the run writes; Hydra chdirs into outputs/<date>/<time> (or multirun/...), so
+            "." is the job's directory.
+        resume: continue from ``<run_dir>/checkpoint.pt``.
+        progress: a tqdm bar on stderr, drawn only when stderr is a terminal (none in log files).
+        logger: csv | tensorboard | wandb | mlflow | "" (none).
+        total_frames: env frames of the run.
+        frames_per_batch: None: one episode per env per batch; else a multiple of num_envs x episode length.
+        num_envs: training envs stepped in parallel worker processes (torchrl ``ParallelEnv``); 1: none.
+        random_steps: PEBBLE: random actions first.
+        warmup_steps: then SAC on the kNN state entropy (PEBBLE 9000; thesis 2000 for CartPole).
+        buffer_size: replay buffer capacity in transitions.
+        relabel: eager: rewrite the whole buffer after each ensemble update (PEBBLE); lazy: label
+            each batch as it is sampled (``PreferenceReward``'s two modes).
+        checkpoint_every_queries: query sessions between checkpoints.
+        stop_after_checkpoint: testing aid: stop after the N-th query session's checkpoint.
+        env: the env group (``conf/env/``, checked by ``parse_env_cfg``).
+        method: the method group (``conf/method/``; missing keys from ``trainers.config.DEFAULTS``).
+        teacher: the teacher group, a preset and overrides of its knobs (``conf/teacher/``).
+        agent, reward_model, feedback, entropy, eval, graph: the groups of their own classes.
+
+    Examples:
+        >>> from pref_torchrl.schema import TrainConfig
+        >>> c = TrainConfig.from_dict({"feedback": {"budget": 20}, "num_envs": 2})
+        >>> c.feedback["budget"], c.frames_per_batch, c.episode_length
+        (20, 400, 200)
+        >>> TrainConfig.from_dict({"resume": "no"})
+        Traceback (most recent call last):
+        ...
+        ValueError: resume='no' is not allowed: must be true or false
+    """
+
+    seed: int = 0
+    device: str = "auto"
+    run_dir: str = "."
+    resume: bool = False
+    progress: bool = True
+    logger: str = "csv"
+    total_frames: int = 15_000
+    frames_per_batch: int | None = None
+    num_envs: int = 1
+    random_steps: int = 1_000
+    warmup_steps: int = 2_000
+    buffer_size: int = 100_000
+    relabel: str = "eager"
+    checkpoint_every_queries: int = 10
+    stop_after_checkpoint: int | None = None
+    env: dict = _open({"name": "cartpole"})  # the env's own defaults: envs.make.ENV_DEFAULTS
+    method: dict = _open({})  # merged over trainers.config.DEFAULTS["method"]
+    teacher: dict = _open({"preset": "oracle"})
+    agent: AgentConfig = _group(AgentConfig)
+    reward_model: RewardModelConfig = _group(RewardModelConfig)
+    feedback: FeedbackConfig = _group(FeedbackConfig)
+    entropy: EntropyConfig = _group(EntropyConfig)
+    eval: EvalConfig = _group(EvalConfig)
+    graph: GraphConfig = _group(GraphConfig)
+
+    def __post_init__(self) -> None:
+        g = vars(self)
+        self.seed = _number(g, "seed", "", int)
+        for key in ("total_frames", "buffer_size", "checkpoint_every_queries"):
+            setattr(self, key, _int_at_least(g, key, "", 1))
+        for key in ("random_steps", "warmup_steps"):
+            setattr(self, key, _int_at_least(g, key, "", 0))
+        allowed = f"one of {list(RELABEL_MODES)}"
+        if self.relabel == "sample":
+            allowed += " ('sample', labelling each batch as it is sampled, is called 'lazy' now)"
+        _require(self.relabel in RELABEL_MODES, "relabel", self.relabel, allowed)
+        _require(self.logger in _LOGGERS, "logger", self.logger, f"one of {list(_LOGGERS)}")
+        _require(isinstance(self.device, str) and re.fullmatch(r"auto|cpu|cuda(:\d+)?", self.device) is not None,
+                 "device", self.device, "'auto', 'cpu' or 'cuda[:N]'")
+        for key in ("resume", "progress"):
+            _bool(g, key, "")
+        if self.stop_after_checkpoint is not None:
+            self.stop_after_checkpoint = _int_at_least(g, "stop_after_checkpoint", "", 1, " (query sessions), or null")
+        _check_logger_installed(self.logger)
+        _coerce_groups(self)
+        from .envs.make import parse_env_cfg
+        from .trainers.config import check_method, check_teacher
+
+        self.env = parse_env_cfg(self.env)  # names the offending env key and the allowed values
+        self.method = _with_method_defaults(_plain(self.method), strict=True)
+        check_method(self.method)
+        self.teacher = check_teacher(_plain(self.teacher))
+        if self.teacher["preset"] == "human" and self.env["name"] == "metaworld":
+            self.env["record_sim_state"] = True  # the labeler draws MetaWorld segments from each step's scene
+        f = self.feedback
+        _require(f.segment_length <= self.episode_length, "feedback.segment_length", f.segment_length,
+                 f"must be in [1, episode length {self.episode_length}]")
+        self.num_envs = _int_at_least(g, "num_envs", "", 1)
+        per_batch = self.num_envs * self.episode_length
+        if self.frames_per_batch is None:
+            self.frames_per_batch = per_batch
+        # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole
+        # episodes of every env
+        fpb = self.frames_per_batch
+        _require(isinstance(fpb, int) and not isinstance(fpb, bool) and fpb >= 1 and fpb % per_batch == 0,
+                 "frames_per_batch", fpb, f"must be a multiple of num_envs x episode length = {self.num_envs} x "
+                                          f"{self.episode_length} (or null for one episode per env)")
+        # the first query session comes after the random steps and the warm-up: a run that ends
+        # before then asks nothing
+        _require(self.total_frames > self.random_steps + self.warmup_steps, "total_frames", self.total_frames,
+                 f"must be > random_steps + warmup_steps = {self.random_steps + self.warmup_steps} (no query is "
+                 "asked before the warm-up ends)")
+        _require(self.buffer_size >= fpb, "buffer_size", self.buffer_size,
+                 f"must be >= frames_per_batch = {fpb} (a collected batch must fit in the buffer)")
+        # a candidate is a window starting at a step of the buffer; some acquisition rules score all
+        # M x M pairs, so a huge M never finishes a session
+        room = min(self.buffer_size, self.total_frames, MAX_CANDIDATES)
+        _require(f.num_candidates <= room, "feedback.num_candidates", f.num_candidates,
+                 f"must be <= min(buffer_size, total_frames, {MAX_CANDIDATES}) = {room} (candidate windows of one "
+                 "query session; some acquisition rules score all M x M pairs)")
+
+    @property
+    def episode_length(self) -> int:
+        return int(self.env.get("horizon") or self.env.get("max_episode_steps") or 500)
+
+    def fingerprint(self) -> dict:
+        """What must match for a resume, as a plain dict: everything but where and how verbosely it runs."""
+        d = asdict(self)
+        for k in ("run_dir", "resume", "progress", "stop_after_checkpoint", "device"):
+            d.pop(k)
+        return d
+
+
+#: the pool a benchmark config given as a dict uses (Hydra's default is conf/pool/cartpole.yaml)
+_BENCHMARK_POOL = {"name": "navigation", "segment_length": 10, "horizon": 200}
+
+
+@dataclass
+class BenchmarkConfig(_FromDict):
+    """The settings of one reward-learning benchmark job (``pref-torchrl-benchmark``; no RL).
+
+    The reward model is the same, trained the same way, for every method (the fair protocol): each
+    update takes exactly ``max_steps`` gradient steps on batches of at most ``batch_size`` labels,
+    warm-started from the last update, whatever the label mix (PEBBLE's stop at 97% train accuracy
+    fired after 1-3 steps once pseudo- and closure labels dominated; set ``target_accuracy`` for
+    parity runs only). ``num_cells``: 3 x 64 instead of the thesis's 3 x 256 to fit a 2-core machine
+    (15x cheaper per step; ``benchmarks/bench_reward_update.py``), with the same ceiling where
+    measured (``docs/feedback_efficiency.md``).
+
+    Attributes:
+        seed: seeds the split, the ensemble, the method and the teacher.
+        save_model: also write ``model.pt`` (ensemble + preference graph) for the report figures.
+        skip_done: a job whose directory already holds ``summary.json`` returns at once (resume a sweep).
+        budget: teacher queries.
+        update_every: queries between ensemble updates (= evaluations), unless ``update_at`` is set.
+        update_at: the query counts to update and evaluate at: every 2 queries up to 20 (the early
+            curve decides "queries to rho 0.9"), every 5 up to 50, every 10 after; a round never runs
+            past the next one. None: every ``update_every``.
+        num_candidates: M. eval_size: held-out segments, stratified by true return, in ``eval_bins`` bins.
+        min_labels_for_auto, calibration: as in :class:`FeedbackConfig`.
+        method, teacher: as in :class:`TrainConfig`. pool: the segment pool (``conf/pool/``).
+
+    Examples:
+        >>> from pref_torchrl.schema import BenchmarkConfig
+        >>> c = BenchmarkConfig.from_dict({"budget": 20})
+        >>> c.reward_model["num_cells"], c.reward_model["max_steps"], c.pool["name"]
+        ([64, 64, 64], 100, 'navigation')
+    """
+
+    seed: int = 0
+    save_model: bool = False
+    skip_done: bool = True
+    budget: int = 100
+    update_every: int = 10
+    update_at: list[int] | None = field(default_factory=lambda: [2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30, 35,
+                                                                  40, 45, 50, 60, 70, 80, 90, 100])
+    num_candidates: int = 50
+    eval_size: int = 100
+    eval_bins: int = 10
+    min_labels_for_auto: int = 10
+    calibration: str = "none"
+    method: dict = _open({})  # merged over trainers.config.DEFAULTS["method"]
+    teacher: dict = _open({"preset": "oracle"})
+    reward_model: RewardModelConfig = _group(RewardModelConfig, lr=1e-3, max_steps=100, target_accuracy=None,
+                                             num_cells=[64, 64, 64])
+    graph: GraphConfig = _group(GraphConfig)
+    pool: dict = _open(_BENCHMARK_POOL)
+
+    def __post_init__(self) -> None:
+        from .collectors import CALIBRATIONS
+
+        g = vars(self)
+        self.seed = _number(g, "seed", "", int)
+        self.budget = _int_at_least(g, "budget", "", 1)
+        self.update_every = _int_at_least(g, "update_every", "", 1)
+        if self.update_at is not None:
+            at = self.update_at
+            _require(isinstance(at, (list, tuple)) and all(isinstance(q, int) and not isinstance(q, bool) and q >= 1
+                                                           for q in at),
+                     "update_at", at, "a list of query counts >= 1 (those past the budget are not reached), or null "
+                                      "for every update_every")
+            self.update_at = list(at)
+        self.num_candidates = _int_at_least(g, "num_candidates", "", 2, " (M)")
+        self.eval_size = _int_at_least(g, "eval_size", "", 10)
+        self.eval_bins = _int_at_least(g, "eval_bins", "", 1)
+        self.min_labels_for_auto = _int_at_least(g, "min_labels_for_auto", "", 0)
+        for key in ("skip_done", "save_model"):
+            _bool(g, key, "")
+        _require(self.calibration in CALIBRATIONS, "calibration", self.calibration, f"one of {list(CALIBRATIONS)}")
+        from .trainers.config import check_method, check_teacher
+
+        self.method = _with_method_defaults(_plain(self.method), strict=False)
+        check_method(self.method)
+        self.teacher = check_teacher(_plain(self.teacher))
+        _coerce_groups(self)
+        self.pool = p = {**_BENCHMARK_POOL, **_plain(self.pool)}
+        self._check_pool(p)
+
+    @staticmethod
+    def _check_pool(p: dict) -> None:
+        from pathlib import Path
+
+        _require(p.get("name") in _POOL_NAMES, "pool.name", p.get("name"), f"one of {list(_POOL_NAMES)}")
+        if p["name"] == "path":
+            _require(bool(p.get("path")), "pool.path", p.get("path"), "pool.name=path needs a directory written by "
+                                                                      "save_pool")
+            _require(Path(str(p["path"])).is_dir(), "pool.path", p["path"], "no such directory")
+        else:
+            _int_at_least(p, "horizon", "pool.", 1)
+            _int_at_least(p, "segment_length", "pool.", 1)
+            _require(int(p["segment_length"]) <= int(p["horizon"]), "pool.segment_length", p["segment_length"],
+                     f"must be in [1, pool.horizon={p['horizon']}] (a segment lies within one episode)")
+            for key in ("episodes", "stride"):
+                if key in p:
+                    _int_at_least(p, key, "pool.", 1)
+        if p["name"] == "metaworld":
+            from .envs.metaworld import normalize_task_name
+
+            _require(bool(p.get("task")), "pool.task", p.get("task"), "a MetaWorld task name, e.g. door-open-v3")
+            normalize_task_name(p["task"])  # names the unknown task and where the allowed ones are listed
+
+
+# ------------------------------------------------------------------------------------ Hydra
+
+
+def _yaml_value(value: Any) -> Any:
+    """A default as YAML holds it (tuples as lists), deep-copied."""
+    if isinstance(value, (list, tuple)):
+        return [_yaml_value(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _yaml_value(v) for k, v in value.items()}
+    return value
+
+
+def defaults_of(cls: type, **overrides: Any) -> dict[str, Any]:
+    """Every setting of schema class ``cls`` with its default, as plain values, without checking anything.
+
+    Examples:
+        >>> from pref_torchrl.schema import BenchmarkConfig, defaults_of
+        >>> defaults_of(BenchmarkConfig)["reward_model"]["lr"]
+        0.001
+    """
+    out = {}
+    for f in fields(cls):
+        if f.name in overrides:
+            value = overrides[f.name]
+        elif "group" in f.metadata:
+            value = defaults_of(f.metadata["group"], **f.metadata["overrides"])
+        elif f.default is not MISSING:
+            value = f.default
+        else:
+            value = f.default_factory()
+        out[f.name] = _yaml_value(value)
+    return out
+
+
+def schema_node(cls: type, name: str, **overrides: Any) -> type:
+    """The ConfigStore node of schema class ``cls``: its fields and defaults, every leaf typed ``Any``.
+
+    Groups become nodes of their own (Hydra refuses a key that is not in them); dict groups whose
+    options are files of ``conf/<group>/`` become open dicts with no defaults (the file gives them).
+    The node classes are module attributes (``<name>Node``), so a composed config pickles (as
+    Hydra's submitit launcher does).
+    """
+    specs = []
+    for f in fields(cls):
+        if f.metadata.get("open"):
+            specs.append((f.name, Dict[str, Any], field(default_factory=dict)))
+        elif "group" in f.metadata:
+            sub_name = f.metadata["group"].__name__.removesuffix("Config")
+            sub = schema_node(f.metadata["group"], (name if name != "Train" else "") + sub_name,
+                              **f.metadata["overrides"])
+            specs.append((f.name, sub, field(default_factory=sub)))
+        else:
+            value = _yaml_value(overrides.get(f.name, defaults_of(cls)[f.name]))
+            spec = field(default_factory=partial(copy.deepcopy, value)) if isinstance(value, (list, dict)) else \
+                field(default=value)
+            specs.append((f.name, Any, spec))
+    node = make_dataclass(f"{name}Node", specs)
+    node.__module__, node.__qualname__ = __name__, node.__name__
+    node.__doc__ = f"The ConfigStore node of {cls.__name__} (every leaf typed Any; {cls.__name__} checks the values)."
+    globals()[node.__name__] = node
+    return node
+
+
+TrainNode = schema_node(TrainConfig, "Train")
+BenchmarkNode = schema_node(BenchmarkConfig, "Benchmark")
+
+
+def register_configs() -> None:
+    """Stores ``train_schema`` and ``benchmark_schema`` in Hydra's ConfigStore (done on import; idempotent)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainNode)
+    cs.store(name="benchmark_schema", node=BenchmarkNode)
+
+
+register_configs()
