@@ -500,12 +500,11 @@ class TrainConfig(_FromDict):
                  f"must be in [1, episode length {self.episode_length}]")
         self.num_envs = _int_at_least(g, "num_envs", "", 1)
         per_batch = self.num_envs * self.episode_length
-        if self.frames_per_batch is None:
-            self.frames_per_batch = per_batch
+        self.frames_per_batch = fpb = per_batch if self.frames_per_batch is None else \
+            _number(g, "frames_per_batch", "", int)
         # each batch starts from a seeded reset (what makes resume exact), so a batch must hold whole
         # episodes of every env
-        fpb = self.frames_per_batch
-        _require(isinstance(fpb, int) and not isinstance(fpb, bool) and fpb >= 1 and fpb % per_batch == 0,
+        _require(fpb >= 1 and fpb % per_batch == 0,
                  "frames_per_batch", fpb, f"must be a multiple of num_envs x episode length = {self.num_envs} x "
                                           f"{self.episode_length} (or null for one episode per env)")
         # the first query session comes after the random steps and the warm-up: a run that ends

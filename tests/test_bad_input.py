@@ -67,6 +67,13 @@ def test_unknown_key_is_refused_by_hydra():
     ({"device": "tpu"}, "device='tpu' is not allowed: 'auto', 'cpu' or 'cuda[:N]'"),
     ({"env": {"name": "metaworld", "task": "fly-v3"}}, "fly-v3"),
     ({"env": {"name": "cartpole", "horizon": 0}}, "env cfg key 'horizon' must be an int >= 1, got 0"),
+    ({"feedback": {"bugdet": 10}}, "unknown setting(s) ['feedback.bugdet']; allowed: ['feedback.budget', "),
+    ({"totl_frames": 10}, "unknown setting(s) ['totl_frames']; allowed: ['agent', 'buffer_size', "),
+    ({"relabel": "sample"}, "relabel='sample' is not allowed: one of ['eager', 'lazy'] ('sample', labelling each "
+                            "batch as it is sampled, is called 'lazy' now)"),
+    ({"agent": {"hidden": [64, 0]}}, "agent.hidden=[64, 0] is not allowed: must be a non-empty list of hidden-layer "
+                                     "widths >= 1"),
+    ({"agent": {"gamma": 1.0}}, "agent.gamma=1.0 is not allowed: must be in (0, 1)"),
 ])
 def test_training_config_errors_name_the_key(over, message):
     with pytest.raises(ValueError) as err:
@@ -90,6 +97,8 @@ def test_training_config_errors_name_the_key(over, message):
      "pool.segment_length=300 is not allowed: must be in [1, pool.horizon=200]"),
     ({"pool": {"name": "path", "path": "/no/such/pool"}}, "pool.path='/no/such/pool' is not allowed: no such directory"),
     ({"pool": {"name": "metaworld", "task": "fly-v3", "horizon": 150, "segment_length": 50}}, "fly-v3"),
+    ({"bugdet": 10}, "unknown setting(s) ['bugdet']; allowed: ['budget', "),
+    ({"reward_model": {"layers": 3}}, "unknown setting(s) ['reward_model.layers']; allowed: ['reward_model.batch_size', "),
 ])
 def test_benchmark_config_errors_name_the_key(over, message):
     with pytest.raises(ValueError) as err:

@@ -66,6 +66,28 @@ def test_cli_rejects_bad_settings_with_the_key_named(tmp_path):
     assert out.returncode != 0 and "magic" in out.stderr
 
 
+def test_cli_refuses_a_yaml_word_for_a_boolean_with_our_message(tmp_path):
+    """Hydra passes `resume=no` on as the string 'no' (the schema's nodes are typed Any): refused, not read as false."""
+    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/bad", "resume=no"], tmp_path)
+    assert out.returncode != 0 and "resume='no' is not allowed: must be true or false" in out.stderr
+    assert not (tmp_path / "bad" / "summary.json").exists()
+
+
+def test_cli_cfg_job_prints_every_setting_with_its_schema_default(tmp_path):
+    import yaml
+
+    from pref_torchrl.schema import TrainConfig, defaults_of
+
+    out = _run(["--cfg", "job"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    job, defaults = yaml.safe_load(out.stdout), defaults_of(TrainConfig)
+    assert set(job) == set(defaults)
+    assert {k: v for k, v in job.items() if k not in ("env", "method", "teacher")} == \
+        {k: v for k, v in defaults.items() if k not in ("env", "method", "teacher")}
+    assert job["env"]["name"] == "cartpole" and job["method"]["name"] == "hybrid" and job["teacher"]["preset"] == "oracle"
+    assert not list(tmp_path.iterdir())  # no job ran
+
+
 @pytest.mark.slow
 def test_checkpoint5_default_cartpole_run_reaches_rho_above_0_9_within_100_queries(tmp_path):
     """Thesis checkpoint 5: the hybrid on CartPole, 100 queries, reward rho > 0.9 (the default run, ~8 min)."""
