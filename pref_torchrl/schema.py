@@ -162,6 +162,8 @@ class _Group(Mapping):
 
         An unknown key is refused by name: ``unknown setting(s) ['feedback.bugdet']; allowed: [...]``.
         """
+        _require(given is None or isinstance(given, Mapping), cls._where.rstrip("."), given,
+                 "must be a group of settings (key: value)")
         given = _plain(given)
         _check_known(given, [f.name for f in fields(cls)], cls._where)
         return cls(**{**overrides, **given})
@@ -397,6 +399,8 @@ class _FromDict:
         Raises ``ValueError`` naming the first bad setting; an unknown one is refused with
         ``unknown setting(s) [...]; allowed: [...]``.
         """
+        _require(cfg is None or isinstance(cfg, Mapping) or is_dataclass(cfg), "config", cfg,
+                 "must be a mapping of settings (a dict or a Hydra DictConfig)")
         given = _plain(cfg)
         given.pop("hydra", None)
         _check_known(given, [f.name for f in fields(cls)], "")
