@@ -1,79 +1,12 @@
-"""A segment pool of your own, in the pool format: Pendulum-v1 swing-up (what ``pool=path`` reads).
+"""``python -m pref_torchrl.benchmark.pendulum`` from a checkout: a Pendulum swing-up pool in the pool format.
 
-    python launch/make_pendulum_pool.py --out pools/pendulum              # ~20 s
-    python launch/reward_benchmark.py pool=path pool.path=pools/pendulum method=ranked_insertion
-
-Any data with observations, actions, a true per-step reward and per-segment ids can be
-benchmarked; this script is the worked example. Episodes of gymnasium's Pendulum-v1 (the
-env's own reward, -(theta^2 + 0.1 theta_dot^2 + 0.001 u^2), is the ground truth) under an
-energy-pumping swing-up controller with a balancing PD law near the top; episode ``e`` takes
-a uniformly random torque with probability ``max_noise * e / (episodes - 1)`` per step, so
-swing-ups come early, late or never. Windows of ``--segment-length`` steps every
-``--stride`` steps are cut from each episode (``rollout_segments``), balanced to at most
-``--max-per-bin`` segments per tenth of the return range (``balance_pool``) and written with
-``save_pool`` (atomic; an existing pool is never overwritten).
+    python launch/make_pendulum_pool.py --out pools/pendulum
 """
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
+import sys
 
-import torch
-from tensordict import TensorDictBase
-
-from pref_torchrl.envs.pools import balance_pool, rollout_segments, save_pool, true_returns
-
-
-def swing_up_controller(noise: float, generator: torch.Generator):
-    """Energy pumping far from the top, PD balancing near it; a random torque with probability ``noise``."""
-
-    def policy(td: TensorDictBase) -> TensorDictBase:
-        cos, sin, speed = td.get("observation").unbind(-1)
-        angle = torch.atan2(sin, cos)  # 0 is upright
-        energy = 0.5 * speed**2 + 10.0 * cos  # m = l = 1, g = 10: 10 at rest upright
-        if cos > 0.85:
-            torque = -(12.0 * angle + 2.5 * speed)
-        else:
-            torque = 2.0 * (10.0 - energy) * torch.sign(speed + 1e-6)
-        if torch.rand((), generator=generator) < noise:
-            torque = torch.rand((), generator=generator) * 4 - 2
-        td.set("action", torque.clamp(-2, 2).reshape(1))
-        return td
-
-    return policy
-
-
-def make_pendulum_pool(episodes: int = 100, horizon: int = 200, segment_length: int = 50, stride: int = 5,
-                       max_noise: float = 0.25, seed: int = 0) -> TensorDictBase:
-    from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
-
-    env = TransformedEnv(GymEnv("Pendulum-v1"), DoubleToFloat())
-    env.set_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
-    controllers = [swing_up_controller(max_noise * e / max(1, episodes - 1), gen) for e in range(episodes)]
-    return rollout_segments(env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)
-
-
-def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, required=True, help="directory to write (must not hold a pool yet)")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--horizon", type=int, default=200)
-    p.add_argument("--segment-length", type=int, default=50)
-    p.add_argument("--stride", type=int, default=5)
-    p.add_argument("--max-noise", type=float, default=0.25)
-    p.add_argument("--max-per-bin", type=int, default=60)
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
-    pool = make_pendulum_pool(args.episodes, args.horizon, args.segment_length, args.stride, args.max_noise, args.seed)
-    pool = balance_pool(pool, max_per_bin=args.max_per_bin)
-    save_pool(pool, args.out, env="pendulum", episodes=args.episodes, horizon=args.horizon, stride=args.stride,
-              max_per_bin=args.max_per_bin, seed=args.seed,
-              controller=f"energy swing-up + PD near the top, random torque with probability "
-                         f"{args.max_noise} e/(episodes-1)")
-    hist = torch.histc(true_returns(pool), bins=10).long().tolist()
-    print(f"{args.out}: {pool.batch_size[0]} segments of {pool.batch_size[1]} steps; returns per tenth: {hist}")
-
+from pref_torchrl.benchmark.pendulum import main
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

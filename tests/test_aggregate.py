@@ -1,10 +1,11 @@
-"""launch/aggregate.py on synthetic run directories: tables, censoring, CIs, paired t-test, skips;
-launch/reward_benchmark.py as a job (resume, refusing a different config)."""
+"""pref_torchrl.benchmark.aggregate on synthetic run directories: tables, censoring, CIs, paired t-test, skips;
+launch/reward_benchmark.py as a job (resume, refusing a different config); the report's tables
+(pref_torchrl.benchmark.report) regenerated from runs, and the tracked ones from the tracked runs."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-LAUNCH = Path(__file__).parents[1] / "launch"
-spec = importlib.util.spec_from_file_location("aggregate", LAUNCH / "aggregate.py")
-aggregate = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(aggregate)
+from pref_torchrl.benchmark import aggregate, report, tables
+from pref_torchrl.benchmark.experiments import SCALES, Experiment
+
+ROOT = Path(__file__).parents[1]
+LAUNCH = ROOT / "launch"
 
 
 def _run(root: Path, method: str, seed: int, rhos: list[float], pool="cartpole", teacher="oracle", auto=0,
@@ -176,7 +178,7 @@ def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path):
     assert bad.returncode != 0 and "--seeds must be >= 1, got 0" in bad.stderr
 
 
-def test_feedback_tables_print_the_readme_columns(tmp_path):
+def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
     sweep, base = tmp_path / "sweep", tmp_path / "feedback"
     for seed in range(3):
         _run(sweep, "ranked_insertion", seed, [0.92, 0.93, 0.95], transitive=40)
@@ -184,7 +186,7 @@ def test_feedback_tables_print_the_readme_columns(tmp_path):
     assert aggregate.main([str(sweep), "--out", str(base / "feedback_cartpole"), "--pool", "cartpole",
                            "--teacher", "oracle", "--methods", "ranked_insertion,pebble_uniform",
                            "--reference", "pebble_uniform"]) == 0
-    out = subprocess.run([sys.executable, str(LAUNCH / "feedback_tables.py"), str(base)], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark.tables", str(base)], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -196,6 +198,79 @@ def test_feedback_tables_print_the_readme_columns(tmp_path):
     assert cells[7] == "0.950" and cells[-1] == "0.33"
     uniform = next(line for line in lines if line.startswith("| pebble_uniform"))
     assert [c.strip() for c in uniform.strip("|").split("|")][2:5] == ["0/3", "3/3", "30"]
-    missing = subprocess.run([sys.executable, str(LAUNCH / "feedback_tables.py"), str(base), "--only", "ties_x"],
-                             capture_output=True, text=True, timeout=120)
-    assert missing.returncode != 0 and "no results.csv" in missing.stderr and "ties_x" in missing.stderr
+    with pytest.raises(SystemExit):
+        tables.main([str(base), "--only", "ties_x"])
+    err = capsys.readouterr().err.replace("\n", " ")
+    assert "no results.csv" in err and "ties_x" in err
+    assert tables.tables_markdown(base, tables.experiments(base)) == out.stdout  # what report writes to tables.md
+
+
+def test_report_regenerates_every_table_of_a_scale_from_its_runs(tmp_path, capsys):
+    base = tmp_path / "smoke"
+    for seed in range(2):
+        _run(base / "runs", "hybrid", seed, [0.5, 0.92, 0.95])
+        _run(base / "runs", "pebble_uniform", seed, [0.4, 0.6, 0.91 + 0.01 * seed])
+    assert report.main([str(base), "--tables-only"]) == 0  # the scale is the directory's name
+    assert not (base / "figures").exists()
+    made = (base / "h1_cartpole" / "results.csv").read_bytes()
+    assert [r["method"] for r in csv.DictReader(open(base / "h1_cartpole" / "results.csv"))] == ["hybrid",
+                                                                                                 "pebble_uniform"]
+    # the same as aggregating it by hand, with run_all's arguments
+    (args,) = SCALES["smoke"]["h1_cartpole"].aggregate_args(base, "h1_cartpole")
+    assert aggregate.main([*args[:2], str(tmp_path / "by_hand"), *args[3:]]) == 0
+    assert (tmp_path / "by_hand" / "results.csv").read_bytes() == made
+    # an experiment also tabled at a higher threshold, and tables.md for feedback_* tables
+    exp = Experiment("cartpole", "oracle", ("hybrid", "pebble_uniform"), 2, 0.9, "fb", reference="pebble_uniform",
+                     also_at=(0.95,))
+    assert report.write_tables(base, {"feedback_x": exp}) == []
+    at = list(csv.DictReader(open(base / "feedback_x_at_0.95" / "results.csv")))
+    assert at[0]["reached_0.95"] == "2/2" and at[1]["reached_0.95"] == "0/2"
+    assert (base / "feedback_x_at_0.95" / "results.md").read_text().startswith("fb, threshold 0.95 -- pool cartpole")
+    headings = [line for line in (base / "tables.md").read_text().splitlines() if line.startswith("####")]
+    assert headings == ["#### feedback_x", "#### feedback_x_at_0.95"]
+    assert report.write_tables(base, {"feedback_y": Experiment("door_open", "oracle", ("hybrid",), 2, 0.9, "")}) \
+        == ["feedback_y"]  # no door-open runs: named, not made from nothing
+    capsys.readouterr()
+    for bad, message in ((["--only", "h4"], "unknown experiment(s) ['h4'] for scale 'smoke'"),
+                         (["--seeds", "0"], "--seeds must be >= 1, got 0"),
+                         (["--tables-only", "--figures-only"], "not allowed with argument")):
+        with pytest.raises(SystemExit):
+            report.main([str(base), *bad])
+        assert message in capsys.readouterr().err
+
+
+def test_the_tracked_feedback_tables_are_what_the_tracked_runs_give(tmp_path, monkeypatch):
+    """Every table of results/feedback (and the docs' compact tables) regenerated from the tracked runs."""
+    monkeypatch.chdir(ROOT)  # runs.csv names each run's directory as given: results/feedback/...
+    base = Path("results/feedback")
+    for name, exp in SCALES["feedback"].items():
+        for args in exp.aggregate_args(base, name):
+            table = Path(args[2]).name
+            assert aggregate.main([*args[:2], str(tmp_path / table), *args[3:], "--no-figure"]) == 0
+            for f in ("results.csv", "results.md", "runs.csv"):
+                assert (tmp_path / table / f).read_bytes() == (base / table / f).read_bytes(), f"{table}/{f}"
+    compact = tables.tables_markdown(tmp_path, tables.experiments(tmp_path))
+    assert compact == (base / "tables.md").read_text()
+    doc = (ROOT / "docs" / "feedback_efficiency.md").read_text()
+    for name, table in re.findall(r"#### (\S+)\n\n((?:\|.*\n)+)", compact):
+        if name.startswith("feedback_"):  # the tie-rule table is shown side by side with feedback_cartpole
+            assert table in doc, f"docs/feedback_efficiency.md does not show {name} as results/feedback has it"
+
+
+def test_launch_scripts_call_the_package():
+    """launch/ keeps thin scripts: each one's --help is its package module's."""
+    code = ("import runpy, sys\n"
+            "for script in sys.argv[1:]:\n"
+            "    sys.argv = [script, '--help']\n"
+            "    try:\n"
+            "        runpy.run_path(script, run_name='__main__')\n"
+            "    except SystemExit as e:\n"
+            "        assert e.code == 0, script\n")
+    scripts = ["aggregate", "report", "feedback_tables", "label_structure", "make_pendulum_pool", "checkpoints"]
+    out = subprocess.run([sys.executable, "-c", code, *(str(LAUNCH / f"{s}.py") for s in scripts)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    for prog in ("pref-torchrl-aggregate", "pref-torchrl-report", "pref-torchrl-tables",
+                 "pref_torchrl.benchmark.label_structure", "pref_torchrl.benchmark.pendulum",
+                 "pref_torchrl.benchmark.checkpoints"):
+        assert f"usage: {prog}" in out.stdout or f"usage: python -m {prog}" in out.stdout, prog

@@ -3,6 +3,19 @@
 
 :func:`run_job` runs one job in the current directory; :func:`get_pool` makes or loads the
 cached segment pool a config names; :func:`main` is the Hydra entry point.
+
+From the runs to the report, each module a command (``launch/`` holds thin scripts calling them):
+
+* :mod:`~pref_torchrl.benchmark.aggregate` (``pref-torchrl-aggregate``): runs -> one results table
+  (CSV, Markdown) and its learning-curve figure;
+* :mod:`~pref_torchrl.benchmark.tables` (``pref-torchrl-tables``): the compact tables of
+  docs/feedback_efficiency.md from the results tables;
+* :mod:`~pref_torchrl.benchmark.report` (``pref-torchrl-report``): every table of a ``run_all``
+  scale, regenerated from its runs, and the report's figures;
+* :mod:`~pref_torchrl.benchmark.experiments`: the scales' experiments (``launch/run_all.py``);
+* :mod:`~pref_torchrl.benchmark.pendulum`, :mod:`~pref_torchrl.benchmark.label_structure`,
+  :mod:`~pref_torchrl.benchmark.checkpoints`: a pool of our own, the label-structure
+  experiments, the thesis's checkpoint figures (``python -m pref_torchrl.benchmark.<module>``).
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@
 
 Each job writes ``curve.csv`` (one row per ensemble update: queries, rho, label counts by
 source, R_aug, auto-label precision) and ``summary.json`` into its Hydra job directory;
-``launch/aggregate.py`` turns a multirun directory into the results tables. The pools are
+``pref-torchrl-aggregate`` turns a multirun directory into the results tables. The pools are
 made once and cached on disk in the pool format (:func:`get_pool`).
 """
 from __future__ import annotations

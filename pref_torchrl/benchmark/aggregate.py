@@ -1,0 +1,310 @@
+"""Aggregates reward-benchmark runs into a results table (CSV + Markdown) and a learning-curve figure.
+
+    pref-torchrl-aggregate results/quick/runs --out results/quick/h1_cartpole \
+        --pool cartpole --teacher oracle --methods hybrid,pebble_uniform,seqrank_root --threshold 0.9
+    python -m pref_torchrl.benchmark.aggregate ...     # the same; launch/aggregate.py from a checkout
+
+Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (or
+``history.csv`` of an online run of ``python -m pref_torchrl``, whose env stands for the pool;
+multirun
+directories from several machines can be mixed), keeps the runs of one pool and teacher
+(and the listed methods), skips broken or incomplete runs with a listed warning
+(``skipped.txt``), and writes into ``--out``:
+
+* ``results.csv`` / ``results.md``: per method, final rho (mean, 95% t-CI, IQM with 95%
+  bootstrap CI), runs reaching the threshold within the budget and queries to reach it
+  (censored at ``budget + update_every`` when never reached), R_aug with its breakdown,
+  auto-label precision, contradictions, and paired t-tests against ``--reference`` (paired by seed);
+* ``runs.csv``: one row per run;
+* ``rho_vs_queries.pdf/.png``: mean rho vs queries with 95% bands and the threshold line
+  (``--no-figure``: none).
+
+The table itself is :func:`summarize` (one row per method) and :func:`write_table`; the
+figure is :func:`pref_torchrl.viz.plot_learning_curves` (matplotlib, imported when drawn).
+
+Examples:
+    >>> from pref_torchrl.benchmark.aggregate import queries_to, summarize
+    >>> curve = [{"queries": 10, "rho": 0.5}, {"queries": 20, "rho": 0.95}, {"queries": 50, "rho": 0.97}]
+    >>> queries_to(curve, 0.9)
+    20.0
+    >>> runs = [{"method": "m", "seed": s, "final_rho": 0.95, "curve": curve, "r_aug": 1.0, "auto": 0,
+    ...          "human": 20, "transitive": 0, "contradictions": 0, "auto_precision": float("nan")}
+    ...         for s in range(3)]
+    >>> row = summarize(runs, 0.9, "m")[0]
+    >>> row["seeds"], row["reached_0.9"], row["queries_to_0.9_median"]
+    (3, '3/3', 20.0)
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from ..metrics import bootstrap_ci, iqm, mean_ci, queries_to_threshold
+
+__all__ = ["RUN_FIELDS", "base_method", "load_runs", "main", "queries_to", "rho_at", "select_runs", "summarize",
+           "write_runs", "write_table"]
+
+RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
+              "equal", "skipped", "contradictions", "r_aug", "auto_precision", "wrong_human", "wrong_transitive",
+              "wrong_transitive_mass", "spread")
+
+
+_TEXT_FIELDS = ("pool_label", "teacher", "method", "env", "pool", "config")
+
+
+def _numbers_from_null(summary: dict) -> dict:
+    """A summary's top-level nulls as NaN: summary.json writes a metric that is not a finite number as null."""
+    return {k: float("nan") if v is None and k not in _TEXT_FIELDS else v for k, v in summary.items()}
+
+
+def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
+    """Every complete run below ``dirs`` (summary + curve), and a line per skipped one."""
+    runs, skipped = [], []
+    for d in dirs:
+        if not d.exists():
+            skipped.append(f"{d}: no such directory")
+            continue
+        for summary_path in sorted(d.rglob("summary.json")):
+            curve_path = summary_path.parent / "curve.csv"
+            if not curve_path.exists() and (summary_path.parent / "history.csv").exists():
+                curve_path = summary_path.parent / "history.csv"  # an online run (python -m pref_torchrl)
+            try:
+                summary = _numbers_from_null(json.loads(summary_path.read_text()))
+                summary.setdefault("pool_label", summary.get("env"))
+                with open(curve_path) as f:
+                    curve = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
+                curve = [row for row in curve if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
+                if not curve:
+                    raise ValueError("empty curve")
+            except Exception as err:  # a broken run must not hide the others
+                skipped.append(f"{summary_path.parent}: {err}")
+                continue
+            # a hyperparameter sweep's runs sit in <method>/<overrides>/seed<k>: name the variant
+            variant = summary_path.parent.parent.name
+            if variant != summary.get("method") and "=" in variant:
+                summary["method"] = f"{summary['method']}[{variant}]"
+            runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
+        failed = set()
+        for status_path in sorted(d.rglob("job_status.json")):  # written by the Hydra JobStatusCallback
+            status = json.loads(status_path.read_text())
+            if status.get("status") == "FAILED" and not (status_path.parent / "summary.json").exists():
+                failed.add(status_path.parent)
+                skipped.append(f"{status_path.parent}: failed ({status.get('error', 'no error recorded')})")
+        for curve_path in sorted(d.rglob("curve.csv")):  # started but never finished
+            if not (curve_path.parent / "summary.json").exists() and curve_path.parent not in failed:
+                skipped.append(f"{curve_path.parent}: incomplete (curve.csv without summary.json)")
+    return _drop_repeats(runs, skipped)
+
+
+def _settings(run: dict) -> dict:
+    config = dict(run.get("config") or {})
+    if isinstance(config.get("pool"), dict):  # where a machine caches its pools is not a setting
+        config["pool"] = {k: v for k, v in config["pool"].items() if k != "cache_dir"}
+    return config
+
+
+def _drop_repeats(runs: list[dict], skipped: list[str]) -> tuple[list[dict], list[str]]:
+    """One run per (pool, teacher, method, seed): sweeps from several machines may share runs.
+
+    The same settings twice (a job rerun elsewhere) counts once; the same method and seed with
+    other settings that no sweep variant tells apart would be silently mixed, so it is left out.
+    """
+    first: dict[tuple, dict] = {}
+    kept = []
+    for r in runs:
+        key = (r.get("pool_label"), r.get("teacher"), r["method"], int(r["seed"]))
+        if key not in first:
+            first[key] = r
+            kept.append(r)
+            continue
+        a, b = _settings(first[key]), _settings(r)
+        if a == b:
+            skipped.append(f"{r['dir']}: duplicate of {first[key]['dir']} (same settings and seed), counted once")
+        else:
+            diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            skipped.append(f"{r['dir']}: same method and seed as {first[key]['dir']} but other settings {diff}; "
+                           f"left out (aggregate them separately)")
+    return kept, skipped
+
+
+def base_method(name: str) -> str:
+    """``"hybrid"`` for a sweep variant ``"hybrid[method.beta=2]"`` (and for ``"hybrid"``)."""
+    return name.split("[")[0]
+
+
+def select_runs(runs: list[dict], pool: str | None, teacher: str | None, methods: list[str] | None) -> list[dict]:
+    """Runs of ``pool`` and ``teacher`` whose method (or ``method[variant]``) is in ``methods``."""
+    return [r for r in runs if (pool is None or r.get("pool_label") == pool)
+            and (teacher is None or r.get("teacher") == teacher)
+            and (methods is None or r["method"] in methods or base_method(r["method"]) in methods)]
+
+
+def rho_at(curve: list[dict], queries: int) -> float:
+    """rho at the first evaluation with at least ``queries`` queries (nan if the run stopped before)."""
+    return next((row["rho"] for row in curve if row["queries"] >= queries), float("nan"))
+
+
+def queries_to(curve: list[dict], threshold: float) -> float:
+    """Queries at the first evaluation with rho above ``threshold`` (inf if never)."""
+    return queries_to_threshold([row["queries"] for row in curve], [row["rho"] for row in curve], threshold)
+
+
+def summarize(runs: list[dict], threshold: float, reference: str, order: list[str] | None = None) -> list[dict]:
+    """One row per method (see the module docstring)."""
+    by_method: dict[str, dict[int, dict]] = defaultdict(dict)
+    for r in runs:
+        by_method[r["method"]][int(r["seed"])] = r
+    budget = max(r["curve"][-1]["queries"] for r in runs)
+    step = min(r["curve"][0]["queries"] for r in runs)
+    censor = budget + step
+
+    crossing = {id(r): queries_to(r["curve"], threshold) for r in runs}  # inf: never reached
+
+    def q_of(r):
+        return censor if math.isinf(crossing[id(r)]) else crossing[id(r)]
+
+    if reference not in by_method:  # a sweep's variants: "hybrid[budget=40]" stands for "hybrid"
+        same = [m for m in by_method if base_method(m) == reference]
+        reference = same[0] if len(same) == 1 else reference
+    ref = by_method.get(reference, {})
+    order = order or []
+    rows = []
+    for method in sorted(by_method, key=lambda m: (order.index(base_method(m)) if base_method(m) in order
+                                                    else len(order), m)):
+        seeds = by_method[method]
+        final = np.array([s["final_rho"] for s in seeds.values()])
+        qs = np.array([q_of(s) for s in seeds.values()])
+        reached = int(sum(math.isfinite(crossing[id(s)]) for s in seeds.values()))
+        lo, hi = mean_ci(final)
+        ilo, ihi = bootstrap_ci(final, "iqm")
+        prec = [s["auto_precision"] for s in seeds.values()
+                if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
+        within_half = int(sum(crossing[id(s)] <= budget / 2 for s in seeds.values()))
+        row = {"method": method, "seeds": len(seeds),
+               "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
+               "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",
+               **{f"rho_at_{q}": float(np.nanmean([rho_at(s["curve"], q) for s in seeds.values()]))
+                  for q in (10, 25, 50)},
+               f"reached_{threshold:g}": f"{reached}/{len(seeds)}",
+               f"reached_{threshold:g}_by_{budget // 2}": f"{within_half}/{len(seeds)}",
+               f"queries_to_{threshold:g}_mean": qs.mean(), f"queries_to_{threshold:g}_median": float(np.median(qs)),
+               "r_aug_mean": np.mean([s["r_aug"] for s in seeds.values()]),
+               "auto_per_human": np.mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
+               "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
+               "auto_precision": float(np.mean(prec)) if prec else float("nan"),
+               "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
+        # every training label (human, pseudo, transitive) judged by the true reward; exact ties are never wrong
+        lp = [1 - (s["wrong_human"] + s["wrong_auto"] + s["wrong_transitive"]) / max(1, s["human"] + s["auto"]
+                                                                                     + s["transitive"])
+              for s in seeds.values() if isinstance(s.get("wrong_transitive"), (int, float))]
+        if lp:
+            row["label_precision"] = float(np.mean(lp))
+        steps = [row_["train_steps"] for s in seeds.values() for row_ in s["curve"] if "train_steps" in row_]
+        if steps:  # the protocol trains every update alike; PEBBLE's early stop does not
+            row["steps_per_update_mean"] = float(np.mean(steps))
+        # noisy teachers: wrong labels by source and how far the closure spread them (runs that record them)
+        for key in ("skipped", "equal", "reasked", "wrong_human", "wrong_transitive", "wrong_transitive_mass",
+                    "spread"):
+            vals = [s[key] for s in seeds.values() if isinstance(s.get(key), (int, float)) and s[key] == s[key]]
+            if vals and (key not in ("skipped", "equal", "reasked") or any(vals)):
+                row[f"{key}_mean"] = float(np.mean(vals))
+        for key in ("final_true_return", "success", "wall_time_s"):  # online runs
+            vals = [s[key] for s in seeds.values() if isinstance(s.get(key), (int, float)) and s[key] == s[key]]
+            if vals:
+                row[f"{key}_mean"] = float(np.mean(vals))
+        common = sorted(set(seeds) & set(ref))
+        if method != reference and len(common) >= 2:
+            a = np.array([ref[s]["final_rho"] for s in common])
+            b = np.array([seeds[s]["final_rho"] for s in common])
+            row[f"p_final_rho_vs_{base_method(reference)}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0
+            qa = np.array([q_of(ref[s]) for s in common])
+            qb = np.array([q_of(seeds[s]) for s in common])
+            row[f"p_queries_vs_{base_method(reference)}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
+            # queries to the threshold relative to the reference, median over paired seeds (censored runs count
+            # at the censoring value): <= 0.5 is "at most half the reference's queries"
+            row[f"queries_ratio_vs_{base_method(reference)}"] = float(np.median(qb / qa))
+        rows.append(row)
+    return rows
+
+
+def write_table(rows: list[dict], out: Path, note: str = "") -> str:
+    """``results.csv`` and ``results.md`` (headed by ``note``) in ``out``; returns the Markdown."""
+    keys = list(dict.fromkeys(k for row in rows for k in row))
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+    def fmt(v):
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+    md = ["| " + " | ".join(keys) + " |", "|" + " --- |" * len(keys)]
+    md += ["| " + " | ".join(fmt(row.get(k, "")) for k in keys) + " |" for row in rows]
+    text = (note + "\n\n" if note else "") + "\n".join(md) + "\n"
+    (out / "results.md").write_text(text)
+    return text
+
+
+def write_runs(runs: list[dict], out: Path, threshold: float) -> None:
+    """``runs.csv`` in ``out``: one row per run (:data:`RUN_FIELDS`, queries to ``threshold``, its directory)."""
+    with open(out / "runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=[*RUN_FIELDS, "queries_to_threshold", "dir"], extrasaction="ignore")
+        w.writeheader()
+        for r in sorted(runs, key=lambda r: (r["method"], int(r["seed"]))):
+            w.writerow({**r, "queries_to_threshold": queries_to(r["curve"], threshold)})
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pref-torchrl-aggregate``: 0 when the tables were written, 1 without runs, 2 for mixed pools/teachers."""
+    p = argparse.ArgumentParser(prog="pref-torchrl-aggregate", description=__doc__.splitlines()[0])
+    p.add_argument("dirs", nargs="+", type=Path)
+    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--pool", default=None, help="keep runs of this pool label (default: all; they must agree)")
+    p.add_argument("--teacher", default=None, help="keep runs of this teacher preset")
+    p.add_argument("--methods", default=None, help="comma-separated methods, in table order")
+    p.add_argument("--reference", default="hybrid")
+    p.add_argument("--threshold", type=float, default=0.9)
+    p.add_argument("--seeds", type=int, default=None,
+                   help="keep seeds 0..N-1 only (runs shared with a bigger experiment have more)")
+    p.add_argument("--title", default="")
+    p.add_argument("--no-figure", action="store_true", help="write the tables only (no rho_vs_queries figure)")
+    args = p.parse_args(argv)
+    methods = args.methods.split(",") if args.methods else None
+    runs, skipped = load_runs(args.dirs)
+    runs = select_runs(runs, args.pool, args.teacher, methods)
+    if args.seeds is not None:
+        runs = [r for r in runs if int(r["seed"]) < args.seeds]
+    for s in skipped:
+        print(f"warning: skipped {s}", file=sys.stderr)
+    if not runs:
+        print(f"no complete runs found for pool={args.pool} teacher={args.teacher} methods={methods}", file=sys.stderr)
+        return 1
+    mixed = {(r.get("pool_label"), r.get("teacher")) for r in runs}
+    if len(mixed) > 1:
+        print(f"runs mix pools/teachers {sorted(map(str, mixed))}; pass --pool and --teacher", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = summarize(runs, args.threshold, args.reference, methods)
+    pool, teacher = next(iter(mixed))
+    note = f"{args.title} -- pool {pool}, teacher {teacher}, {len(runs)} runs".strip(" -")
+    print(write_table(rows, args.out, note))  # the CLI's own output
+    write_runs(runs, args.out, args.threshold)
+    if not args.no_figure:
+        from ..viz import plot_learning_curves, save_figure  # matplotlib, only when a figure is drawn
+
+        save_figure(plot_learning_curves(runs, args.threshold, methods, title=note), args.out / "rho_vs_queries")
+    if skipped:
+        (args.out / "skipped.txt").write_text("\n".join(skipped) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,181 @@
+"""The report's experiments: every scale of ``run_all`` as a table of :class:`Experiment` s.
+
+``launch/run_all.py --scale NAME`` runs the experiments of ``SCALES[NAME]``;
+``pref-torchrl-report results/NAME`` aggregates the same experiments into their tables and
+draws the figures, so a scale's tables are regenerated from its tracked runs alone.
+
+Examples:
+    >>> from pref_torchrl.benchmark.experiments import SCALES
+    >>> exp = SCALES["feedback"]["feedback_door_open"]
+    >>> exp.pool, exp.reference, exp.also_at
+    ('door_open', 'pebble_uniform', (0.98,))
+    >>> from pathlib import Path
+    >>> exp.runs_dir(Path("results/feedback"), "feedback_door_open").as_posix()
+    'results/feedback/runs'
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALES", "TIES", "Experiment"]
+
+H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
+H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
+H3 = ["seqrank_root", "proximity", "no_ucb_lcb", "hybrid"]  # random vs proximity vs dethroning (+ UCB/LCB)
+ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_dethroning", "threshold",
+             "proximity", "seqrank_root", "seqrank_sequential", "pebble_uniform", "pebble_disagreement",
+             "pebble_entropy"]
+# door-open is learnt within 10-20 queries: evaluate every 2 queries to tell the methods apart
+# (the quick scale predates update_at; the feedback scale evaluates every 2 queries up to 20 anyway)
+FINE = ("budget=40", "update_every=2", "update_at=null")
+# issue 13: every method under one protocol (conf/reward_benchmark.yaml), against PEBBLE uniform
+FEEDBACK = ["ranked_insertion", "closure_gain", "lire_insertion", "hybrid", "seqrank_root", "pebble_uniform",
+            "pebble_disagreement"]
+# the tie-rule comparison: the graph methods most and least touched by ties, against both PEBBLE rules
+TIES = ["ranked_insertion", "hybrid", "pebble_uniform", "pebble_disagreement"]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One Hydra multirun: ``methods`` x ``seeds`` seeds on ``pool`` with ``teacher``, and its tables.
+
+    Args:
+        pool: the benchmark's ``pool=`` config (online: the ``env=`` config).
+        teacher: the teacher preset.
+        methods: the methods, in table order.
+        seeds: seeds 0..seeds-1 of each method.
+        threshold: the rho a run must exceed (H1: 0.9, H3: 0.85).
+        what: the table's title.
+        overrides: Hydra overrides of the experiment (its runs get their own directory).
+        online: SAC runs of ``python -m pref_torchrl`` instead of the reward benchmark.
+        reference: the method the paired tests compare with.
+        label: the pool's label in the results, when it is not ``pool`` (``pool=path``).
+        also_at: further thresholds, each tabled as ``<name>_at_<threshold>``.
+
+    Examples:
+        >>> from pathlib import Path
+        >>> exp = Experiment("cartpole", "oracle", ("hybrid",), 2, 0.9, "H1", also_at=(0.95,))
+        >>> [t for t, _, _ in exp.tables("h1_cartpole")]
+        ['h1_cartpole', 'h1_cartpole_at_0.95']
+        >>> exp.aggregate_args(Path("out"), "h1_cartpole")[0][:3]
+        ['out/runs', '--out', 'out/h1_cartpole']
+    """
+
+    pool: str
+    teacher: str
+    methods: tuple[str, ...]
+    seeds: int
+    threshold: float
+    what: str
+    overrides: tuple[str, ...] = ()  # experiments with their own settings get their own runs directory
+    online: bool = False  # SAC runs of ``python -m pref_torchrl`` (``pool`` names the env config)
+    reference: str = "hybrid"  # the method the paired tests compare with
+    label: str | None = None  # the pool's label in the results, when it is not ``pool`` (pool=path)
+    also_at: tuple[float, ...] = ()  # further thresholds, tabled as ``<name>_at_<threshold>`` (saturated pools)
+
+    def runs_dir(self, base: Path, name: str) -> Path:
+        """Where the experiment's runs sit below a scale's output directory ``base``."""
+        return base / ("runs" if not (self.overrides or self.online) else f"runs_{name}")
+
+    def tables(self, name: str) -> list[tuple[str, float, str]]:
+        """``(table directory name, threshold, title)`` of every table aggregated from the runs."""
+        return [(name, self.threshold, self.what),
+                *((f"{name}_at_{t:g}", t, f"{self.what}, threshold {t:g}") for t in self.also_at)]
+
+    def aggregate_args(self, base: Path, name: str, seeds: int | None = None) -> list[list[str]]:
+        """The ``pref-torchrl-aggregate`` arguments of each of :meth:`tables` (runs below ``base``)."""
+        pool = [] if self.online else ["--pool", self.label or self.pool]  # online runs: one env per dir
+        return [[str(self.runs_dir(base, name)), "--out", str(base / table), *pool, "--teacher", self.teacher,
+                 "--methods", ",".join(self.methods), "--threshold", str(threshold),
+                 "--seeds", str(self.seeds if seeds is None else seeds), "--reference", self.reference,
+                 "--title", title]
+                for table, threshold, title in self.tables(name)]
+
+
+def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=False, reference="hybrid", label=None,
+       also_at=()):
+    return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides), online, reference,
+                      label, tuple(also_at))
+
+
+# a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
+PENDULUM = ("pool.path={pools}/pendulum", "pool.label=pendulum")
+
+
+SCALES: dict[str, dict[str, Experiment]] = {
+    "smoke": {  # the test suite's end-to-end check of this script (with tiny --override settings)
+        "h1_cartpole": _e("cartpole", "oracle", ["hybrid", "pebble_uniform"], 2, 0.9, "smoke test"),
+    },
+    "quick": {
+        "h1_cartpole": _e("cartpole", "oracle", H1, 10, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": _e("door_open", "oracle", H1, 10, 0.9, "H1 on MetaWorld door-open"),
+        "h1_door_open_fine": _e("door_open", "oracle", H1, 10, 0.9, "H1 on door-open, rho every 2 queries", FINE),
+        "h2_cartpole": _e("cartpole", "oracle", H2, 10, 0.9, "H2: R_aug and its breakdown"),
+        "h2_door_open": _e("door_open", "oracle", H2, 10, 0.9, "H2: R_aug and its breakdown"),
+        "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": _e("cartpole", "mistake", H1, 5, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": _e("cartpole", "stoc", H1, 5, 0.9, "B-Pref stoc teacher"),
+        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 3, 0.9, "every method and ablation"),
+        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 3, 0.9, "hybrid's UCB/LCB width beta",
+                                  ("method.beta=2,3,4",)),
+        # reliability: the other B-Pref teachers, and the thesis's mitigations of closure spreading mistakes
+        "noise_mistake_03": _e("cartpole", "mistake", H1, 3, 0.9, "B-Pref mistake teacher, eps 0.3",
+                               ("+teacher.eps_mistake=0.3",)),
+        "noise_skip": _e("cartpole", "skip", H1, 1, 0.9, "B-Pref skip teacher"),
+        "noise_equal": _e("cartpole", "equal", H1, 1, 0.9, "B-Pref equal teacher"),
+        "noise_myopic": _e("cartpole", "myopic", H1, 1, 0.9, "B-Pref myopic teacher"),
+        "mitigation_mistake": _e("cartpole", "mistake", ["hybrid"], 3, 0.9,
+                                 "closure mitigations under the mistake teacher",
+                                 ("graph=hard,soft,depth2,ratings", "+teacher.eps_mistake=0.1,0.3")),
+        "reask_mistake": _e("cartpole", "mistake", ["pebble_uniform"], 3, 0.9,
+                            "re-asking contradicted answers (PEBBLE, where contradictions occur)",
+                            ("graph=hard,reask", "+teacher.eps_mistake=0.3")),
+        "online_cartpole": _e("cartpole", "oracle", H1, 1, 0.9, "SAC from preferences, CartPole, 15k frames, 1 seed",
+                              online=True),
+        "online_door_open_short": _e("door_open", "oracle", H1, 1, 0.9,
+                                     "SAC from preferences, door-open, SHORTENED to 6k frames",
+                                     ("total_frames=6000", "eval.every=1000"), online=True),
+    },
+    "feedback": {  # issue 13: feedback efficiency under the fair protocol, 10 seeds per method and pool
+        # the pools that saturate at 0.9 are also tabled at a higher threshold
+        **{f"feedback_{pool}": _e(pool, "oracle", FEEDBACK, 10, 0.9, f"feedback efficiency, {pool}",
+                                  reference="pebble_uniform", also_at=also_at)
+           for pool, also_at in (("cartpole", ()), ("door_open", (0.98,)), ("drawer_open", (0.95,)),
+                                 ("button_press", (0.95,)))},
+        "feedback_pendulum": _e("path", "oracle", FEEDBACK, 10, 0.9,
+                                "feedback efficiency, a Pendulum swing-up pool of our own (pool=path)", PENDULUM,
+                                reference="pebble_uniform", label="pendulum", also_at=(0.95,)),
+        "ties_first_cartpole": _e("cartpole", "oracle", TIES, 10, 0.9,
+                                  "B-Pref's tie rule: an exact tie is answered 'seg_0 wins'", ("teacher.ties=first",),
+                                  reference="pebble_uniform"),
+        "online_cartpole": _e("cartpole", "oracle", ["ranked_insertion", "hybrid", "pebble_uniform"], 5, 0.9,
+                              "SAC from preferences, CartPole (preset cartpole_online)", ("preset=cartpole_online",),
+                              online=True, reference="pebble_uniform"),
+    },
+    "full": {
+        "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
+        "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),
+        "h1_door_open_fine": _e("door_open", "oracle", H1, 20, 0.9, "H1 on door-open, rho every 2 queries", FINE),
+        "h1_drawer_open": _e("drawer_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld drawer-open"),
+        "h1_button_press": _e("button_press", "oracle", H1, 20, 0.9, "H1 on MetaWorld button-press"),
+        "h2_cartpole": _e("cartpole", "oracle", H2, 20, 0.9, "H2: R_aug and its breakdown"),
+        "h2_door_open": _e("door_open", "oracle", H2, 20, 0.9, "H2: R_aug and its breakdown"),
+        "h3_cartpole": _e("cartpole", "oracle", H3, 20, 0.85, "H3: share of runs with rho > 0.85 in 100 queries"),
+        "noise_mistake": _e("cartpole", "mistake", H1, 20, 0.9, "B-Pref mistake teacher (eps 0.1)"),
+        "noise_stoc": _e("cartpole", "stoc", H1, 20, 0.9, "B-Pref stoc teacher"),
+        "noise_mistake_door_open": _e("door_open", "mistake", H1, 20, 0.9, "mistake teacher on door-open"),
+        "ablations_cartpole": _e("cartpole", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "ablations_door_open": _e("door_open", "oracle", ABLATIONS, 20, 0.9, "every method and ablation"),
+        "sweep_k_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "ensemble size K",
+                               ("method.num_members=3,5,7",)),
+        "sweep_beta_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "UCB/LCB width beta",
+                                  ("method.beta=2,3,4",)),
+        "sweep_m_cartpole": _e("cartpole", "oracle", ["hybrid"], 20, 0.9, "candidates per round M",
+                               ("num_candidates=20,50,100",)),
+        "online_cartpole": _e("cartpole", "oracle", H1, 10, 0.9, "SAC from preferences, CartPole", online=True),
+        "online_door_open": _e("door_open", "oracle", H1, 10, 0.9, "PEBBLE-scale SAC, door-open, 10K queries",
+                               ("preset=pebble_button_press_10k", "env=door_open"), online=True),
+    },
+}
+FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence

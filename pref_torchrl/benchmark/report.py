@@ -1,0 +1,207 @@
+"""The report of a ``run_all`` results directory: its experiment tables, regenerated from the runs, and its figures.
+
+    pref-torchrl-report results/feedback                 # every table of the scale, tables.md, the figures
+    pref-torchrl-report results/feedback --tables-only   # the tables alone (no pools or model needed)
+    pref-torchrl-report results/quick --figures-only     # the figures alone (the tables as measured stay)
+    python -m pref_torchrl.benchmark.report ...          # the same; launch/report.py from a checkout
+
+**Tables.** For each experiment of the scale the directory is named after (``results/feedback``
+-> ``run_all --scale feedback``, :data:`~pref_torchrl.benchmark.experiments.SCALES`; ``--scale``
+names another), ``pref-torchrl-aggregate`` rewrites ``<dir>/<experiment>/`` (``results.csv``,
+``results.md``, ``runs.csv``, ``rho_vs_queries.pdf/.png``) from the runs below ``<dir>`` alone, and
+``<dir>/<experiment>_at_<t>/`` for an experiment also tabled at a higher threshold ``t``; the
+compact tables of docs/feedback_efficiency.md (``pref-torchrl-tables``) go to ``<dir>/tables.md``.
+Pass the directory as a relative path from the checkout's top (``results/feedback``): each run's
+directory is written into ``runs.csv`` as given.
+
+**Figures.** ``<dir>/figures/fig{0..8}_*.pdf`` (vector) and ``.png``:
+
+0. each pool's true-return histogram with its stratified held-out set;
+1. the component graph, drawn from the library's classes;
+2. rho vs queries (mean, 95% band, line at 0.9) for each H1 experiment of the scale named by
+   the directory (``results/quick`` -> run_all's quick scale; any other: one per pool found);
+3. the augmentation breakdown (H2): labels per human label by source, with auto-label precision
+   (and ``fig3b``: R_aug after every query round);
+4. ablation bars: final rho per method (mean with 95% t-CI and IQM with 95% bootstrap CI);
+5. the CartPole decision boundary of the model run (``<dir>/model_run/model.pt``, written by
+   ``pref-torchrl-benchmark save_model=true``), queried pairs marked;
+6. the calibration scatter of checkpoint 1 (uncertainty vs held-out pair error, regression line);
+7. the model run's preference graph, edges coloured by source;
+8. the closure mitigations under the mistake teacher (``runs_mitigation_mistake``): final rho
+   (``fig8a``) and wrong transitive labels per wrong answer (``fig8b``) per graph setting.
+
+A figure whose runs are missing is skipped with a message, never drawn from nothing.
+Matplotlib is imported when the first figure is drawn.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import aggregate, tables
+from .aggregate import load_runs, select_runs
+from .experiments import SCALES, Experiment
+
+__all__ = ["H2_METHODS", "draw_figures", "load_model_run", "main", "write_tables"]
+
+H2_METHODS = ["seqrank_root", "no_ucb_lcb", "proximity", "threshold", "hybrid", "hybrid_paired"]  # those there are
+
+
+def load_model_run(path: Path):
+    """The reward ensemble and preference graph of a model run's ``model.pt`` (``save_model=true``)."""
+    from ..graph import PreferenceGraph
+    from ..reward import RewardEnsemble
+    from ..trainers.checkpoint import load_checkpoint
+
+    try:  # loaded without running code from the file (weights_only)
+        state = load_checkpoint(path)
+    except ValueError as err:
+        raise ValueError(f"{err}\n(a model.pt written before checkpoint version 2: rerun the model run with "
+                         "skip_done=false, or run_all after deleting its summary.json)") from None
+    graph = PreferenceGraph()
+    graph.load_state_dict(state["graph"])
+    ensemble = RewardEnsemble(**state["ensemble_args"])
+    ensemble.load_state_dict(state["ensemble"])
+    return ensemble, graph
+
+
+def write_tables(results: Path, experiments: dict[str, Experiment], seeds: int | None = None) -> list[str]:
+    """Aggregates each experiment's tables into ``results`` and writes ``tables.md``; the tables not written.
+
+    Each table is one ``pref-torchrl-aggregate`` call (its table and warnings go to stdout/stderr).
+    """
+    failed = []
+    for name, exp in experiments.items():
+        for args in exp.aggregate_args(results, name, seeds):
+            if aggregate.main(args):
+                failed.append(Path(args[2]).name)
+    names = tables.experiments(results) if results.is_dir() else []
+    if names:
+        (results / "tables.md").write_text(tables.tables_markdown(results, names))
+    return failed
+
+
+def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[list[Path], list[str]]:
+    """Draws the report's figures into ``out``; the files written, and a line per figure skipped.
+
+    ``scale`` (default: the directory's name) picks the H1 experiments of figure 2.
+    """
+    from .. import viz
+
+    runs, _ = load_runs([results / "runs"])
+    made, missing = [], []
+
+    def save(fig, name):
+        made.extend(viz.save_figure(fig, out / name))
+
+    save(viz.plot_architecture(), "fig1_architecture")
+    experiments = SCALES.get(scale or results.name, {})
+    h1 = {n: e for n, e in experiments.items() if n.startswith("h1_")} or {
+        f"h1_{pool}": Experiment(pool, "oracle", ("hybrid", "pebble_uniform", "seqrank_root"), 0, 0.9, "H1")
+        for pool in sorted({r.get("pool_label") for r in runs})}
+    for name, exp in h1.items():
+        sel = select_runs(load_runs([exp.runs_dir(results, name)])[0], exp.pool, exp.teacher, list(exp.methods))
+        if sel:
+            save(viz.plot_learning_curves(sel, exp.threshold, list(exp.methods), title=f"{exp.what}, {exp.teacher}"),
+                 f"fig2_learning_curves_{name.removeprefix('h1_')}")
+        else:
+            missing.append(f"fig2 ({name}): no runs")
+    for pool in ("cartpole", "door_open"):
+        sel = select_runs(runs, pool, "oracle", H2_METHODS)
+        if sel:
+            save(viz.plot_augmentation_breakdown(sel, H2_METHODS, title=f"H2: augmentation, {pool}"),
+                 f"fig3_augmentation_{pool}")
+            save(viz.plot_learning_curves(sel, None, H2_METHODS, title=f"H2: R_aug per query round, {pool}",
+                                          key="r_aug", ylabel="R_aug = (human + auto + transitive) / human"),
+                 f"fig3b_r_aug_vs_queries_{pool}")
+        else:
+            missing.append(f"fig3 ({pool}): no runs")
+    sel = select_runs(runs, "cartpole", "oracle", None)
+    if sel:
+        order = sorted({r["method"] for r in sel}, key=lambda m: (m != "hybrid", m))
+        save(viz.plot_ablation_bars(sel, "final_rho", order, title="final rho after 100 queries, CartPole"),
+             "fig4_ablations_cartpole")
+    else:
+        missing.append("fig4: no CartPole runs")
+    model = results / "model_run" / "model.pt"
+    if model.exists():
+        ensemble, graph = load_model_run(model)
+        save(viz.plot_decision_boundary(ensemble, graph, title="hybrid, CartPole, seed 0: ensemble std"),
+             "fig5_decision_boundary")
+        data = graph.store.data
+        true = dict(zip(graph.store.ids().tolist(), data.get(("next", "reward")).sum((1, 2)).tolist()))
+        save(viz.plot_preference_graph(graph, true, title="preference graph, hybrid, CartPole, seed 0"),
+             "fig7_preference_graph")
+    else:
+        missing.append(f"fig5, fig7: {model} missing (run pref-torchrl-benchmark save_model=true)")
+    mitigation = select_runs(load_runs([results / "runs_mitigation_mistake"])[0], "cartpole", "mistake", None)
+    if mitigation:
+        for r in mitigation:  # "hybrid[+teacher.eps_mistake=0.3,graph=soft]" -> "eps 0.3, soft"
+            parts = dict(kv.split("=") for kv in r["method"].split("[", 1)[-1].rstrip("]").split(",") if "=" in kv)
+            r["method"] = f"eps {parts.get('+teacher.eps_mistake', '0.1')}, {parts.get('graph', 'hard')}"
+        order = sorted({r["method"] for r in mitigation})
+        save(viz.plot_ablation_bars(mitigation, "final_rho", order, reference=None,
+                                    title="hybrid, mistake teacher: final rho by graph setting"), "fig8a_mitigation_rho")
+        save(viz.plot_ablation_bars(mitigation, "spread", order, reference=None,
+                                    title="wrong transitive labels per wrong direct label"), "fig8b_mitigation_spread")
+    else:
+        missing.append("fig8: no runs_mitigation_mistake runs")
+    from ..validation import calibration_check
+
+    cal = calibration_check(seed=0, return_data=True)
+    save(viz.plot_calibration(cal["uncertainty"], cal["pair_error"],
+                              title=f"checkpoint 1: calibration (r = {cal['pair_r']:.3f})"), "fig6_calibration")
+    from ..envs.pools import load_pool, stratified_split, true_returns
+
+    for label in sorted({r.get("pool_label") for r in runs}):
+        first = next(r for r in runs if r.get("pool_label") == label)
+        if not Path(first["pool"]).exists():
+            missing.append(f"fig0 ({label}): pool {first['pool']} not on this machine")
+            continue
+        returns = true_returns(load_pool(first["pool"]))
+        cfg = first.get("config") or {}
+        _, eval_idx = stratified_split(returns, cfg.get("eval_size", 100), cfg.get("eval_bins", 10), seed=0)
+        save(viz.plot_return_histograms(returns, eval_idx, title=f"{label}: segment returns (split of seed 0)"),
+             f"fig0_returns_{label}")
+    return made, missing
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pref-torchrl-report``: 0 when every table was written (figures may be skipped), 1 otherwise."""
+    p = argparse.ArgumentParser(prog="pref-torchrl-report", description=__doc__.splitlines()[0])
+    p.add_argument("results", type=Path, help="a run_all results directory, e.g. results/feedback")
+    p.add_argument("--out", type=Path, default=None, help="where the figures go (default: <results>/figures)")
+    p.add_argument("--scale", default=None, choices=sorted(SCALES),
+                   help="the run_all scale whose experiments are tabled (default: the directory's name)")
+    p.add_argument("--only", nargs="*", default=None, help="table only these experiments")
+    p.add_argument("--seeds", type=int, default=None, help="table seeds 0..N-1 (default: each experiment's own)")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--tables-only", action="store_true", help="regenerate the tables, draw no figure")
+    what.add_argument("--figures-only", action="store_true", help="draw the figures, leave the tables as they are")
+    args = p.parse_args(argv)
+    if args.seeds is not None and args.seeds < 1:
+        p.error(f"--seeds must be >= 1, got {args.seeds}")
+    scale = args.scale or args.results.name
+    experiments = SCALES.get(scale, {})
+    unknown = sorted(set(args.only or []) - set(experiments))
+    if unknown:
+        p.error(f"unknown experiment(s) {unknown} for scale {scale!r}; allowed: {sorted(experiments)}")
+    failed = []
+    if not args.figures_only:
+        if not experiments:
+            print(f"no run_all scale named {scale!r} (pass --scale): no table regenerated", file=sys.stderr)
+        chosen = {n: e for n, e in experiments.items() if args.only is None or n in args.only}
+        failed = write_tables(args.results, chosen, args.seeds)
+    if not args.tables_only:
+        made, missing = draw_figures(args.results, args.out or args.results / "figures", scale)
+        for m in missing:
+            print(f"skipped {m}", file=sys.stderr)
+        print("\n".join(str(p) for p in made))  # the CLI's own output
+    if failed:
+        print(f"tables not written (no runs, or runs mixing pools/teachers): {failed}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
