@@ -208,7 +208,7 @@ def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
 def test_report_regenerates_every_table_of_a_scale_from_its_runs(tmp_path, capsys):
     base = tmp_path / "smoke"
     for seed in range(2):
-        _run(base / "runs", "hybrid", seed, [0.5, 0.92, 0.95])
+        _run(base / "runs", "hybrid", seed, [0.5, 0.92, 0.97])
         _run(base / "runs", "pebble_uniform", seed, [0.4, 0.6, 0.91 + 0.01 * seed])
     assert report.main([str(base), "--tables-only"]) == 0  # the scale is the directory's name
     assert not (base / "figures").exists()

@@ -2,6 +2,7 @@
 ``pref-torchrl`` from any directory (its configs ship inside the package)."""
 from __future__ import annotations
 
+import csv
 import json
 import os
 import shutil
@@ -159,6 +160,16 @@ def test_installed_benchmark_runs_a_job_outside_the_checkout(wheel_venv, tmp_pat
     summary = json.loads((run / "summary.json").read_text())
     assert summary["queries"] == 4 and summary["method"] == "hybrid"
     assert (run / "curve.csv").is_file() and (run / "reward_benchmark.log").is_file()
+    # the job's table, and its compact table, by the installed aggregation commands
+    table = _check([bin_ / "pref-torchrl-aggregate", run, "--out", tmp_path / "tables" / "feedback_job",
+                    "--threshold", "0.5"], tmp_path).stdout
+    assert "pool navigation, teacher oracle, 1 runs" in table
+    (row,) = csv.DictReader(open(tmp_path / "tables" / "feedback_job" / "results.csv"))
+    assert row["method"] == "hybrid" and row["seeds"] == "1"
+    assert (tmp_path / "tables" / "feedback_job" / "rho_vs_queries.png").is_file()
+    compact = _check([bin_ / "pref-torchrl-tables", tmp_path / "tables"], tmp_path).stdout
+    assert compact.startswith("#### feedback_job\n\n| method | seeds | 0.5 by 50 |") and "| hybrid | 1 |" in compact
+    assert "usage: pref-torchrl-report" in _check([bin_ / "pref-torchrl-report", "--help"], tmp_path).stdout
 
 
 def test_installed_pref_torchrl_tab_completes_in_bash(wheel_venv, tmp_path):
