@@ -6,9 +6,9 @@
     python launch/run_all.py --scale quick --dry-run    # print the Hydra commands only
     python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there
 
-Each experiment (``pref_torchrl.benchmark.experiments.SCALES``) is a Hydra multirun of the
-benchmark (``python -m pref_torchrl.benchmark``) over methods x seeds on one pool and teacher.
-Those with the default settings write into one sweep directory,
+Each experiment (``pref_torchrl.benchmark.experiments.SCALES``) is a Hydra multirun of
+``launch/reward_benchmark.py`` (``pref-torchrl-benchmark``) over methods x seeds on one pool and
+teacher. Those with the default settings write into one sweep directory,
 ``results/<scale>/runs/<pool>/<teacher>/<method>/seed<k>``, so a run shared by two
 experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once; an experiment
 with its own overrides writes into ``results/<scale>/runs_<name>/``. A killed
@@ -34,6 +34,7 @@ from pathlib import Path
 from pref_torchrl.benchmark.experiments import FULL_OVERRIDES, PENDULUM, SCALES, Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = ROOT / "launch"
 
 
 def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str],
@@ -44,7 +45,7 @@ def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: l
         return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
                 "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides,
                 *launcher]
-    return [sys.executable, "-m", "pref_torchrl.benchmark", "-m", f"pool={exp.pool}", *sweep,
+    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", *sweep,
             *(o.format(pools=runs_dir.parent / "pools") for o in exp.overrides), *extra, *launcher]
 
 
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
         print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)
     model_method = "ranked_insertion" if args.scale == "feedback" else "hybrid"
-    model_run = [sys.executable, "-m", "pref_torchrl.benchmark", "pool=cartpole", f"method={model_method}",
+    model_run = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "pool=cartpole", f"method={model_method}",
                  "seed=0", "save_model=true", f"hydra.run.dir={base / 'model_run'}", *extra]
     if args.dry_run:
         print("python " + " ".join(map(str, model_run[1:])))
