@@ -130,7 +130,9 @@ def test_run_all_smoke_scale_end_to_end(tmp_path):
                           "reward_model.max_steps=5"], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     rows = list(csv.DictReader(open(tmp_path / "smoke" / "h1_cartpole" / "results.csv")))
-    assert [r["method"] for r in rows] == ["hybrid", "pebble_uniform"] and all(r["seeds"] == "2" for r in rows)
+    # --override settings name each job's directory, so the methods are tabled as variants ("hybrid[budget=10,...]")
+    assert [aggregate.base_method(r["method"]) for r in rows] == ["hybrid", "pebble_uniform"]
+    assert all(r["seeds"] == "2" for r in rows)
     figures = {p.name for p in (tmp_path / "smoke" / "figures").iterdir()}
     for stem in ("fig1_architecture", "fig2_learning_curves_cartpole", "fig3_augmentation_cartpole",
                  "fig4_ablations_cartpole", "fig5_decision_boundary", "fig6_calibration", "fig7_preference_graph"):

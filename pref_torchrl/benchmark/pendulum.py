@@ -86,7 +86,8 @@ def main(argv: list[str] | None = None) -> int:
               controller=f"energy swing-up + PD near the top, random torque with probability "
                          f"{args.max_noise} e/(episodes-1)")
     hist = torch.histc(true_returns(pool), bins=10).long().tolist()
-    print(f"{args.out}: {pool.batch_size[0]} segments of {pool.batch_size[1]} steps; returns per tenth: {hist}")  # noqa: T201
+    # the CLI's own output
+    print(f"{args.out}: {pool.batch_size[0]} segments of {pool.batch_size[1]} steps; returns per tenth: {hist}")
     return 0
 
 

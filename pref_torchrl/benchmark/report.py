@@ -40,7 +40,7 @@ import sys
 from pathlib import Path
 
 from . import aggregate, tables
-from .aggregate import load_runs, select_runs
+from .aggregate import base_method, load_runs, select_runs
 from .experiments import SCALES, Experiment
 
 __all__ = ["H2_METHODS", "draw_figures", "load_model_run", "main", "write_tables"]
@@ -119,7 +119,8 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
             missing.append(f"fig3 ({pool}): no runs")
     sel = select_runs(runs, "cartpole", "oracle", None)
     if sel:
-        order = sorted({r["method"] for r in sel}, key=lambda m: (m != "hybrid", m))
+        # base names: a sweep's variants ("hybrid[budget=10]") are drawn under their method
+        order = sorted({base_method(r["method"]) for r in sel}, key=lambda m: (m != "hybrid", m))
         save(viz.plot_ablation_bars(sel, "final_rho", order, title="final rho after 100 queries, CartPole"),
              "fig4_ablations_cartpole")
     else:
