@@ -1,4 +1,4 @@
-# no_dethroning (see pref_torchrl.trainers.methods.make_method)
+# no_dethroning: UCB/LCB pseudo-labels, a random challenger, no epsilon bypass (epsilon unused)
 name: no_dethroning
 num_members: 5
 beta: 3.0
@@ -7,3 +7,17 @@ reset_every: 50
 gamma: 1.0
 queries_per_round: 1
 oversample: 10
+include_transitive: true
+acquisition:
+  _target_: pref_torchrl.acquisition.DefenderChallengerAcquisition
+  confidence_filter:
+    _target_: pref_torchrl.acquisition.UCBLCBFilter
+    beta: ${...beta}
+    rule: thesis
+  selector:
+    _target_: pref_torchrl.acquisition.RandomChallenger
+  epsilon: 0.0
+defender:
+  _target_: pref_torchrl.graph.RootPairwise
+  reset_every: ${..reset_every}
+  reset_top_k: 3

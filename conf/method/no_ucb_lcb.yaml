@@ -1,4 +1,4 @@
-# no_ucb_lcb (see pref_torchrl.trainers.methods.make_method)
+# no_ucb_lcb: the hybrid without pseudo-labels (beta unused): Active Dethroning over every candidate
 name: no_ucb_lcb
 num_members: 5
 beta: 3.0
@@ -7,3 +7,15 @@ reset_every: 50
 gamma: 1.0
 queries_per_round: 1
 oversample: 10
+include_transitive: true
+acquisition:
+  _target_: pref_torchrl.acquisition.DefenderChallengerAcquisition
+  confidence_filter: null
+  selector:
+    _target_: pref_torchrl.acquisition.ActiveDethroning
+    rule: thesis
+  epsilon: ${..epsilon}
+defender:
+  _target_: pref_torchrl.graph.RootPairwise
+  reset_every: ${..reset_every}
+  reset_top_k: 3

@@ -8,3 +8,10 @@ reset_every: 0
 gamma: 1.0
 queries_per_round: 10
 oversample: 10
+include_transitive: false
+acquisition:
+  _target_: pref_torchrl.acquisition.PairAcquisition
+  mode: disagreement
+  num_queries: ${..queries_per_round}
+  oversample: ${..oversample}
+defender: null

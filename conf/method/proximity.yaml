@@ -1,4 +1,5 @@
-# proximity (see pref_torchrl.trainers.methods.make_method)
+# proximity: the challenger closest to the defender by cosine similarity of segment features, no
+# pseudo-labels, no epsilon bypass (beta and epsilon unused)
 name: proximity
 num_members: 5
 beta: 3.0
@@ -7,3 +8,14 @@ reset_every: 50
 gamma: 1.0
 queries_per_round: 1
 oversample: 10
+include_transitive: true
+acquisition:
+  _target_: pref_torchrl.acquisition.DefenderChallengerAcquisition
+  confidence_filter: null
+  selector:
+    _target_: pref_torchrl.acquisition.ProximityChallenger
+  epsilon: 0.0
+defender:
+  _target_: pref_torchrl.graph.RootPairwise
+  reset_every: ${..reset_every}
+  reset_top_k: 3

@@ -2,7 +2,7 @@
 # thesis's parts: a search step the UCB/LCB filter (beta) decides becomes a pseudo-label; the next
 # candidate is the one whose rank the ensemble's members disagree most about (epsilon of them at
 # random); each step compares with the model's weighted median of the open span; at most 3 questions
-# per candidate (see pref_torchrl.trainers.methods.make_method)
+# per candidate (more segments labelled for the same queries; docs/feedback_efficiency.md)
 name: ranked_insertion
 num_members: 5
 beta: 3.0
@@ -11,3 +11,14 @@ reset_every: 0
 gamma: 1.0
 queries_per_round: 1
 oversample: 10
+include_transitive: true
+acquisition:
+  _target_: pref_torchrl.acquisition.RankedInsertion
+  confidence_filter:
+    _target_: pref_torchrl.acquisition.UCBLCBFilter
+    beta: ${...beta}
+  candidate_rule: disagreement
+  epsilon: ${..epsilon}
+  pivot: model
+  max_queries_per_target: 3
+defender: null

@@ -1,4 +1,9 @@
-"""Challenger selectors: which uncertain candidate the teacher is asked about."""
+"""Challenger selectors: which uncertain candidate the teacher is asked about.
+
+Each follows :class:`~pref_torchrl.acquisition.ChallengerSelector`: ``select(defender_returns,
+candidate_returns, generator, *, candidate_features=None, defender_features=None)`` returns
+an index into the candidates' columns; ``needs_features`` asks for the segment features.
+"""
 from __future__ import annotations
 
 import torch
@@ -41,7 +46,8 @@ class ActiveDethroning:
         p = win_probability(defender_returns, candidate_returns, rule=self.rule, std_scale=self.std_scale)
         return p * (1.0 - p)
 
-    def select(self, defender_returns, candidate_returns, generator, **_) -> int:
+    def select(self, defender_returns, candidate_returns, generator, *, candidate_features=None,
+               defender_features=None) -> int:
         return int(torch.argmax(self.scores(defender_returns, candidate_returns)))
 
 
@@ -57,7 +63,8 @@ class RandomChallenger:
 
     needs_features = False
 
-    def select(self, defender_returns, candidate_returns, generator, **_) -> int:
+    def select(self, defender_returns, candidate_returns, generator, *, candidate_features=None,
+               defender_features=None) -> int:
         m = candidate_returns.shape[1]
         return int(torch.randint(0, m, (1,), generator=generator))
 
@@ -80,7 +87,7 @@ class ProximityChallenger:
     needs_features = True
 
     def select(self, defender_returns, candidate_returns, generator, *, candidate_features=None,
-               defender_features=None, **_) -> int:
+               defender_features=None) -> int:
         if candidate_features is None or defender_features is None:
             raise ValueError("ProximityChallenger needs candidate_features and defender_features")
         sim = torch.nn.functional.cosine_similarity(candidate_features, defender_features.unsqueeze(0), dim=-1)

@@ -2,7 +2,8 @@
 
 All rules read per-member segment returns ``[K, M]`` (e.g. ``RewardEnsemble.segment_returns``)
 and return one decision per challenger: ``+1`` the defender wins, ``-1`` the challenger
-wins, ``0`` uncertain (ask the teacher).
+wins, ``0`` uncertain (ask the teacher). Each rule follows
+:class:`~pref_torchrl.acquisition.ConfidenceFilter` (``decide`` and ``decide_pairs``).
 """
 from __future__ import annotations
 

@@ -16,17 +16,17 @@ the whole preference graph instead:
   maximises ``P(1 - P)`` times the number of closure labels the answer is expected to add.
 
 Both read the graph through its public methods only (``prefers``, ``tied``, ``order_matrix``,
-``closure_counts``, ``nodes``) and return the same :class:`Selection` as the other families.
+``closure_counts``, ``nodes``: the context's ``graph``) and return the same :class:`Selection`
+as the other families, from the same ``select(context)`` call.
 """
 from __future__ import annotations
 
 import math
-from typing import Callable
 
 import torch
 
+from .base import QueryContext, Selection, _pairs
 from .confidence import CHALLENGER_WINS, DEFENDER_WINS
-from .selection import Selection, _pairs
 
 __all__ = ["RankedInsertion", "ClosureGainPairs", "pairwise_win_probability", "position_entropy"]
 
@@ -97,6 +97,12 @@ def position_entropy(beats: torch.Tensor) -> torch.Tensor:
     return (-(p * (p + 1e-12).log2()).sum(1)).clamp_min(0.0) + 0.0  # + 0.0: no -0.0
 
 
+def _graph_of(context: QueryContext, rule) -> object:
+    if context.graph is None:
+        raise ValueError(f"{type(rule).__name__} reads the preference graph: the QueryContext has graph=None")
+    return context.graph
+
+
 class RankedInsertion:
     """Binary insertion of candidates into the closure's ranked list of tie groups.
 
@@ -131,13 +137,13 @@ class RankedInsertion:
 
     Examples:
         >>> import torch
-        >>> from pref_torchrl.acquisition import RankedInsertion
+        >>> from pref_torchrl.acquisition import QueryContext, RankedInsertion
         >>> from pref_torchrl.graph import PreferenceGraph
         >>> g, acq = PreferenceGraph(equal_closure=True), RankedInsertion(candidate_rule="random", seed=0)
         >>> true = {0: 1.0, 1: 5.0, 2: 3.0, 3: 4.0}
         >>> asked = 0
         >>> for _ in range(10):
-        ...     sel = acq.select(g, torch.tensor(list(true)), torch.zeros(2, 4), returns_of=None, allow_auto=False)
+        ...     sel = acq.select(QueryContext(torch.tensor(list(true)), torch.zeros(2, 4), graph=g, allow_auto=False))
         ...     for sid in sel.nodes:
         ...         _ = g.add_node(sid)
         ...     for a, b in zip(sel.queries["seg_0"].tolist(), sel.queries["seg_1"].tolist()):
@@ -146,8 +152,6 @@ class RankedInsertion:
         >>> acq.ranking(), asked
         ([[0], [2], [3], [1]], 5)
     """
-
-    uses_graph = True
 
     def __init__(self, confidence_filter=None, candidate_rule: str = "uncertain", epsilon: float = 0.1,
                  pivot: str = "middle", max_queries_per_target: int | None = None,
@@ -212,21 +216,22 @@ class RankedInsertion:
         beats = pairwise_win_probability(candidate_returns[:, fresh], reps)  # [F, n]
         return fresh[int(torch.argmax(position_entropy(beats)))]
 
-    def select(self, graph, candidate_ids: torch.Tensor, candidate_returns: torch.Tensor, *,
-               returns_of: Callable[[list[int]], torch.Tensor] | None, allow_auto: bool = True) -> Selection:
+    def select(self, context: QueryContext) -> Selection:
         """One search step (at most one query; pseudo-labelled steps and placements are free).
 
         Args:
-            graph: the :class:`~pref_torchrl.graph.PreferenceGraph` (read only).
-            candidate_ids: ``[M]`` ids of this round's candidates; candidate_returns ``[K, M]``.
-            returns_of: per-member returns ``[K, n]`` of segments already in the graph, by id.
-            allow_auto: pseudo-labels (and the ensemble-guided choice of targets) allowed.
+            context: reads ``graph`` (the :class:`~pref_torchrl.graph.PreferenceGraph`, read
+                only), ``candidate_ids`` ``[M]``, ``candidate_returns`` ``[K, M]``, ``returns_of``
+                (per-member returns ``[K, n]`` of segments already in the graph, by id) and
+                ``allow_auto`` (pseudo-labels and the ensemble-guided choice of targets allowed).
 
         Returns:
             A :class:`Selection` whose ``nodes`` are candidates to copy into the graph even
             without a label (a new list's first segment, a target placed for free).
         """
-        ids = candidate_ids.long().reshape(-1).tolist()
+        graph = _graph_of(context, self)
+        candidate_returns, returns_of, allow_auto = context.candidate_returns, context.returns_of, context.allow_auto
+        ids = context.candidate_ids.long().reshape(-1).tolist()
         known = set(graph.nodes)
         fresh = [j for j, sid in enumerate(ids) if sid not in known]
         auto_0, auto_1, auto_label, nodes = [], [], [], []
@@ -347,7 +352,7 @@ class ClosureGainPairs:
 
     Examples:
         >>> import torch
-        >>> from pref_torchrl.acquisition import ClosureGainPairs
+        >>> from pref_torchrl.acquisition import ClosureGainPairs, QueryContext
         >>> from pref_torchrl.graph import PreferenceGraph
         >>> g = PreferenceGraph()
         >>> for w, l in [(1, 2), (2, 3)]:
@@ -355,12 +360,11 @@ class ClosureGainPairs:
         >>> returns = {1: 3.0, 2: 2.0, 3: 1.0, 9: 2.0}
         >>> def returns_of(ids):
         ...     return torch.tensor([[returns[i] for i in ids]] * 2) + torch.tensor([[0.0], [1.0]])
-        >>> sel = ClosureGainPairs(seed=0).select(g, torch.tensor([9]), returns_of([9]), returns_of=returns_of)
+        >>> sel = ClosureGainPairs(seed=0).select(QueryContext(torch.tensor([9]), returns_of([9]), graph=g,
+        ...                                                    returns_of=returns_of))
         >>> sorted(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist())   # 9 against the chain's middle
         [2, 9]
     """
-
-    uses_graph = True
 
     def __init__(self, confidence_filter=None, max_auto: int = 10, max_nodes: int = 400,
                  uncertainty: str = "p1p", seed: int | None = None) -> None:
@@ -374,10 +378,15 @@ class ClosureGainPairs:
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
 
-    def select(self, graph, candidate_ids: torch.Tensor, candidate_returns: torch.Tensor, *,
-               returns_of: Callable[[list[int]], torch.Tensor], allow_auto: bool = True) -> Selection:
-        """One query (the best pair) and up to ``max_auto`` pseudo-labels; see the class doc."""
-        cand = candidate_ids.long().reshape(-1).tolist()
+    def select(self, context: QueryContext) -> Selection:
+        """One query (the best pair) and up to ``max_auto`` pseudo-labels; see the class doc.
+
+        Reads the context's ``graph``, ``candidate_ids``, ``candidate_returns``, ``returns_of``
+        and ``allow_auto``.
+        """
+        graph = _graph_of(context, self)
+        candidate_returns, returns_of, allow_auto = context.candidate_returns, context.returns_of, context.allow_auto
+        cand = context.candidate_ids.long().reshape(-1).tolist()
         known = set(graph.nodes)
         fresh = [j for j, sid in enumerate(cand) if sid not in known]
         nodes = graph.nodes

@@ -1,6 +1,6 @@
 """Acquisition: from candidate segments and ensemble returns to queries and pseudo-labels.
 
-Two families share one output, :class:`Selection`:
+Two families share one call, ``select(context: QueryContext) -> Selection`` (``base.py``):
 
 * :class:`DefenderChallengerAcquisition` (SeqRank family): candidates are compared with a
   defender; a confidence filter may decide some pairs on its own (pseudo-labels, with
@@ -12,44 +12,13 @@ Two families share one output, :class:`Selection`:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import torch
-from tensordict import TensorDict
 
+from .base import ChallengerSelector, ConfidenceFilter, QueryContext, Selection, _pairs
 from .challengers import ActiveDethroning
-from .confidence import CHALLENGER_WINS, DEFENDER_WINS, ThresholdFilter, UCBLCBFilter
+from .confidence import CHALLENGER_WINS, DEFENDER_WINS
 
 __all__ = ["Selection", "DefenderChallengerAcquisition", "PairAcquisition"]
-
-
-def _pairs(seg_0: list[int], seg_1: list[int], label: list[float] | None = None) -> TensorDict:
-    data = {"seg_0": torch.tensor(seg_0, dtype=torch.long), "seg_1": torch.tensor(seg_1, dtype=torch.long)}
-    if label is not None:
-        data["label"] = torch.tensor(label, dtype=torch.float32)
-    return TensorDict(data, batch_size=[len(seg_0)])
-
-
-@dataclass
-class Selection:
-    """One query round's decisions.
-
-    Attributes:
-        queries: pairs to ask the teacher, ``[Q]`` with ``seg_0``, ``seg_1`` (for the
-            defender family, ``seg_0`` is the defender and ``seg_1`` the challenger, so
-            the teacher's label is P(challenger wins)).
-        auto: pseudo-labelled pairs ``[A]`` with ``seg_0``, ``seg_1``, ``label``.
-        defender: the defender after the round's dethronings (``None`` for free pairs).
-        info: counters (uncertain candidates, epsilon bypass, ...).
-        nodes: candidate ids to copy into the graph even if no label names them (a ranked
-            list's first segment).
-    """
-
-    queries: TensorDict
-    auto: TensorDict
-    defender: int | None = None
-    info: dict = field(default_factory=dict)
-    nodes: list[int] = field(default_factory=list)
 
 
 class DefenderChallengerAcquisition:
@@ -62,28 +31,36 @@ class DefenderChallengerAcquisition:
     with the final defender. With probability ``epsilon`` the filter is bypassed and a
     uniformly random candidate is asked about (section 3.5.1).
 
+    It reads the context's defender (``defender_id``, ``defender_returns``; ``None`` draws
+    one at random from the candidates: thesis "select initial defender randomly"), the
+    candidates, ``allow_auto``, ``compared`` (a challenger the graph already has an answer for
+    against the round's defender, a redrawn one or one a pseudo-label dethroned mid-round, is
+    neither asked about nor pseudo-labelled) and, for a selector that needs them, the
+    segment features.
+
     Args:
-        confidence_filter: :class:`UCBLCBFilter`, :class:`ThresholdFilter` or ``None``
-            (no pseudo-labels: the "no UCB/LCB" ablation and SeqRank).
-        selector: :class:`ActiveDethroning` (default), :class:`RandomChallenger` or
-            :class:`ProximityChallenger`.
+        confidence_filter: a :class:`ConfidenceFilter`: :class:`UCBLCBFilter`,
+            :class:`ThresholdFilter` or ``None`` (no pseudo-labels: the "no UCB/LCB" ablation
+            and SeqRank).
+        selector: a :class:`ChallengerSelector`: :class:`ActiveDethroning` (default),
+            :class:`RandomChallenger` or :class:`ProximityChallenger`.
         epsilon (float): probability of the random bypass, in [0, 1].
         seed (int | None): seed of the acquisition's randomness.
 
     Examples:
         >>> import torch
-        >>> from pref_torchrl.acquisition import DefenderChallengerAcquisition, UCBLCBFilter
+        >>> from pref_torchrl.acquisition import DefenderChallengerAcquisition, QueryContext, UCBLCBFilter
         >>> acq = DefenderChallengerAcquisition(UCBLCBFilter(beta=3.0), epsilon=0.0, seed=0)
         >>> defender = torch.tensor([10.0, 10.5, 9.5])
         >>> cands = torch.tensor([[0.0, 9.0, 11.0], [0.5, 12.0, 10.0], [-0.5, 8.0, 12.0]])
-        >>> sel = acq.select(7, defender, torch.tensor([1, 2, 3]), cands)
+        >>> sel = acq.select(QueryContext(torch.tensor([1, 2, 3]), cands, defender_id=7, defender_returns=defender))
         >>> sel.auto["seg_1"].tolist(), sel.auto["label"].tolist()   # 7 beats 1
         ([1], [0.0])
         >>> sel.queries["seg_0"].tolist(), sel.queries["seg_1"].tolist()
         ([7], [2])
     """
 
-    def __init__(self, confidence_filter: UCBLCBFilter | ThresholdFilter | None = None, selector=None,
+    def __init__(self, confidence_filter: ConfidenceFilter | None = None, selector: ChallengerSelector | None = None,
                  epsilon: float = 0.1, seed: int | None = None) -> None:
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
@@ -93,40 +70,18 @@ class DefenderChallengerAcquisition:
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
 
-    def select(
-        self,
-        defender_id: int | None,
-        defender_returns: torch.Tensor | None,
-        candidate_ids: torch.Tensor,
-        candidate_returns: torch.Tensor,
-        *,
-        candidate_features: torch.Tensor | None = None,
-        defender_features: torch.Tensor | None = None,
-        allow_auto: bool = True,
-        compared=None,
-    ) -> Selection:
-        """Runs one round.
-
-        Args:
-            defender_id: the current defender, or ``None`` to draw one at random from the
-                candidates (thesis: "select initial defender randomly").
-            defender_returns: its per-member returns ``[K]`` (ignored when ``defender_id`` is None).
-            candidate_ids: ``[M]`` segment ids; candidate_returns: ``[K, M]``.
-            candidate_features / defender_features: segment features, for proximity.
-            allow_auto: ``False`` disables pseudo-labels this round (e.g. before the
-                ensemble has been trained on any label).
-            compared: ``compared(a, b)`` is true when the graph already has an answer for the
-                pair (e.g. ``PreferenceGraph.compared``); such a challenger is neither asked
-                about nor pseudo-labelled, whichever defender the round ends with (a redrawn
-                one, or one a pseudo-label dethroned mid-round).
-        """
-        ids = candidate_ids.long().reshape(-1)
-        returns = candidate_returns
-        if returns.ndim != 2 or returns.shape[1] != ids.shape[0]:
-            raise ValueError(
-                f"candidate_returns must be [K, M] with M={ids.shape[0]} candidates, got {tuple(returns.shape)}"
-            )
-        feats = candidate_features
+    def select(self, context: QueryContext) -> Selection:
+        """Runs one round (see the class doc for what it reads from ``context``)."""
+        ids = context.candidate_ids.long().reshape(-1)
+        returns = context.candidate_returns
+        defender_id, defender_returns = context.defender_id, context.defender_returns
+        allow_auto, compared = context.allow_auto, context.compared
+        if returns is None or returns.ndim != 2 or returns.shape[1] != ids.shape[0]:
+            raise ValueError(f"candidate_returns must be [K, M] with M={ids.shape[0]} candidates, got "
+                             f"{None if returns is None else tuple(returns.shape)}")
+        feats = defender_features = None
+        if getattr(self.selector, "needs_features", False):
+            feats, defender_features = context.features()
         info = {"n_candidates": int(ids.shape[0]), "bypass": False, "n_uncertain": 0, "dethroned": 0}
         if defender_id is None:
             first = int(torch.randint(0, ids.shape[0], (1,), generator=self.generator))
@@ -214,9 +169,9 @@ class PairAcquisition:
 
     Examples:
         >>> import torch
-        >>> from pref_torchrl.acquisition import PairAcquisition
+        >>> from pref_torchrl.acquisition import PairAcquisition, QueryContext
         >>> acq = PairAcquisition("disagreement", num_queries=2, oversample=5, uniform_first=False, seed=0)
-        >>> sel = acq.select(torch.arange(10), torch.randn(3, 10))
+        >>> sel = acq.select(QueryContext(torch.arange(10), torch.randn(3, 10)))
         >>> sel.queries.batch_size
         torch.Size([2])
     """
@@ -254,8 +209,9 @@ class PairAcquisition:
             return ent.mean(0)
         raise ValueError(f"no score for mode {mode!r}")
 
-    def select(self, candidate_ids: torch.Tensor, candidate_returns: torch.Tensor | None = None) -> Selection:
-        ids = candidate_ids.long().reshape(-1)
+    def select(self, context: QueryContext) -> Selection:
+        """``num_queries`` pairs of the context's candidates (reads ``candidate_ids`` and ``candidate_returns``)."""
+        ids, candidate_returns = context.candidate_ids.long().reshape(-1), context.candidate_returns
         m = ids.shape[0]
         if m < 2:
             raise ValueError(f"need at least 2 candidate segments to form a pair, got {m}")

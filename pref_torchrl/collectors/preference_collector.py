@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass
 import torch
 from tensordict import TensorDictBase
 
-from ..acquisition import (AdaptiveBeta, DefenderChallengerAcquisition, TemperatureScaling, UCBLCBFilter,
-                           delta_stats, segment_features)
+from ..acquisition import (AdaptiveBeta, QueryContext, TemperatureScaling, UCBLCBFilter, delta_stats,
+                           segment_features)
 from ..envs.pools import true_returns
 from ..graph import SOURCE_CODES, AddOutcome, PreferenceGraph, segment_ids_of
 from ..metrics import augmentation_ratio, expected_calibration_error, label_errors
@@ -144,24 +144,7 @@ class PreferenceCollector:
                 self.counters.stale_defenders += 1
         allow_auto = self.ensemble_updates > 0 and graph.counts()["human"] >= self.min_labels_for_auto
         with torch.no_grad():
-            cand_returns = self.ensemble.segment_returns(candidates)
-            if isinstance(acq, DefenderChallengerAcquisition):
-                d_seg = graph.store.get([d_id]) if d_id is not None else None
-                d_returns = self.ensemble.segment_returns(d_seg)[:, 0] if d_seg is not None else None
-                feats = d_feat = None
-                if getattr(acq.selector, "needs_features", False):
-                    feats = segment_features(candidates.get("observation"))
-                    d_feat = segment_features(d_seg.get("observation"))[0] if d_seg is not None else None
-                sel = acq.select(d_id, d_returns, ids, cand_returns, candidate_features=feats,
-                                 defender_features=d_feat, allow_auto=allow_auto, compared=graph.compared)
-            elif getattr(acq, "uses_graph", False):  # ranked insertion, closure-gain pairs
-
-                def returns_of(seg_ids):
-                    return self.ensemble.segment_returns(graph.store.get(torch.as_tensor(seg_ids, dtype=torch.long)))
-
-                sel = acq.select(graph, ids, cand_returns, returns_of=returns_of, allow_auto=allow_auto)
-            else:
-                sel = acq.select(ids, cand_returns)
+            sel = acq.select(self._context(candidates, ids, d_id, allow_auto))
 
         used = set(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist()
                    + sel.auto["seg_0"].tolist() + sel.auto["seg_1"].tolist() + list(sel.nodes))
@@ -218,6 +201,23 @@ class PreferenceCollector:
         self.counters.skipped += skipped
         return {"queries": asked, "auto": n_auto, "skipped": skipped,
                 "contradictions": len(graph.contradictions) - contradictions_before, **sel.info}
+
+    def _context(self, candidates: TensorDictBase, ids: torch.Tensor, d_id: int | None,
+                 allow_auto: bool) -> QueryContext:
+        """What the acquisition reads this round: one context for every rule (no dispatch on its type)."""
+        graph, ensemble = self.graph, self.ensemble
+        d_seg = graph.store.get([d_id]) if d_id is not None else None
+
+        def returns_of(seg_ids):
+            return ensemble.segment_returns(graph.store.get(torch.as_tensor(seg_ids, dtype=torch.long)))
+
+        return QueryContext(
+            ids, ensemble.segment_returns(candidates), graph=graph, defender_id=d_id,
+            defender_returns=ensemble.segment_returns(d_seg)[:, 0] if d_seg is not None else None,
+            returns_of=returns_of, allow_auto=allow_auto, compared=graph.compared,
+            # features only for a rule that reads them (proximity): computed on first use
+            candidate_features=lambda: segment_features(candidates.get("observation")),
+            defender_features=lambda: segment_features(d_seg.get("observation"))[0] if d_seg is not None else None)
 
     def _true_labels(self, seg_0: torch.Tensor, seg_1: torch.Tensor) -> torch.Tensor:
         r0 = true_returns(self.graph.store.get(seg_0), self.reward_key)

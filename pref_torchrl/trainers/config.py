@@ -43,6 +43,8 @@ DEFAULTS: dict[str, Any] = {
     "checkpoint_every_queries": 10,
     "stop_after_checkpoint": None,
     "env": {"name": "cartpole", "horizon": 200, "continuous": False},
+    # the method group as given (a name and overrides) is completed from conf/method/<name>.yaml by
+    # check_method, which also adds the parts (acquisition, defender); these are hybrid.yaml's values
     "method": {"name": "hybrid", "num_members": 5, "beta": 3.0, "epsilon": 0.1, "reset_every": 50,
                "gamma": 1.0, "queries_per_round": 1, "oversample": 10},
     "teacher": {"preset": "oracle"},
@@ -154,9 +156,32 @@ def _int_at_least(group: dict, key: str, where: str, low: int, why: str = "") ->
     _require(value >= low, f"{where}{key}", group[key], f"must be >= {low}{why}")
 
 
-def check_method(m: dict, where: str = "method.") -> None:
-    """Checks a method group: name, K, beta, epsilon, resets, the threshold margin, PEBBLE batches."""
-    _require(m.get("name") in METHODS, f"{where}name", m.get("name"), f"one of {list(METHODS)}")
+def check_method(m: dict, where: str = "method.") -> dict:
+    """Checks a method group and fills it in place from its packaged YAML; returns it.
+
+    A group that names a packaged method (``name`` plus overrides) is completed from
+    ``conf/method/<name>.yaml``; one that brings its own parts (``acquisition._target_``) is
+    used as given (:func:`~pref_torchrl.trainers.methods.method_config`). Then: K, beta,
+    epsilon, resets, the threshold margin, PEBBLE batches, and that every ``_target_``
+    imports and the parts build (with seed 0) into an acquisition with ``select``,
+    ``state_dict`` and ``load_state_dict`` and a defender strategy.
+
+    Examples:
+        >>> from pref_torchrl.trainers.config import check_method
+        >>> check_method({"name": "hybrid", "acquisition": {"_target_": "mypkg.NoSuchRule"}})
+        Traceback (most recent call last):
+        ...
+        ValueError: method.acquisition._target_='mypkg.NoSuchRule' is not allowed: cannot import ...
+    """
+    from .methods import _carries_parts, _instantiate, locate, method_config, targets
+
+    full = method_config(m, default_name=DEFAULTS["method"]["name"], where=where)
+    if isinstance(m, dict):  # callers that keep their dict see the whole config
+        m.clear()
+        m.update(full)
+    m = full
+    _require(isinstance(m.get("name"), str) and bool(m["name"]), f"{where}name", m.get("name"),
+             f"one of {list(METHODS)}, or a name for a method of your own")
     _int_at_least(m, "num_members", where, 2, " (K, the ensemble size)")
     _require(_number(m, "beta", where) > 0, f"{where}beta", m["beta"], "must be > 0")
     _require(0.0 <= _number(m, "epsilon", where) <= 1.0, f"{where}epsilon", m["epsilon"], "must be in [0, 1]")
@@ -164,6 +189,32 @@ def check_method(m: dict, where: str = "method.") -> None:
     _require(_number(m, "gamma", where) >= 0, f"{where}gamma", m["gamma"], "must be >= 0 (the threshold margin)")
     _int_at_least(m, "queries_per_round", where, 1)
     _int_at_least(m, "oversample", where, 1)
+    _require(isinstance(m.get("include_transitive"), bool), f"{where}include_transitive", m.get("include_transitive"),
+             "must be true or false (train on the closure's transitive labels)")
+    _require(_carries_parts(m), f"{where}acquisition", m.get("acquisition"),
+             "a part with a _target_: the import path of its class, e.g. pref_torchrl.acquisition.PairAcquisition")
+    defender = m.get("defender")
+    _require(defender is None or isinstance(defender, dict) and "_target_" in defender, f"{where}defender", defender,
+             "null, or a part with a _target_, e.g. pref_torchrl.graph.RootPairwise")
+    for key, node in targets(m["acquisition"], f"{where}acquisition") + targets(defender, f"{where}defender"):
+        try:
+            locate(node["_target_"])
+        except ImportError as err:
+            raise ValueError(f"{key}._target_={node['_target_']!r} is not allowed: {err} (the import path of a class "
+                             "on sys.path, e.g. pref_torchrl.acquisition.RankedInsertion)") from None
+    acq = _instantiate(m["acquisition"], 0, f"{where}acquisition")
+    missing = [f for f in ("select", "state_dict", "load_state_dict") if not callable(getattr(acq, f, None))]
+    _require(not missing, f"{where}acquisition._target_", m["acquisition"]["_target_"],
+             f"an acquisition needs select(context), state_dict() and load_state_dict(state); its objects lack "
+             f"{missing} (pref_torchrl.acquisition.Acquisition)")
+    if defender is not None:
+        d = _instantiate(defender, 0, f"{where}defender")
+        missing = [f for f in ("select", "set_defender", "observe", "state_dict", "load_state_dict")
+                   if not callable(getattr(d, f, None))]
+        _require(not missing, f"{where}defender._target_", defender["_target_"],
+                 f"a defender strategy needs select, set_defender, observe, state_dict and load_state_dict; its "
+                 f"objects lack {missing} (subclass pref_torchrl.graph.DefenderStrategy)")
+    return m
 
 
 def check_teacher(t: dict, where: str = "teacher.") -> dict:
@@ -278,7 +329,7 @@ def check_benchmark_config(cfg: Any) -> dict:
                                                                "target_accuracy": None, "num_cells": [64, 64, 64]},
             "graph": dict(GRAPH_DEFAULTS), "pool": {"name": "navigation", "segment_length": 10, "horizon": 200}}
     for key, value in c.items():
-        if isinstance(value, dict) and isinstance(full.get(key), dict) and key != "teacher":
+        if isinstance(value, dict) and isinstance(full.get(key), dict) and key not in ("teacher", "method"):
             full[key] = {**full[key], **value}
         else:
             full[key] = value
@@ -341,7 +392,7 @@ def parse_config(cfg: Any) -> TrainConfig:
     top = _merge({k: v for k, v in DEFAULTS.items() if k not in _GROUPS} | {g: {} for g in _GROUPS}, given, "")
     groups = {}
     for g in _GROUPS:
-        if g in ("env", "teacher"):
+        if g in ("env", "teacher", "method"):  # method: filled from its packaged YAML by check_method
             groups[g] = dict(given.get(g, DEFAULTS[g])) if g in given else dict(DEFAULTS[g])
         else:
             groups[g] = _merge(DEFAULTS[g], dict(given.get(g) or {}), f"{g}.")

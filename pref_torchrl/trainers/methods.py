@@ -1,17 +1,37 @@
-"""Named methods: which acquisition, defender and label set each PbRL method uses.
+"""Methods composed from parts: what acquisition, defender and label set each PbRL method uses.
 
-One place that says what "hybrid", "seqrank_root" or "pebble_disagreement" means, so the
-reward-only loop, the SAC trainer and the Hydra method configs agree.
+A method is a config (``conf/method/<name>.yaml``) whose parts name their classes by
+``_target_`` and read the method's hyperparameters by interpolation::
+
+    name: hybrid
+    beta: 3.0
+    ...
+    acquisition:
+      _target_: pref_torchrl.acquisition.DefenderChallengerAcquisition
+      confidence_filter: {_target_: pref_torchrl.acquisition.UCBLCBFilter, beta: ${...beta}}
+      ...
+    defender: {_target_: pref_torchrl.graph.RootPairwise, reset_every: ${..reset_every}}
+
+:func:`build_method` turns such a config into a :class:`Method` (``hydra.utils.instantiate``;
+the run's seed goes to every part whose constructor takes a ``seed``), so the reward-only
+loop, the SAC trainer and the benchmark build the same method from the same file, and a
+user's own rule plugs in by its import path. :func:`make_method` builds a packaged method by
+name, with hyperparameter overrides.
 """
 from __future__ import annotations
 
+import copy
+import inspect
+import pkgutil
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-from ..acquisition import (ActiveDethroning, ClosureGainPairs, DefenderChallengerAcquisition, PairAcquisition,
-                           ProximityChallenger, RandomChallenger, RankedInsertion, ThresholdFilter, UCBLCBFilter)
-from ..graph import DefenderStrategy, make_defender
+from ..acquisition import Acquisition
+from ..graph import DefenderStrategy
 
-__all__ = ["Method", "make_method", "METHODS"]
+__all__ = ["Method", "build_method", "make_method", "method_config", "method_config_dir", "METHODS",
+           "METHOD_KEYS"]
 
 
 @dataclass
@@ -20,13 +40,13 @@ class Method:
 
     Attributes:
         name: the method's name.
-        acquisition: a :class:`DefenderChallengerAcquisition` or :class:`PairAcquisition`.
-        defender: the defender strategy (``None`` for free-pair methods).
+        acquisition: an :class:`~pref_torchrl.acquisition.Acquisition` (``select(context) -> Selection``).
+        defender: the defender strategy (``None`` for methods without one).
         include_transitive: train on the closure's transitive labels too.
     """
 
     name: str
-    acquisition: DefenderChallengerAcquisition | PairAcquisition | RankedInsertion | ClosureGainPairs
+    acquisition: Acquisition
     defender: DefenderStrategy | None
     include_transitive: bool
 
@@ -35,6 +55,7 @@ class Method:
         return self.defender is not None
 
 
+#: the packaged methods, one ``conf/method/<name>.yaml`` each (tests/test_presets.py checks they agree)
 METHODS = (
     "hybrid", "hybrid_paired", "seqrank_root", "seqrank_sequential", "proximity", "threshold",
     "no_transitivity", "no_ucb_lcb", "no_dethroning",
@@ -42,27 +63,178 @@ METHODS = (
     "ranked_insertion", "lire_insertion", "closure_gain",
 )
 
+#: a method config's keys: its hyperparameters (what a sweep sets, ``method.beta=2``) and its parts
+METHOD_KEYS = ("name", "num_members", "beta", "epsilon", "reset_every", "gamma", "queries_per_round", "oversample",
+               "include_transitive", "acquisition", "defender")
 
-def make_method(
-    name: str,
-    *,
-    beta: float = 3.0,
-    epsilon: float = 0.1,
-    reset_every: int = 50,
-    reset_top_k: int = 3,
-    gamma: float = 1.0,
-    queries_per_round: int = 1,
-    oversample: int = 10,
-    seed: int = 0,
-) -> Method:
-    """Builds a method by name (see :data:`METHODS`).
+#: what a user's method (one that brings its own parts) gets for the hyperparameters it leaves out
+USER_METHOD_DEFAULTS: dict[str, Any] = {"num_members": 5, "beta": 3.0, "epsilon": 0.1, "reset_every": 50,
+                                        "gamma": 1.0, "queries_per_round": 1, "oversample": 10,
+                                        "include_transitive": True, "defender": None}
+
+
+def method_config_dir() -> Path:
+    """``conf/method`` of this installation (the repository's in a checkout, ``pref_torchrl/conf`` in a wheel)."""
+    from ..cli import CONF_DIR
+
+    return Path(CONF_DIR) / "method"
+
+
+def _plain(cfg: Any) -> dict:
+    from omegaconf import DictConfig, OmegaConf
+
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=False)
+    return copy.deepcopy(dict(cfg))
+
+
+def _carries_parts(m: dict) -> bool:
+    return isinstance(m.get("acquisition"), dict) and "_target_" in m["acquisition"]
+
+
+def method_config(m: Any | None = None, *, default_name: str = "hybrid", where: str = "method.") -> dict:
+    """The full method config (hyperparameters and parts, interpolations resolved) from ``m``.
+
+    A config that names only a packaged method (``name`` plus hyperparameter overrides, or
+    nested overrides of its parts) is filled from that method's packaged YAML; one that
+    brings its own parts (``acquisition._target_``) is used as given, with
+    :data:`USER_METHOD_DEFAULTS` for the hyperparameters it leaves out.
 
     Args:
-        beta: UCB/LCB width (hybrid family). epsilon: random-bypass probability.
-        reset_every / reset_top_k: periodic defender reset (0 disables).
-        gamma: margin of the ``threshold`` pseudo-label rule.
-        queries_per_round / oversample: PEBBLE's batch of queries and its oversampling.
+        m: a dict or ``DictConfig`` (``None``: the default method).
+        default_name: the name when ``m`` gives none.
+        where: the key prefix the errors name.
+
+    Raises:
+        ValueError: an unknown method name (listing the allowed ones) or an unknown key.
+
+    Examples:
+        >>> from pref_torchrl.trainers.methods import method_config
+        >>> c = method_config({"name": "seqrank_root", "beta": 2.0})
+        >>> c["epsilon"], c["acquisition"]["_target_"], c["defender"]["_target_"]
+        (0.0, 'pref_torchrl.acquisition.DefenderChallengerAcquisition', 'pref_torchrl.graph.RootPairwise')
+        >>> method_config({"name": "hybrid", "beta": 2.0})["acquisition"]["confidence_filter"]["beta"]
+        2.0
+    """
+    from omegaconf import OmegaConf
+
+    given = {} if m is None else _plain(m)
+    given.setdefault("name", default_name)
+    if _carries_parts(given):
+        base = dict(USER_METHOD_DEFAULTS)
+    else:
+        name = given["name"]
+        if name not in METHODS:
+            raise ValueError(f"{where}name={name!r} is not allowed: one of {list(METHODS)} (or a method of your own "
+                             f"that names its parts: {where}acquisition._target_=mypkg.MyRule)")
+        base = OmegaConf.to_container(OmegaConf.load(method_config_dir() / f"{name}.yaml"), resolve=False)
+        unknown = sorted(set(given) - set(base))
+        if unknown:
+            raise ValueError(f"unknown setting(s) {[f'{where}{k}' for k in unknown]}; "
+                             f"allowed: {sorted(f'{where}{k}' for k in base)}")
+    try:
+        merged = OmegaConf.merge(OmegaConf.create(base), OmegaConf.create(given))
+        return OmegaConf.to_container(merged, resolve=True)
+    except Exception as err:  # an interpolation to a key that is not there, a value that is no config
+        raise ValueError(f"{where.rstrip('.')}: cannot compose the method config: {err}") from None
+
+
+def locate(path: str) -> Any:
+    """The object at a dotted import path (``pkg.module.Class``), as ``_target_`` names it.
+
+    Raises:
+        ImportError: the path does not import (the cause is named).
+    """
+    if not isinstance(path, str):
+        raise ImportError(f"not an import path: {path!r}")
+    try:
+        return pkgutil.resolve_name(path)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise ImportError(f"cannot import {path!r}: {err}") from None
+
+
+def targets(node: Any, where: str) -> list[tuple[str, dict]]:
+    """Every ``(key, node)`` of a config tree that names a ``_target_``, outermost first."""
+    out = []
+    if isinstance(node, dict):
+        if "_target_" in node:
+            out.append((where, node))
+        for key, value in node.items():
+            out += targets(value, f"{where}.{key}")
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            out += targets(value, f"{where}[{i}]")
+    return out
+
+
+def _with_seed(part: dict, seed: int, where: str) -> dict:
+    """``part`` with ``seed`` added to every ``_target_`` node whose constructor takes one and is not given one."""
+    part = copy.deepcopy(part)
+    for _, node in targets(part, where):
+        if "seed" in node:
+            continue
+        try:
+            params = inspect.signature(locate(node["_target_"])).parameters
+        except (TypeError, ValueError):  # a builtin without a signature
+            continue
+        if "seed" in params:
+            node["seed"] = seed
+    return part
+
+
+def _instantiate(part: dict | None, seed: int, where: str) -> Any:
+    if part is None:
+        return None
+    from hydra.utils import instantiate
+
+    try:
+        return instantiate(_with_seed(part, seed, where), _convert_="all")
+    except Exception as err:
+        cause = err.__cause__ or err
+        raise ValueError(f"{where}: could not build {part.get('_target_')!r}: {cause}") from err
+
+
+def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> Method:
+    """Builds a :class:`Method` from its config (see :func:`method_config`).
+
+    Args:
+        method_cfg: a method config, e.g. ``cfg.method`` of a Hydra config, or a dict naming a
+            packaged method and overrides (``{"name": "hybrid", "beta": 2.0}``).
+        seed: the run's seed, given to every part whose constructor takes ``seed``.
+        where: the key prefix the errors name.
+
+    Raises:
+        ValueError: an unknown name or key, a ``_target_`` that does not import, or a part
+            that cannot be built (the key and the cause are named).
+
+    Examples:
+        >>> from pref_torchrl.trainers.methods import build_method
+        >>> m = build_method({"name": "hybrid", "beta": 2.0}, seed=1)
+        >>> m.acquisition.confidence_filter.beta, type(m.defender).__name__, m.include_transitive
+        (2.0, 'RootPairwise', True)
+        >>> m = build_method({"name": "mine", "include_transitive": False,
+        ...                   "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition", "mode": "entropy"}})
+        >>> m.name, m.acquisition.mode, m.defender
+        ('mine', 'entropy', None)
+    """
+    from .config import check_method
+
+    c = check_method(method_config(method_cfg, where=where), where)
+    acquisition = _instantiate(c["acquisition"], seed, f"{where}acquisition")
+    defender = _instantiate(c.get("defender"), seed, f"{where}defender")
+    return Method(str(c["name"]), acquisition, defender, bool(c["include_transitive"]))
+
+
+def make_method(name: str, *, seed: int = 0, **overrides: Any) -> Method:
+    """Builds a packaged method by name (see :data:`METHODS`), from its ``conf/method/<name>.yaml``.
+
+    Args:
+        name: one of :data:`METHODS`.
         seed: seed of the acquisition and the defender resets.
+        **overrides: method settings over the YAML's: ``beta`` (UCB/LCB width), ``epsilon``
+            (random-bypass probability), ``reset_every`` (periodic defender reset, 0 disables),
+            ``gamma`` (the ``threshold`` margin), ``queries_per_round`` / ``oversample``
+            (PEBBLE's batch and oversampling), or a part's own (``defender={"reset_top_k": 5}``).
 
     Examples:
         >>> from pref_torchrl.trainers.methods import make_method
@@ -71,47 +243,9 @@ def make_method(
         ('UCBLCBFilter', 'ActiveDethroning')
         >>> make_method("pebble_uniform").include_transitive
         False
+        >>> make_method("pebble_entropy", queries_per_round=3, seed=2).acquisition.num_queries
+        3
     """
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; allowed: {list(METHODS)}")
-    if name == "ranked_insertion":
-        # LiRE's insertion with the thesis's parts: UCB/LCB pseudo-labels for the search steps it
-        # decides; next, the candidate whose rank the members disagree most about (epsilon of them
-        # random); each step compares with the model's weighted median of the open span; at most 3
-        # questions per candidate (more segments labelled for the same queries; docs/feedback_efficiency.md)
-        acq = RankedInsertion(UCBLCBFilter(beta=beta), candidate_rule="disagreement", epsilon=epsilon,
-                              pivot="model", max_queries_per_target=3, seed=seed)
-        return Method(name, acq, None, include_transitive=True)
-    if name == "lire_insertion":  # LiRE as published: random candidates, plain binary search to the end
-        return Method(name, RankedInsertion(None, candidate_rule="random", epsilon=0.0, seed=seed), None,
-                      include_transitive=True)
-    if name == "closure_gain":
-        # the rule as stated, no pseudo-labels: with UCB/LCB ones (ClosureGainPairs(UCBLCBFilter())) the
-        # pairs of largest gain it labels itself joined big components wrongly (docs/feedback_efficiency.md)
-        return Method(name, ClosureGainPairs(None, seed=seed), None, include_transitive=True)
-    if name.startswith("pebble_"):
-        acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round,
-                              oversample=oversample, seed=seed)
-        return Method(name, acq, None, include_transitive=False)
-
-    def root() -> DefenderStrategy:
-        return make_defender("root", reset_every=reset_every, reset_top_k=reset_top_k, seed=seed)
-
-    ucb = UCBLCBFilter(beta=beta, rule="paired" if name == "hybrid_paired" else "thesis")
-    selector = ActiveDethroning(rule="paired" if name == "hybrid_paired" else "thesis")
-    if name in ("hybrid", "hybrid_paired", "no_transitivity"):
-        acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
-        return Method(name, acq, root(), include_transitive=name != "no_transitivity")
-    if name == "no_ucb_lcb":
-        return Method(name, DefenderChallengerAcquisition(None, selector, epsilon=epsilon, seed=seed), root(), True)
-    if name == "no_dethroning":
-        return Method(name, DefenderChallengerAcquisition(ucb, RandomChallenger(), epsilon=0.0, seed=seed), root(), True)
-    if name == "threshold":
-        acq = DefenderChallengerAcquisition(ThresholdFilter(gamma), RandomChallenger(), epsilon=0.0, seed=seed)
-        return Method(name, acq, root(), True)
-    if name == "proximity":
-        return Method(name, DefenderChallengerAcquisition(None, ProximityChallenger(), epsilon=0.0, seed=seed), root(), True)
-    # SeqRank: random challenger, no pseudo-labels, no resets
-    kind = "root" if name == "seqrank_root" else "sequential"
-    acq = DefenderChallengerAcquisition(None, RandomChallenger(), epsilon=0.0, seed=seed)
-    return Method(name, acq, make_defender(kind, seed=seed), True)
+    return build_method({**overrides, "name": name}, seed)
