@@ -8,8 +8,8 @@ import torch
 
 from pref_torchrl.acquisition import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ActiveDethroning, AdaptiveBeta,
                                       DefenderChallengerAcquisition, PairAcquisition, ProximityChallenger,
-                                      RandomChallenger, TemperatureScaling, ThresholdFilter, UCBLCBFilter,
-                                      win_probability)
+                                      QueryContext, RandomChallenger, TemperatureScaling, ThresholdFilter,
+                                      UCBLCBFilter, win_probability)
 from pref_torchrl.metrics import expected_calibration_error
 from pref_torchrl.validation import dethroning_check, ucb_lcb_check
 
@@ -75,13 +75,14 @@ def test_acquisition_round_auto_labels_dethrones_and_queries():
     # vs 10: 0 loses, 10.5 uncertain, 30 dethrones; vs 30: 29.8 uncertain, 45 dethrones
     cands = _returns_with(torch.tensor([0.0, 10.5, 30.0, 29.8, 45.0]), torch.tensor([0.5, 0.5, 0.5, 4.0, 0.5]))
     acq = DefenderChallengerAcquisition(UCBLCBFilter(beta=3.0), ActiveDethroning(), epsilon=0.0)
-    sel = acq.select(100, defender, torch.tensor([1, 2, 3, 4, 5]), cands)
+    sel = acq.select(QueryContext(torch.tensor([1, 2, 3, 4, 5]), cands, defender_id=100, defender_returns=defender))
     got = list(zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(), sel.auto["label"].tolist()))
     assert got == [(100, 1, 0.0), (100, 3, 1.0), (3, 5, 1.0)]
     assert sel.defender == 5 and sel.info["dethroned"] == 2 and sel.info["n_uncertain"] == 2
     # the uncertain candidates (ids 2 and 4) meet the final defender; 29.8 is the closer call
     assert sel.queries["seg_0"].tolist() == [5] and sel.queries["seg_1"].tolist() == [4]
-    no_auto = acq.select(100, defender, torch.tensor([1, 2, 3, 4, 5]), cands, allow_auto=False)
+    no_auto = acq.select(QueryContext(torch.tensor([1, 2, 3, 4, 5]), cands, defender_id=100, defender_returns=defender,
+                                      allow_auto=False))
     assert no_auto.auto.batch_size[0] == 0 and no_auto.queries.batch_size[0] == 1
     assert no_auto.queries["seg_1"].tolist() == [2]  # 10.5 vs 10: the coin flip
 
@@ -90,10 +91,11 @@ def test_epsilon_bypass_rate_and_initial_defender():
     defender = _returns_with([0.0], [0.1])[:, 0]
     cands = _returns_with(torch.tensor([50.0, -50.0, 0.1]), torch.full((3,), 0.1))
     acq = DefenderChallengerAcquisition(UCBLCBFilter(), ActiveDethroning(), epsilon=0.1, seed=0)
-    bypass = sum(acq.select(9, defender, torch.tensor([1, 2, 3]), cands).info["bypass"] for _ in range(2000))
+    ctx = QueryContext(torch.tensor([1, 2, 3]), cands, defender_id=9, defender_returns=defender)
+    bypass = sum(acq.select(ctx).info["bypass"] for _ in range(2000))
     assert 150 < bypass < 250
     first = DefenderChallengerAcquisition(None, RandomChallenger(), epsilon=0.0, seed=1).select(
-        None, None, torch.tensor([7, 8, 9]), cands)
+        QueryContext(torch.tensor([7, 8, 9]), cands))
     assert first.info["initial_defender"] in (7, 8, 9)
     assert first.queries["seg_0"].tolist() == [first.info["initial_defender"]]
     assert first.queries["seg_1"].item() != first.info["initial_defender"]
@@ -124,7 +126,7 @@ def test_pebble_pair_selection_ranks_by_score():
     returns = torch.randn(3, 30, generator=g) * torch.linspace(0.1, 5, 30)
     for mode in ("disagreement", "entropy"):
         acq = PairAcquisition(mode, num_queries=5, oversample=10, uniform_first=False, seed=0)
-        sel = acq.select(torch.arange(100, 130), returns)
+        sel = acq.select(QueryContext(torch.arange(100, 130), returns))
         q0, q1 = sel.queries["seg_0"] - 100, sel.queries["seg_1"] - 100
         chosen = PairAcquisition.scores(mode, returns[:, q0], returns[:, q1])
         ref = PairAcquisition("uniform", num_queries=5, oversample=10, seed=0)
@@ -132,12 +134,12 @@ def test_pebble_pair_selection_ranks_by_score():
         all_scores = PairAcquisition.scores(mode, returns[:, pool[0]], returns[:, pool[1]])
         assert chosen.min() >= torch.quantile(all_scores, 0.8) - 1e-6  # top 5 of 50
         assert (q0 != q1).all()
-    first = PairAcquisition("entropy", num_queries=3, seed=0).select(torch.arange(10), returns[:, :10])
+    first = PairAcquisition("entropy", num_queries=3, seed=0).select(QueryContext(torch.arange(10), returns[:, :10]))
     assert first.info["mode"] == "uniform"  # B-Pref: the first batch is uniform
     with pytest.raises(ValueError, match="mode"):
         PairAcquisition("kcenter")
     with pytest.raises(ValueError, match="candidate_returns"):
-        PairAcquisition("disagreement", uniform_first=False).select(torch.arange(10))
+        PairAcquisition("disagreement", uniform_first=False).select(QueryContext(torch.arange(10), None))
 
 
 def test_entropy_score_matches_bpref_definition():

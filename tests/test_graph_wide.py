@@ -6,8 +6,8 @@ import math
 import torch
 from tensordict import TensorDict
 
-from pref_torchrl.acquisition import (ClosureGainPairs, DefenderChallengerAcquisition, RandomChallenger,
-                                      RankedInsertion, UCBLCBFilter)
+from pref_torchrl.acquisition import (ClosureGainPairs, DefenderChallengerAcquisition, QueryContext,
+                                      RandomChallenger, RankedInsertion, UCBLCBFilter)
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import PreferenceGraph
@@ -163,8 +163,9 @@ def test_closure_gain_prefers_the_pair_whose_answer_orders_the_most():
     g = PreferenceGraph()
     for w, l in [(1, 2), (2, 3), (3, 4), (5, 6)]:
         g.add_edge(w, l)
-    sel = ClosureGainPairs(seed=0).select(g, torch.tensor([], dtype=torch.long), torch.zeros(3, 0),
-                                          returns_of=lambda ids: torch.zeros(3, len(ids)) + torch.arange(3.0)[:, None])
+    sel = ClosureGainPairs(seed=0).select(QueryContext(
+        torch.tensor([], dtype=torch.long), torch.zeros(3, 0), graph=g,
+        returns_of=lambda ids: torch.zeros(3, len(ids)) + torch.arange(3.0)[:, None]))
     # with P = 1/2 everywhere: joining the chain 1 > 2 > 3 > 4 and 5 > 6 at its ends adds the most pairs
     assert sorted(sel.queries["seg_0"].tolist() + sel.queries["seg_1"].tolist()) in ([1, 6], [4, 5])
 
@@ -177,8 +178,8 @@ def test_defender_family_does_not_ask_what_the_graph_knows_after_a_dethroning():
     near = [10.0, 10.5, 9.5]  # too close to the new defender (candidate 1) to decide
     cands = torch.tensor([[10.0, *near[:1] * 4], [10.1, *near[1:2] * 4], [9.9, *near[2:] * 4]])
     known = {frozenset((1, c)) for c in (2, 3, 4)}
-    sel = acq.select(7, defender, torch.tensor([1, 2, 3, 4, 5]), cands,
-                     compared=lambda a, b: frozenset((a, b)) in known)
+    sel = acq.select(QueryContext(torch.tensor([1, 2, 3, 4, 5]), cands, defender_id=7, defender_returns=defender,
+                                  compared=lambda a, b: frozenset((a, b)) in known))
     assert sel.defender == 1 and sel.auto["seg_1"].tolist() == [1]
     assert sel.info["n_uncertain"] == 1
     assert (sel.queries["seg_0"].tolist(), sel.queries["seg_1"].tolist()) == ([1], [5])

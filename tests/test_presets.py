@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 
 from pref_torchrl.teachers import HUMAN_TEACHERS, TEACHER_PRESETS
 from pref_torchrl.trainers.config import parse_config
-from pref_torchrl.trainers.methods import METHODS, make_method
+from pref_torchrl.trainers.methods import METHODS, build_method, make_method
 
 CONF = str(Path(__file__).parents[1] / "conf")
 
@@ -26,8 +26,8 @@ def test_pebble_preset_matches_bpref_metaworld():
     assert c.feedback["queries_per_session"] == 100 and c.feedback["segment_length"] == 50
     assert c.random_steps == 1_000 and c.warmup_steps == 9_000 and c.entropy["k"] == 5
     assert c.relabel == "eager" and c.reward_model["target_accuracy"] == 0.97
-    m = make_method("pebble_disagreement", oversample=c.method["oversample"])
-    assert not m.include_transitive and m.acquisition.oversample == 10
+    m = build_method(c.method, c.seed)
+    assert not m.include_transitive and m.acquisition.oversample == 10 and m.acquisition.num_queries == 100
 
 
 def test_presets_compose_with_other_groups_and_overrides():
@@ -50,9 +50,8 @@ def test_every_method_and_teacher_has_a_config_and_runs_by_name():
     for name in METHODS:
         c = _cfg(f"method={name}")
         assert c.method["name"] == name
-        make_method(name, beta=c.method["beta"], epsilon=c.method["epsilon"], reset_every=c.method["reset_every"],
-                    gamma=c.method["gamma"], queries_per_round=c.method["queries_per_round"],
-                    oversample=c.method["oversample"])
+        m = build_method(c.method, c.seed)  # what the trainer builds from the composed group
+        assert m.name == name and type(m.acquisition) is type(make_method(name).acquisition)
     # the fair protocol: every method's reward model has the same K (B-Pref's K=3 is in its presets)
     assert {_cfg(f"method={name}").method["num_members"] for name in METHODS} == {5}
 

@@ -35,7 +35,8 @@ from ..envs.pools import (
 from ..metrics import queries_to_threshold, strict_json
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, make_teacher
-from ..trainers import make_method, run_reward_learning
+from ..trainers import build_method, run_reward_learning
+from ..trainers.methods import method_config
 from ..trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
 from ..trainers.checkpoint import save_checkpoint
 from ..trainers.reward_only import check_benchmark_pool
@@ -94,7 +95,13 @@ def run_job(cfg: DictConfig) -> float:
     """One benchmark job in the current directory (Hydra's job directory)."""
     def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
         # runs from before the graph group existed used what is now its default
-        return {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
+        out = {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
+        if isinstance(out.get("method"), dict) and "acquisition" not in out["method"]:
+            try:  # runs from before methods named their parts: the parts their packaged yaml gives them
+                out["method"] = method_config(out["method"])
+            except ValueError:
+                pass
+        return out
 
     checked = check_benchmark_config(cfg)  # every key, before the pool is made or loaded
     settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
@@ -122,8 +129,7 @@ def run_job(cfg: DictConfig) -> float:
     ensemble = RewardEnsemble(**ensemble_args, seed=cfg.seed)
     trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **reward_model)
     m = cfg.method
-    method = make_method(m.name, beta=m.beta, epsilon=m.epsilon, reset_every=m.reset_every, gamma=m.gamma,
-                         queries_per_round=m.queries_per_round, oversample=m.oversample, seed=cfg.seed)
+    method = build_method(checked["method"], cfg.seed)
     # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
     log_path = Path("preferences.jsonl").resolve()  # Hydra chdirs into the job's directory
     answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=log_path, env_name=cfg.pool.name,

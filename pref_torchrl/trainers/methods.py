@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import inspect
 import pkgutil
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -191,7 +192,14 @@ def _instantiate(part: dict | None, seed: int, where: str) -> Any:
         return instantiate(_with_seed(part, seed, where), _convert_="all")
     except Exception as err:
         cause = err.__cause__ or err
-        raise ValueError(f"{where}: could not build {part.get('_target_')!r}: {cause}") from err
+        inner = re.search(r"full_key: (\S+)", str(err))  # Hydra names the nested part that failed
+        key, node = where, part
+        if inner:
+            key = f"{where}.{inner.group(1)}"
+            for name in inner.group(1).split("."):
+                node = node.get(name, {}) if isinstance(node, dict) else {}
+        raise ValueError(f"{key}: could not build {node.get('_target_', part.get('_target_'))!r}: "
+                         f"{type(cause).__name__}: {cause}") from err
 
 
 def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> Method:

@@ -40,7 +40,7 @@ from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qva
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig, make_graph, parse_config
 from .heldout import make_heldout_segments
-from .methods import make_method
+from .methods import build_method
 from .run_lock import RunDirLock
 
 __all__ = ["train"]
@@ -142,10 +142,7 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                               num_cells=c.reward_model["num_cells"], num_actions=dims["num_actions"],
                               seed=c.seed).to(device)
     reward_trainer = EnsembleTrainer(ensemble, seed=c.seed, **trainer_args)
-    method = make_method(c.method["name"], beta=c.method["beta"], epsilon=c.method["epsilon"],
-                         reset_every=c.method["reset_every"], gamma=c.method["gamma"],
-                         queries_per_round=c.method["queries_per_round"], oversample=c.method["oversample"],
-                         seed=c.seed)
+    method = build_method(c.method, c.seed)
     # every answer reaches preferences.jsonl before it is used; a resume replays the ones after the checkpoint
     # (teacher=human: the web labeler writes each answer there before the browser hears "saved")
     log_path = run_dir / "preferences.jsonl"

@@ -1,0 +1,282 @@
+"""Methods composed from parts: conf/method/*.yaml build the same methods as the old name switch,
+a user's own acquisition rule plugs in by its import path, and bad parts are named."""
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+from hydra import compose, initialize_config_dir
+
+from pref_torchrl.acquisition import (Acquisition, ActiveDethroning, ClosureGainPairs, DefenderChallengerAcquisition,
+                                      PairAcquisition, ProximityChallenger, RandomChallenger, RankedInsertion,
+                                      ThresholdFilter, UCBLCBFilter)
+from pref_torchrl.collectors import PreferenceCollector
+from pref_torchrl.envs import make_navigation_pool
+from pref_torchrl.envs.pools import true_returns
+from pref_torchrl.graph import make_defender
+from pref_torchrl.teachers import ScriptedTeacher
+from pref_torchrl.trainers import METHODS, Method, build_method, make_method
+from pref_torchrl.trainers.config import check_benchmark_config, parse_config
+from pref_torchrl.trainers.methods import method_config, method_config_dir
+
+CONF = Path(__file__).parents[1] / "conf"
+HYPER = ("beta", "epsilon", "reset_every", "gamma", "queries_per_round", "oversample")
+
+
+def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, gamma=1.0, queries_per_round=1,
+               oversample=10, seed=0) -> Method:
+    """The name switch methods were built by before they were composed from YAML (kept as the reference)."""
+    if name == "ranked_insertion":
+        acq = RankedInsertion(UCBLCBFilter(beta=beta), candidate_rule="disagreement", epsilon=epsilon,
+                              pivot="model", max_queries_per_target=3, seed=seed)
+        return Method(name, acq, None, include_transitive=True)
+    if name == "lire_insertion":
+        return Method(name, RankedInsertion(None, candidate_rule="random", epsilon=0.0, seed=seed), None, True)
+    if name == "closure_gain":
+        return Method(name, ClosureGainPairs(None, seed=seed), None, include_transitive=True)
+    if name.startswith("pebble_"):
+        acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round, oversample=oversample,
+                              seed=seed)
+        return Method(name, acq, None, include_transitive=False)
+
+    def root():
+        return make_defender("root", reset_every=reset_every, reset_top_k=reset_top_k, seed=seed)
+
+    ucb = UCBLCBFilter(beta=beta, rule="paired" if name == "hybrid_paired" else "thesis")
+    selector = ActiveDethroning(rule="paired" if name == "hybrid_paired" else "thesis")
+    if name in ("hybrid", "hybrid_paired", "no_transitivity"):
+        acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
+        return Method(name, acq, root(), include_transitive=name != "no_transitivity")
+    if name == "no_ucb_lcb":
+        return Method(name, DefenderChallengerAcquisition(None, selector, epsilon=epsilon, seed=seed), root(), True)
+    if name == "no_dethroning":
+        return Method(name, DefenderChallengerAcquisition(ucb, RandomChallenger(), epsilon=0.0, seed=seed), root(), True)
+    if name == "threshold":
+        acq = DefenderChallengerAcquisition(ThresholdFilter(gamma), RandomChallenger(), epsilon=0.0, seed=seed)
+        return Method(name, acq, root(), True)
+    if name == "proximity":
+        return Method(name, DefenderChallengerAcquisition(None, ProximityChallenger(), epsilon=0.0, seed=seed),
+                      root(), True)
+    kind = "root" if name == "seqrank_root" else "sequential"
+    acq = DefenderChallengerAcquisition(None, RandomChallenger(), epsilon=0.0, seed=seed)
+    return Method(name, acq, make_defender(kind, seed=seed), True)
+
+
+def _state(obj):
+    """Everything a part is: its class and attributes, random generators by their state."""
+    if isinstance(obj, torch.Generator):
+        return ("Generator", obj.get_state().tolist())
+    if isinstance(obj, random.Random):
+        return ("Random", repr(obj.getstate()))
+    if isinstance(obj, torch.Tensor):
+        return ("Tensor", obj.tolist())
+    if isinstance(obj, (list, tuple)):
+        return [_state(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: _state(v) for k, v in obj.items()}
+    if hasattr(obj, "__dict__"):
+        return (type(obj).__qualname__, {k: _state(v) for k, v in vars(obj).items()})
+    return obj
+
+
+def _yaml_values(name):
+    y = yaml.safe_load((CONF / "method" / f"{name}.yaml").read_text())
+    return {k: y[k] for k in HYPER}
+
+
+OVERRIDES = {"beta": 1.5, "epsilon": 0.3, "reset_every": 4, "gamma": 0.5, "queries_per_round": 3, "oversample": 4}
+
+
+@pytest.mark.parametrize("name", METHODS)
+def test_composed_method_is_the_old_one_part_for_part(name):
+    """The YAML's parts are the classes and settings the old switch built, with the YAML's values
+    (what the trainer and the benchmark passed it), for the defaults and for overridden values."""
+    for over in ({}, OVERRIDES):
+        ref = _reference(name, **{**_yaml_values(name), **over}, seed=5)
+        got = make_method(name, **over, seed=5)
+        assert (got.name, got.include_transitive) == (ref.name, ref.include_transitive)
+        assert _state(got.acquisition) == _state(ref.acquisition), (name, over)
+        assert _state(got.defender) == _state(ref.defender), (name, over)
+        assert isinstance(got.acquisition, Acquisition)
+
+
+class _MemberReturns:
+    """A stand-in ensemble: true returns plus member offsets that grow with the return, so the
+    filters decide some pairs and leave others uncertain."""
+
+    num_members = 3
+
+    def segment_returns(self, segments):
+        ret = true_returns(segments)
+        return ret[None] * (1 + 0.05 * torch.arange(3.0)[:, None]) + 0.3 * torch.arange(3.0)[:, None]
+
+
+def _choices(method, rounds=8):
+    pool = make_navigation_pool(num_segments=60, horizon=4, seed=2)
+    collector = PreferenceCollector(method, _MemberReturns(), ScriptedTeacher("oracle", seed=0), min_labels_for_auto=2)
+    collector.ensemble_updates = 1  # as if trained: pseudo-labels allowed once 2 labels exist
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(rounds):
+        collector.round(pool[torch.randperm(60, generator=gen)[:12]], max_queries=3)
+    edges = collector.graph.training_edges(include_transitive=True)
+    return [edges[k].tolist() for k in ("seg_0", "seg_1", "label", "source")], collector.counts()
+
+
+#: (human, auto, transitive labels, sha256 of the training edges) of :func:`_choices` for each method,
+#: recorded with the name switch and the collector's per-family select calls they replace
+#: (the stand-in ensemble is plain arithmetic on the true returns: no training, no platform drift)
+RECORDED = {
+    'hybrid': (7, 29, 9, '71b66bbe840dae25'),
+    'hybrid_paired': (3, 36, 5, '2ce10018d26d55e0'),
+    'seqrank_root': (8, 0, 2, '15f65a9455724bc0'),
+    'seqrank_sequential': (8, 0, 6, 'b81cb663ec2f4f62'),
+    'proximity': (8, 0, 10, 'f0aeb0d1fb27ca86'),
+    'threshold': (6, 33, 48, '333f84de9a4aaad8'),
+    'no_transitivity': (7, 29, 0, '71b66bbe840dae25'),
+    'no_ucb_lcb': (8, 0, 3, '7706ab633cd2d56c'),
+    'no_dethroning': (6, 32, 2, 'd8f8e8118ac18c7e'),
+    'pebble_uniform': (22, 0, 0, '72072cd6af414492'),
+    'pebble_disagreement': (14, 0, 0, '3e858f6cbbc35ec5'),
+    'pebble_entropy': (12, 0, 0, '0088b3b51859c759'),
+    'ranked_insertion': (8, 8, 26, 'f948aa128d947111'),
+    'lire_insertion': (8, 0, 2, '5fe586f1c7f3f09c'),
+    'closure_gain': (8, 0, 10, '20cd62ce8338fd1d'),
+}
+
+
+@pytest.mark.parametrize("name", METHODS)
+def test_composed_method_makes_the_old_methods_choices(name):
+    """Through the collector's one select(context) call, every method asks and pseudo-labels
+    exactly what the old method did through its family's own call."""
+    edges, counts = _choices(build_method({"name": name}, seed=1))
+    digest = hashlib.sha256(json.dumps(edges).encode()).hexdigest()[:16]
+    assert (counts["human"], counts["auto"], counts["transitive"], digest) == RECORDED[name]
+    ref_edges, _ = _choices(_reference(name, **_yaml_values(name), seed=1))
+    assert edges == ref_edges
+
+
+def test_packaged_yaml_names_agree_and_hydra_composes_the_same_method():
+    assert {p.stem for p in method_config_dir().glob("*.yaml")} == set(METHODS)
+    for name in METHODS:
+        assert yaml.safe_load((method_config_dir() / f"{name}.yaml").read_text())["name"] == name
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        cfg = compose(config_name="config", overrides=["method=hybrid", "method.beta=2", "method.reset_every=7"])
+    m = build_method(cfg.method, seed=4)  # a DictConfig, interpolations resolved against the method group
+    assert m.acquisition.confidence_filter.beta == 2.0 and m.defender.reset_every == 7
+    assert _state(m.acquisition) == _state(make_method("hybrid", beta=2.0, reset_every=7, seed=4).acquisition)
+    c = parse_config(cfg)
+    assert c.method["acquisition"]["confidence_filter"]["beta"] == 2.0 and "seed" not in json.dumps(c.method)
+
+
+def test_a_name_only_group_is_filled_from_its_packaged_yaml():
+    c = parse_config({"method": {"name": "pebble_uniform"}})
+    assert c.method["queries_per_round"] == 10 and c.method["include_transitive"] is False
+    assert c.method["acquisition"] == {"_target_": "pref_torchrl.acquisition.PairAcquisition", "mode": "uniform",
+                                       "num_queries": 10, "oversample": 10}
+    assert parse_config({}).method == method_config({"name": "hybrid"})
+    b = check_benchmark_config({"method": {"name": "seqrank_root", "beta": 2.0}})
+    assert b["method"]["beta"] == 2.0 and b["method"]["defender"]["_target_"] == "pref_torchrl.graph.RootPairwise"
+    # nested overrides of a packaged method's parts
+    m = make_method("hybrid", defender={"reset_top_k": 5})
+    assert m.defender.reset_top_k == 5
+    # the fingerprint (checkpoint resume) holds the parts and is the same for the same config
+    f1, f2 = parse_config({"method": {"name": "hybrid"}}).fingerprint(), parse_config({}).fingerprint()
+    assert json.dumps(f1) == json.dumps(f2) and f1["method"]["acquisition"]["selector"]["rule"] == "thesis"
+    assert parse_config({"method": {"beta": 2}}).fingerprint() != f1
+
+
+@pytest.mark.parametrize("method,message", [
+    ({"name": "rlhf"}, "method.name='rlhf' is not allowed: one of ['hybrid'"),
+    ({"name": "hybrid", "bta": 2}, "unknown setting(s) ['method.bta']"),
+    ({"name": "mine", "acquisition": {"_target_": "no_such_pkg.Rule"}},
+     "method.acquisition._target_='no_such_pkg.Rule' is not allowed: cannot import 'no_such_pkg.Rule'"),
+    ({"name": "hybrid", "acquisition": {"selector": {"_target_": "pref_torchrl.acquisition.Nope"}}},
+     "method.acquisition.selector._target_='pref_torchrl.acquisition.Nope' is not allowed: cannot import"),
+    ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition"},
+      "defender": {"_target_": "pref_torchrl.graph.NoDefender"}}, "method.defender._target_='pref_torchrl.graph.NoDefender'"),
+    ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.UCBLCBFilter"}},
+     "an acquisition needs select(context), state_dict() and load_state_dict(state)"),
+    ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition", "bogus": 1}},
+     "method.acquisition: could not build 'pref_torchrl.acquisition.PairAcquisition': TypeError"),
+    ({"name": "threshold", "gamma": 0.0},
+     "method.acquisition.confidence_filter: could not build 'pref_torchrl.acquisition.ThresholdFilter'"),
+    ({"name": "hybrid", "include_transitive": "yes"}, "method.include_transitive='yes' is not allowed"),
+    ({"name": "hybrid", "beta": -1}, "method.beta=-1 is not allowed: must be > 0"),
+])
+def test_bad_method_groups_are_named(method, message):
+    for check in (lambda: parse_config({"method": method}), lambda: check_benchmark_config({"method": method}),
+                  lambda: build_method(method, seed=0)):
+        with pytest.raises(ValueError) as err:
+            check()
+        assert message in str(err.value)
+    if method["name"] == "rlhf":
+        with pytest.raises(ValueError, match="allowed"):
+            make_method("rlhf")
+
+
+USER_RULE = '''
+"""A user's own acquisition rule, from outside pref_torchrl."""
+import torch
+from tensordict import TensorDict
+
+from pref_torchrl.acquisition import QueryContext, Selection
+
+
+def _pairs(a, b, label=None):
+    data = {"seg_0": torch.tensor(a, dtype=torch.long), "seg_1": torch.tensor(b, dtype=torch.long)}
+    if label is not None:
+        data["label"] = torch.tensor(label, dtype=torch.float32)
+    return TensorDict(data, batch_size=[len(a)])
+
+
+class WidestGap:
+    """Asks about the pair of candidates whose mean returns differ most; a coin decides ties."""
+
+    def __init__(self, num_queries: int = 1, seed: int = 0):
+        self.num_queries, self.seed, self.rounds = num_queries, seed, 0
+
+    def select(self, context: QueryContext) -> Selection:
+        self.rounds += 1
+        mu = context.candidate_returns.mean(0)
+        order = torch.argsort(mu)
+        ids = context.candidate_ids
+        lo, hi = order[: self.num_queries], order.flip(0)[: self.num_queries]
+        return Selection(_pairs(ids[lo].tolist(), ids[hi].tolist()), _pairs([], [], []), None, {"rule": "widest"})
+
+    def state_dict(self):
+        return {"rounds": self.rounds}
+
+    def load_state_dict(self, state):
+        self.rounds = state["rounds"]
+'''
+
+
+def test_a_users_own_rule_plugs_in_by_its_import_path(tmp_path, monkeypatch):
+    (tmp_path / "my_rules.py").write_text(textwrap.dedent(USER_RULE))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    method = {"name": "mine", "include_transitive": False,
+              "acquisition": {"_target_": "my_rules.WidestGap", "num_queries": "${..queries_per_round}"},
+              "queries_per_round": 2}
+    c = parse_config({"method": method})
+    assert c.method["name"] == "mine" and c.method["acquisition"]["num_queries"] == 2 and c.method["num_members"] == 5
+    assert check_benchmark_config({"method": method})["method"]["acquisition"]["_target_"] == "my_rules.WidestGap"
+    m = build_method(c.method, seed=7)
+    assert type(m.acquisition).__name__ == "WidestGap" and m.acquisition.seed == 7  # the run's seed, injected
+    assert m.defender is None and isinstance(m.acquisition, Acquisition)
+
+    pool = make_navigation_pool(num_segments=40, horizon=4, seed=0)
+    collector = PreferenceCollector(m, _MemberReturns(), ScriptedTeacher("oracle"))
+    stats = [collector.round(pool[i * 10:(i + 1) * 10], max_queries=2) for i in range(3)]
+    assert [s["queries"] for s in stats] == [2, 2, 2] and stats[0]["rule"] == "widest"
+    assert collector.counters.queries == 6 and m.acquisition.rounds == 3
+    labels = collector.preferences()
+    assert labels.batch_size[0] == 6 and collector.label_errors(labels)["wrong_human"] == 0
+    assert collector.state_dict()["acquisition"] == {"rounds": 3}
+    sys.modules.pop("my_rules", None)
