@@ -1,4 +1,9 @@
-"""Defender strategies of SeqRank: who the next challenger is compared against."""
+"""Defender strategies of SeqRank: who the next challenger is compared against.
+
+A method config names its strategy by import path, ``defender: {_target_:
+pref_torchrl.graph.RootPairwise, reset_every: ${..reset_every}}`` (``conf/method/``); the run's
+seed goes to ``seed``. A strategy of your own subclasses :class:`DefenderStrategy`.
+"""
 from __future__ import annotations
 
 import random

@@ -173,7 +173,7 @@ def check_method(m: dict, where: str = "method.") -> dict:
         ...
         ValueError: method.acquisition._target_='mypkg.NoSuchRule' is not allowed: cannot import ...
     """
-    from .methods import _carries_parts, _instantiate, locate, method_config, targets
+    from .methods import carries_parts, instantiate_part, locate, method_config, targets
 
     full = method_config(m, default_name=DEFAULTS["method"]["name"], where=where)
     if isinstance(m, dict):  # callers that keep their dict see the whole config
@@ -191,7 +191,7 @@ def check_method(m: dict, where: str = "method.") -> dict:
     _int_at_least(m, "oversample", where, 1)
     _require(isinstance(m.get("include_transitive"), bool), f"{where}include_transitive", m.get("include_transitive"),
              "must be true or false (train on the closure's transitive labels)")
-    _require(_carries_parts(m), f"{where}acquisition", m.get("acquisition"),
+    _require(carries_parts(m), f"{where}acquisition", m.get("acquisition"),
              "a part with a _target_: the import path of its class, e.g. pref_torchrl.acquisition.PairAcquisition")
     defender = m.get("defender")
     _require(defender is None or isinstance(defender, dict) and "_target_" in defender, f"{where}defender", defender,
@@ -202,13 +202,13 @@ def check_method(m: dict, where: str = "method.") -> dict:
         except ImportError as err:
             raise ValueError(f"{key}._target_={node['_target_']!r} is not allowed: {err} (the import path of a class "
                              "on sys.path, e.g. pref_torchrl.acquisition.RankedInsertion)") from None
-    acq = _instantiate(m["acquisition"], 0, f"{where}acquisition")
+    acq = instantiate_part(m["acquisition"], 0, f"{where}acquisition")
     missing = [f for f in ("select", "state_dict", "load_state_dict") if not callable(getattr(acq, f, None))]
     _require(not missing, f"{where}acquisition._target_", m["acquisition"]["_target_"],
              f"an acquisition needs select(context), state_dict() and load_state_dict(state); its objects lack "
              f"{missing} (pref_torchrl.acquisition.Acquisition)")
     if defender is not None:
-        d = _instantiate(defender, 0, f"{where}defender")
+        d = instantiate_part(defender, 0, f"{where}defender")
         missing = [f for f in ("select", "set_defender", "observe", "state_dict", "load_state_dict")
                    if not callable(getattr(d, f, None))]
         _require(not missing, f"{where}defender._target_", defender["_target_"],

@@ -31,8 +31,7 @@ from typing import Any
 from ..acquisition import Acquisition
 from ..graph import DefenderStrategy
 
-__all__ = ["Method", "build_method", "make_method", "method_config", "method_config_dir", "METHODS",
-           "METHOD_KEYS"]
+__all__ = ["Method", "build_method", "make_method", "method_config", "method_config_dir", "METHODS"]
 
 
 @dataclass
@@ -64,14 +63,8 @@ METHODS = (
     "ranked_insertion", "lire_insertion", "closure_gain",
 )
 
-#: a method config's keys: its hyperparameters (what a sweep sets, ``method.beta=2``) and its parts
-METHOD_KEYS = ("name", "num_members", "beta", "epsilon", "reset_every", "gamma", "queries_per_round", "oversample",
-               "include_transitive", "acquisition", "defender")
-
-#: what a user's method (one that brings its own parts) gets for the hyperparameters it leaves out
-USER_METHOD_DEFAULTS: dict[str, Any] = {"num_members": 5, "beta": 3.0, "epsilon": 0.1, "reset_every": 50,
-                                        "gamma": 1.0, "queries_per_round": 1, "oversample": 10,
-                                        "include_transitive": True, "defender": None}
+#: the method a config that names none gets; a method of your own gets its hyperparameters where it leaves them out
+DEFAULT_METHOD = "hybrid"
 
 
 def method_config_dir() -> Path:
@@ -89,17 +82,25 @@ def _plain(cfg: Any) -> dict:
     return copy.deepcopy(dict(cfg))
 
 
-def _carries_parts(m: dict) -> bool:
+def _packaged(name: str) -> dict:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(OmegaConf.load(method_config_dir() / f"{name}.yaml"), resolve=False)
+
+
+def carries_parts(m: dict) -> bool:
+    """Whether a method config brings its own parts (an ``acquisition`` with a ``_target_``)."""
     return isinstance(m.get("acquisition"), dict) and "_target_" in m["acquisition"]
 
 
-def method_config(m: Any | None = None, *, default_name: str = "hybrid", where: str = "method.") -> dict:
+def method_config(m: Any | None = None, *, default_name: str = DEFAULT_METHOD, where: str = "method.") -> dict:
     """The full method config (hyperparameters and parts, interpolations resolved) from ``m``.
 
     A config that names only a packaged method (``name`` plus hyperparameter overrides, or
     nested overrides of its parts) is filled from that method's packaged YAML; one that
-    brings its own parts (``acquisition._target_``) is used as given, with
-    :data:`USER_METHOD_DEFAULTS` for the hyperparameters it leaves out.
+    brings its own parts (``acquisition._target_``) is used as given, with the default
+    method's hyperparameters (``num_members``, ``beta``, ...) where it leaves them out and no
+    defender unless it names one.
 
     Args:
         m: a dict or ``DictConfig`` (``None``: the default method).
@@ -121,14 +122,15 @@ def method_config(m: Any | None = None, *, default_name: str = "hybrid", where: 
 
     given = {} if m is None else _plain(m)
     given.setdefault("name", default_name)
-    if _carries_parts(given):
-        base = dict(USER_METHOD_DEFAULTS)
+    if carries_parts(given):
+        base = {k: v for k, v in _packaged(DEFAULT_METHOD).items() if k not in ("acquisition", "defender")}
+        base["defender"] = None  # (the name, first, is the given one)
     else:
         name = given["name"]
         if name not in METHODS:
             raise ValueError(f"{where}name={name!r} is not allowed: one of {list(METHODS)} (or a method of your own "
                              f"that names its parts: {where}acquisition._target_=mypkg.MyRule)")
-        base = OmegaConf.to_container(OmegaConf.load(method_config_dir() / f"{name}.yaml"), resolve=False)
+        base = _packaged(name)
         unknown = sorted(set(given) - set(base))
         if unknown:
             raise ValueError(f"unknown setting(s) {[f'{where}{k}' for k in unknown]}; "
@@ -183,7 +185,8 @@ def _with_seed(part: dict, seed: int, where: str) -> dict:
     return part
 
 
-def _instantiate(part: dict | None, seed: int, where: str) -> Any:
+def instantiate_part(part: dict | None, seed: int, where: str) -> Any:
+    """Builds one part (``hydra.utils.instantiate``), the seed injected; errors name the failing key."""
     if part is None:
         return None
     from hydra.utils import instantiate
@@ -228,8 +231,8 @@ def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> M
     from .config import check_method
 
     c = check_method(method_config(method_cfg, where=where), where)
-    acquisition = _instantiate(c["acquisition"], seed, f"{where}acquisition")
-    defender = _instantiate(c.get("defender"), seed, f"{where}defender")
+    acquisition = instantiate_part(c["acquisition"], seed, f"{where}acquisition")
+    defender = instantiate_part(c.get("defender"), seed, f"{where}defender")
     return Method(str(c["name"]), acquisition, defender, bool(c["include_transitive"]))
 
 
