@@ -382,15 +382,6 @@ class GraphConfig(_Group):
 # ------------------------------------------------------------------------------------ the two configs
 
 
-def _with_method_defaults(given: dict, strict: bool) -> dict:
-    """The method group over ``trainers.config.DEFAULTS["method"]`` (strict: an unknown key is refused)."""
-    from .trainers.config import DEFAULTS
-
-    if strict:
-        _check_known(given, list(DEFAULTS["method"]), "method.")
-    return {**DEFAULTS["method"], **given}
-
-
 class _FromDict:
     @classmethod
     def from_dict(cls, cfg: Any):
@@ -430,7 +421,7 @@ class TrainConfig(_FromDict):
         checkpoint_every_queries: query sessions between checkpoints.
         stop_after_checkpoint: testing aid: stop after the N-th query session's checkpoint.
         env: the env group (``conf/env/``, checked by ``parse_env_cfg``).
-        method: the method group (``conf/method/``; missing keys from ``trainers.config.DEFAULTS``).
+        method: the method group (``conf/method/``; a name given alone is completed from its packaged YAML by ``check_method``).
         teacher: the teacher group, a preset and overrides of its knobs (``conf/teacher/``).
         agent, reward_model, feedback, entropy, eval, graph: the groups of their own classes.
 
@@ -461,7 +452,7 @@ class TrainConfig(_FromDict):
     checkpoint_every_queries: int = 10
     stop_after_checkpoint: int | None = None
     env: dict = _open({"name": "cartpole"})  # the env's own defaults: envs.make.ENV_DEFAULTS
-    method: dict = _open({})  # merged over trainers.config.DEFAULTS["method"]
+    method: dict = _open({})  # completed from conf/method/<name>.yaml by check_method
     teacher: dict = _open({"preset": "oracle"})
     agent: AgentConfig = _group(AgentConfig)
     reward_model: RewardModelConfig = _group(RewardModelConfig)
@@ -494,8 +485,7 @@ class TrainConfig(_FromDict):
         from .trainers.config import check_method, check_teacher
 
         self.env = parse_env_cfg(self.env)  # names the offending env key and the allowed values
-        self.method = _with_method_defaults(_plain(self.method), strict=True)
-        check_method(self.method)
+        self.method = check_method(_plain(self.method))  # filled from conf/method/<name>.yaml
         self.teacher = check_teacher(_plain(self.teacher))
         if self.teacher["preset"] == "human" and self.env["name"] == "metaworld":
             self.env["record_sim_state"] = True  # the labeler draws MetaWorld segments from each step's scene
@@ -585,7 +575,7 @@ class BenchmarkConfig(_FromDict):
     eval_bins: int = 10
     min_labels_for_auto: int = 10
     calibration: str = "none"
-    method: dict = _open({})  # merged over trainers.config.DEFAULTS["method"]
+    method: dict = _open({})  # completed from conf/method/<name>.yaml by check_method
     teacher: dict = _open({"preset": "oracle"})
     reward_model: RewardModelConfig = _group(RewardModelConfig, lr=1e-3, max_steps=100, target_accuracy=None,
                                              num_cells=[64, 64, 64])
@@ -615,8 +605,7 @@ class BenchmarkConfig(_FromDict):
         _require(self.calibration in CALIBRATIONS, "calibration", self.calibration, f"one of {list(CALIBRATIONS)}")
         from .trainers.config import check_method, check_teacher
 
-        self.method = _with_method_defaults(_plain(self.method), strict=False)
-        check_method(self.method)
+        self.method = check_method(_plain(self.method))  # filled from conf/method/<name>.yaml
         self.teacher = check_teacher(_plain(self.teacher))
         _coerce_groups(self)
         self.pool = p = {**_BENCHMARK_POOL, **_plain(self.pool)}
