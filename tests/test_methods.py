@@ -20,6 +20,7 @@ from pref_torchrl.acquisition import (Acquisition, ActiveDethroning, ClosureGain
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.pools import true_returns
+from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.graph import make_defender
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import METHODS, Method, build_method, make_method
@@ -277,6 +278,6 @@ def test_a_users_own_rule_plugs_in_by_its_import_path(tmp_path, monkeypatch):
     assert [s["queries"] for s in stats] == [2, 2, 2] and stats[0]["rule"] == "widest"
     assert collector.counters.queries == 6 and m.acquisition.rounds == 3
     labels = collector.preferences()
-    assert labels.batch_size[0] == 6 and collector.label_errors(labels)["wrong_human"] == 0
+    assert labels.batch_size[0] == 6 and GroundTruthEvaluator(collector.graph).label_errors(labels)["wrong_human"] == 0
     assert collector.state_dict()["acquisition"] == {"rounds": 3}
     sys.modules.pop("my_rules", None)
