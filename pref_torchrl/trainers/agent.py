@@ -11,7 +11,7 @@ import torch
 from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, TanhNormal, ValueOperator
-from torchrl.objectives import DiscreteSACLoss, SACLoss, SoftUpdate
+from torchrl.objectives import DiscreteSACLoss, SACLoss, SoftUpdate, group_optimizers
 
 __all__ = ["AgentConfig", "make_agent", "make_qvalue", "make_loss", "make_optimizers"]
 
@@ -113,12 +113,28 @@ def make_loss(cfg: AgentConfig, actor, qvalue, dims: dict, reward_key: str = "pr
     return loss, SoftUpdate(loss, eps=1.0 - cfg.tau)
 
 
-def make_optimizers(cfg: AgentConfig, loss) -> dict[str, torch.optim.Optimizer]:
-    """One Adam per part, as in the sota SAC scripts."""
+def make_optimizers(cfg: AgentConfig, loss) -> torch.optim.Optimizer:
+    """One Adam over the actor, critic and temperature, each its own parameter group.
+
+    The sota SAC scripts' three Adams (actor, critic, ``log_alpha``) joined by torchrl's
+    ``group_optimizers``: one ``zero_grad`` / ``step`` / ``state_dict`` for the whole update.
+    Adam steps each parameter group on its own, so the result is the same as stepping the three
+    optimizers one after the other. ``param_groups`` are in the order actor, critic, alpha.
+
+    Examples:
+        >>> from pref_torchrl.trainers.agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
+        >>> from torchrl.data import OneHot
+        >>> cfg = AgentConfig(hidden=(16,))
+        >>> dims = {"observation_dim": 4, "discrete": True, "num_actions": 2, "action_dim": 2}
+        >>> loss, _ = make_loss(cfg, make_agent(cfg, OneHot(2), dims), make_qvalue(cfg, dims), dims)
+        >>> optimizer = make_optimizers(cfg, loss)
+        >>> type(optimizer).__name__, len(optimizer.param_groups), optimizer.param_groups[2]["lr"]
+        ('Adam', 3, 0.0003)
+    """
     actor_params = list(loss.actor_network_params.flatten_keys().values())
     critic_params = list(loss.qvalue_network_params.flatten_keys().values())
-    return {
-        "actor": torch.optim.Adam(actor_params, lr=cfg.lr),
-        "critic": torch.optim.Adam(critic_params, lr=cfg.lr),
-        "alpha": torch.optim.Adam([loss.log_alpha], lr=cfg.lr),
-    }
+    return group_optimizers(
+        torch.optim.Adam(actor_params, lr=cfg.lr),
+        torch.optim.Adam(critic_params, lr=cfg.lr),
+        torch.optim.Adam([loss.log_alpha], lr=cfg.lr),
+    )

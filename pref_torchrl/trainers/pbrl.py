@@ -84,17 +84,23 @@ def _set_rng_state(state: dict) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def _sac_update(loss, optimizers, target, batch) -> dict[str, float]:
+def _sac_update(loss, optimizer, target, batch) -> dict[str, float]:
+    """One SAC step on ``batch``; ``optimizer`` is ``make_optimizers``'s grouped Adam."""
     out = loss(batch)
     total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-    for opt in optimizers.values():
-        opt.zero_grad(set_to_none=True)
+    optimizer.zero_grad(set_to_none=True)
     total.backward()
-    for opt in optimizers.values():
-        opt.step()
+    optimizer.step()
     target.step()
     return {"loss_actor": out["loss_actor"].item(), "loss_qvalue": out["loss_qvalue"].item(),
             "alpha": out["alpha"].item()}
+
+
+def _end_warmup(rb: TensorDictReplayBuffer, entropy_reward: StateEntropyReward) -> None:
+    """Phase 1 is over: the buffer's samples stop carrying (and paying for) the kNN entropy reward."""
+    transforms = list(rb.transform)
+    if any(t is entropy_reward for t in transforms):
+        rb.transform.pop(next(i for i, t in enumerate(transforms) if t is entropy_reward))
 
 
 #: entries of every collected batch that must be finite (the frame index is named on failure)
@@ -135,7 +141,7 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     actor = make_agent(agent_cfg, env.action_spec_unbatched, dims, device=device)
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
-    optimizers = make_optimizers(agent_cfg, loss)
+    optimizer = make_optimizers(agent_cfg, loss)
 
     trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
     ensemble = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
@@ -159,13 +165,18 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     if hasattr(answerer, "attach"):  # the labeler page shows the augmentation counters
         answerer.attach(prefs.counts)
 
+    # The rewards are the buffer's transforms. relabel=eager: extend labels each batch with the current
+    # ensemble and relabel(rb) rewrites the storage after each ensemble update; relabel=lazy: each sample is
+    # labelled at sample time. During the warm-up (Phase 1) samples also carry the kNN state entropy of the
+    # buffer's own storage; that transform leaves the buffer at the critic reset (_end_warmup).
+    pref_reward = PreferenceReward(ensemble, mode=c.relabel)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
-                                batch_size=agent_cfg.batch_size)
+                                batch_size=agent_cfg.batch_size, transform=pref_reward)
+    entropy_reward = StateEntropyReward(k=c.entropy["k"], reference="storage", reference_buffer=rb,
+                                        reference_size=c.entropy["reference_size"], update_stats=True)
+    rb.append_transform(entropy_reward)
     segments = BufferSegmentSampler(rb.storage, segment_length=c.feedback["segment_length"],
                                     num_segments=c.feedback["num_candidates"])
-    pref_reward = PreferenceReward(ensemble)
-    entropy_reward = StateEntropyReward(k=c.entropy["k"], reference="storage", reference_buffer=rb,
-                                        reference_size=c.entropy["reference_size"])
     heldout = make_heldout_segments(eval_env, c.env["name"], num_segments=c.eval["heldout_segments"],
                                     segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                     max_steps=c.episode_length)
@@ -186,16 +197,15 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
         if state["critic_reset"]:  # rebuild the phase-2 critic and loss before loading their weights
             loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                                      reward_key="pref_reward")
-            optimizers = make_optimizers(agent_cfg, loss)
+            optimizer = make_optimizers(agent_cfg, loss)
+            _end_warmup(rb, entropy_reward)  # the buffer's transforms as they were saved
         loss.load_state_dict(ckpt["loss"])
-        for name, opt in optimizers.items():
-            opt.load_state_dict(ckpt["optimizers"][name])
+        optimizer.load_state_dict(ckpt["optimizer"])
         target.load_state_dict(ckpt["target"])
         ensemble.load_state_dict(ckpt["ensemble"])
         reward_trainer.load_state_dict(ckpt["reward_trainer"])
         prefs.load_state_dict(ckpt["collector"])
-        rb.load_state_dict(ckpt["replay_buffer"])
-        entropy_reward.load_state_dict(ckpt["entropy_reward"])
+        rb.load_state_dict(ckpt["replay_buffer"])  # storage, sampler, writer and the transforms' statistics
         logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], prefs.counters.queries)
 
     remaining = c.total_frames - state["frames"]
@@ -218,8 +228,7 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
         batch.set(STEP_ID_KEY, torch.arange(state["frames"], state["frames"] + n, device=batch.device))
         # a NaN that reaches the buffer poisons the entropy reward, the segments and the ensemble: stop here
         check_finite(batch, f"env {c.env['name']} (collected batch)", keys=_CHECKED_KEYS, index_key=STEP_ID_KEY)
-        pref_reward.add_placeholder(batch)
-        rb.extend(batch)
+        rb.extend(batch)  # relabel=eager: labelled here by pref_reward
         state["frames"] += n
         state["iteration"] += 1
         frames = state["frames"]
@@ -231,15 +240,15 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
         if frames > c.random_steps:
             num_updates = max(1, int(agent_cfg.utd_ratio * n))
             if frames <= c.random_steps + c.warmup_steps:
-                # Phase 1: SAC on the kNN state entropy of the buffer
-                entropy_reward.update_stats = True
+                # Phase 1: SAC on the kNN state entropy of the buffer (written by entropy_reward at sample time)
                 for _ in range(num_updates):
-                    update_info = _sac_update(loss, optimizers, target, entropy_reward(rb.sample()))
+                    update_info = _sac_update(loss, optimizer, target, rb.sample())
             else:
                 if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
                     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                                              reward_key="pref_reward")
-                    optimizers = make_optimizers(agent_cfg, loss)
+                    optimizer = make_optimizers(agent_cfg, loss)
+                    _end_warmup(rb, entropy_reward)
                     state["critic_reset"] = True
                 budget_left = c.feedback["budget"] - prefs.counters.queries
                 if budget_left > 0 and frames - state["last_session"] >= c.feedback["query_every"]:
@@ -254,11 +263,8 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                         for k, v in session.items():
                             metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
                 if prefs.ensemble_updates:
-                    for _ in range(num_updates):
-                        sample = rb.sample()
-                        if c.relabel == "sample":
-                            sample = pref_reward(sample)
-                        update_info = _sac_update(loss, optimizers, target, sample)
+                    for _ in range(num_updates):  # relabel=lazy: pref_reward labels each sample here
+                        update_info = _sac_update(loss, optimizer, target, rb.sample())
             collector.update_policy_weights_()
 
         if frames % c.eval["every"] < n or frames >= c.total_frames:
@@ -276,10 +282,9 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
             save_checkpoint(ckpt_path, {
                 "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
                 "loss": loss.state_dict(), "target": target.state_dict(),
-                "optimizers": {k: o.state_dict() for k, o in optimizers.items()},
+                "optimizer": optimizer.state_dict(),
                 "ensemble": ensemble.state_dict(), "reward_trainer": reward_trainer.state_dict(),
                 "collector": prefs.state_dict(), "replay_buffer": rb.state_dict(),
-                "entropy_reward": entropy_reward.state_dict(),
             })
             if c.stop_after_checkpoint is not None and state["sessions"] >= c.stop_after_checkpoint:
                 logger.warning("stopping after checkpoint as asked (stop_after_checkpoint=%d)", c.stop_after_checkpoint)
