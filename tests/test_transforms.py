@@ -408,14 +408,44 @@ class TestStateEntropyReward:
         both = torch.cat([r1, r2])
         torch.testing.assert_close(t.running_mean, both.mean())
         torch.testing.assert_close(t.running_var, both.var(correction=0))
-        # state_dict carries the statistics (and so does rb.dumps)
+        # state_dict carries the statistics (torchrl's RunningMeanStd buffers; so does rb.dumps)
         sd = t.state_dict()
-        assert set(sd) == {"count", "running_mean", "running_var"}
+        assert set(sd) == {"running_stats.count", "running_stats.mean", "running_stats.var"}
+        assert all(v.dtype == torch.float64 for v in sd.values())
         fresh = StateEntropyReward(k=3)
         fresh.load_state_dict(sd)
         torch.testing.assert_close(fresh.running_std, t.running_std)
+        assert float(fresh.count) == 55.0
         t.reset_statistics()
         assert int(t.count) == 0 and float(t.running_std) == 1.0
+
+    def test_running_stats_are_torchrl_running_mean_std_with_exact_first_batch(self):
+        from torchrl.envs.transforms import RunningMeanStd
+
+        t = StateEntropyReward(k=2)
+        assert isinstance(t.running_stats, RunningMeanStd)
+        assert float(t.count) == 0.0 and float(t.running_var) == 1.0  # no pseudo-count (epsilon=0)
+        g = torch.Generator().manual_seed(0)
+        batches = [torch.randn(n, generator=g, dtype=torch.float64) * 0.3 + 1.5 for n in (7, 1, 40, 3)]
+        t.update_statistics(batches[0])
+        # exactly the first batch's moments: the initial var of 1 has no weight
+        torch.testing.assert_close(t.running_var, batches[0].float().double().var(correction=0))
+        for b in batches[1:]:
+            t.update_statistics(b)
+        t.update_statistics(torch.empty(0))  # an empty batch changes nothing (no 0 / 0)
+        both = torch.cat(batches)
+        assert float(t.count) == both.numel() == 51
+        # RunningMeanStd takes each batch's moments in float32: within float32 rounding of the exact values
+        torch.testing.assert_close(t.running_mean, both.mean(), rtol=1e-6, atol=1e-7)
+        torch.testing.assert_close(t.running_var, both.var(correction=0), rtol=1e-5, atol=1e-7)
+        torch.testing.assert_close(t.running_std, both.std(correction=0), rtol=1e-5, atol=1e-7)
+
+    def test_std_is_one_until_min_count_values(self):
+        t = StateEntropyReward(k=2, min_count=10)
+        t.update_statistics(torch.tensor([0.0, 4.0] * 4, dtype=torch.float64))  # 8 values, var 4
+        assert float(t.count) == 8 and float(t.running_std) == 1.0
+        t.update_statistics(torch.tensor([0.0, 4.0], dtype=torch.float64))  # 10 values: the std applies
+        assert float(t.running_std) == pytest.approx(2.0)
 
     def test_stats_follow_training_flag_unless_forced(self):
         x = torch.randn(20, 3)

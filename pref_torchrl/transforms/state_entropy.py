@@ -14,7 +14,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import Composite
-from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms import RunningMeanStd, Transform
 
 from .preference_reward import _as_key, _raw_storage_data, _register_reward_keys, _require, _split_next, _storage_of
 
@@ -84,9 +84,13 @@ class StateEntropyReward(Transform):
     views of storage, or the storage's own TensorDict for ``rb[:]`` on a full buffer).
 
     **Normalisation** (``normalize=True``): as in PEBBLE, ``r_int`` is divided by its running
-    std (no centring). The running ``count``, ``running_mean`` and ``running_var`` are
-    registered buffers, so ``state_dict`` (and ``rb.dumps``) saves them. Statistics are
-    folded in (Welford, before normalising the batch) only when allowed by ``update_stats``:
+    std (no centring). The statistics are torchrl's ``RunningMeanStd`` (Welford's parallel
+    form) held as the submodule ``running_stats``, with an initial count of 0 (so the first
+    batch's moments are taken exactly) and float64 accumulators; its buffers are in
+    ``state_dict`` (``running_stats.mean`` / ``.var`` / ``.count``), hence in ``rb.dumps``.
+    ``count``, ``running_mean`` and ``running_var`` read them. ``RunningMeanStd`` takes each
+    batch's mean and variance in float32 (the reward handed to SAC is float32 too). Statistics
+    are folded in (before normalising the batch) only when allowed by ``update_stats``:
 
     - ``None`` (default): on an env, every step (``TransformedEnv`` keeps its transforms in
       eval mode, so the mode cannot say); as a module, when ``self.training``. A
@@ -187,9 +191,9 @@ class StateEntropyReward(Transform):
         self.__dict__["_reference_buffer"] = reference_buffer
         if reference_buffer is not None:
             _storage_of(reference_buffer, "StateEntropyReward")
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("running_mean", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("running_var", torch.ones((), dtype=torch.float64))
+        # epsilon=0: no pseudo-count, the first batch's mean and variance are taken as they are;
+        # float64 accumulators: the count stays exact past 2**24 folded values.
+        self.running_stats = RunningMeanStd(shape=(), epsilon=0.0).double()
         self._warned_small_reference = False
 
     # ------------------------------------------------------------------ statistics
@@ -197,6 +201,21 @@ class StateEntropyReward(Transform):
     def reference_buffer(self) -> Any:
         """The buffer (or storage) the ``"storage"`` reference is sampled from."""
         return self.__dict__["_reference_buffer"]
+
+    @property
+    def count(self) -> torch.Tensor:
+        """Raw values folded into the statistics so far (float64 scalar)."""
+        return self.running_stats.count
+
+    @property
+    def running_mean(self) -> torch.Tensor:
+        """Running mean of the raw reward (float64 scalar; 0 before any update)."""
+        return self.running_stats.mean
+
+    @property
+    def running_var(self) -> torch.Tensor:
+        """Running (population) variance of the raw reward (float64 scalar; 1 before any update)."""
+        return self.running_stats.var
 
     @property
     def running_std(self) -> torch.Tensor:
@@ -212,26 +231,18 @@ class StateEntropyReward(Transform):
 
     @torch.no_grad()
     def update_statistics(self, raw_reward: torch.Tensor) -> None:
-        """Fold raw (unnormalised) rewards into the running mean/var (Welford, parallel form)."""
-        x = raw_reward.detach().reshape(-1).to(self.running_mean)
-        n = x.numel()
-        if n == 0:
+        """Fold raw (unnormalised) rewards into the running mean/var (``RunningMeanStd.update``)."""
+        x = raw_reward.detach().reshape(-1)
+        if x.numel() == 0:  # with a count of 0, an empty batch would make the statistics 0 / 0
             return
-        batch_mean = x.mean()
-        batch_var = x.var(correction=0)
-        total = self.count + n
-        delta = batch_mean - self.running_mean
-        m2 = self.running_var * self.count + batch_var * n + delta.pow(2) * self.count * n / total
-        # First update: the initial var of 1 has weight count=0 and drops out.
-        self.running_mean.copy_(self.running_mean + delta * n / total)
-        self.running_var.copy_(m2 / total)
-        self.count.copy_(total)
+        # First update: count is 0, so the initial var of 1 drops out.
+        self.running_stats.update(x.to(self.running_stats.mean.device))
 
     def reset_statistics(self) -> None:
         """Forget the running statistics."""
-        self.count.zero_()
-        self.running_mean.zero_()
-        self.running_var.fill_(1.0)
+        self.running_stats.count.zero_()
+        self.running_stats.mean.zero_()
+        self.running_stats.var.fill_(1.0)
 
     # ------------------------------------------------------------------ compute
     def _states(self, td: TensorDictBase, keys: Sequence[NestedKey], where: str) -> torch.Tensor:
