@@ -35,13 +35,12 @@ def build(env, dims, reward_key: str, seed: int = 0):
     return loss, make_optimizers(cfg, loss), target  # the argument order of _sac_update
 
 
-def plain_update(loss, optimizers, target, batch) -> None:
+def plain_update(loss, optimizer, target, batch) -> None:
     """The sota-implementations SAC update (``(actor + q + alpha).sum().backward()``, then step)."""
     out = loss(batch)
     (out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]).sum().backward()
-    for opt in optimizers.values():
-        opt.step()
-        opt.zero_grad(set_to_none=True)
+    optimizer.step()
+    optimizer.zero_grad(set_to_none=True)
     target.step()
 
 

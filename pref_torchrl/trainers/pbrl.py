@@ -3,14 +3,16 @@
 A readable sota-style loop rather than ``torchrl.trainers.Trainer`` with hooks: the phases
 and the query sessions happen at points a reader should see in order, and resuming needs
 every RNG and counter in one place. Built from TorchRL parts: ``Collector``,
-``TensorDictReplayBuffer``, ``SACLoss`` / ``DiscreteSACLoss``, ``SoftUpdate``, torchrl loggers;
-and ours: ``PreferenceReward`` / ``StateEntropyReward`` transforms, ``PreferenceCollector``.
+``TensorDictReplayBuffer``, ``SACLoss`` / ``DiscreteSACLoss``, ``SoftUpdate``, ``group_optimizers``,
+torchrl loggers; and ours: ``PreferenceReward`` / ``StateEntropyReward``, the replay buffer's
+transforms, and ``PreferenceCollector``.
 
 Phase 1: ``random_steps`` random actions, then SAC on the kNN state-entropy reward until
 ``random_steps + warmup_steps``; then the critic is reset. Phase 2/3: every ``query_every``
 frames a query session (``queries_per_session`` teacher queries through the configured
-acquisition) until the budget is spent, an ensemble update after each session, the buffer
-relabelled, and SAC on ``("next", "pref_reward")`` in between.
+acquisition) until the budget is spent, an ensemble update after each session, and SAC on
+``("next", "pref_reward")`` in between: ``relabel=eager`` labels each batch as it is stored and
+relabels the whole buffer after each session, ``relabel=lazy`` labels each sample as it is drawn.
 """
 from __future__ import annotations
 
@@ -98,9 +100,10 @@ def _sac_update(loss, optimizer, target, batch) -> dict[str, float]:
 
 def _end_warmup(rb: TensorDictReplayBuffer, entropy_reward: StateEntropyReward) -> None:
     """Phase 1 is over: the buffer's samples stop carrying (and paying for) the kNN entropy reward."""
-    transforms = list(rb.transform)
-    if any(t is entropy_reward for t in transforms):
-        rb.transform.pop(next(i for i, t in enumerate(transforms) if t is entropy_reward))
+    for index, transform in enumerate(rb.transform):
+        if transform is entropy_reward:
+            rb.transform.pop(index)
+            return
 
 
 #: entries of every collected batch that must be finite (the frame index is named on failure)

@@ -75,7 +75,10 @@ ensemble in place); samples are labelled with the current ensemble. (Tested in
 For PEBBLE's eager relabeling use ``PreferenceReward(ens, mode="eager")`` and call
 ``rb.transform[0].relabel(rb)`` after each ensemble update. For the warm-up phase, train on
 ``StateEntropyReward(k=5, update_stats=True)`` (``loss.set_keys(reward="intrinsic_reward")``);
-``Compose(PreferenceReward(ens), StateEntropyReward(...))`` writes both.
+``Compose(PreferenceReward(ens), StateEntropyReward(...))`` writes both. The trainer
+(``pref_torchrl/trainers/pbrl.py``) builds its buffer this way: ``transform=PreferenceReward(ens,
+mode=relabel)`` with the config's ``relabel=eager|lazy``, and ``StateEntropyReward`` appended for
+the warm-up and removed at the critic reset.
 """
 from __future__ import annotations
 
