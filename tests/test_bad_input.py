@@ -4,9 +4,11 @@ Every case here is listed, with its message, in docs/reliability.md.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
 
@@ -184,3 +186,71 @@ def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, monkeypatch, num_se
     with pytest.raises(ValueError, match=f"pool {tmp_path / 'pool'}.*{message}"):
         main(cfg)
     assert not (tmp_path / "run" / "curve.csv").exists() and not (tmp_path / "run" / "preferences.jsonl").exists()
+
+
+def _rec(q, label=1.0, skipped=False):
+    return {"q": q, "seg_0": 10 * q, "seg_1": 10 * q + 1, "label": None if skipped else label, "skipped": skipped}
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"resume": "no"}, "resume='no' is not allowed: must be true or false"),
+    ({"resume": 2}, "resume=2 is not allowed: must be true or false"),
+    ({"progress": "maybe"}, "progress='maybe' is not allowed: must be true or false"),
+    ({"stop_after_checkpoint": "x"}, "stop_after_checkpoint='x' is not allowed: must be an integer"),
+    ({"stop_after_checkpoint": 0}, "stop_after_checkpoint=0 is not allowed: must be >= 1"),
+    ({"feedback": {"num_candidates": 100000}},
+     r"feedback.num_candidates=100000 is not allowed: must be <= min\(buffer_size, total_frames, 5000\) = 5000"),
+    ({"total_frames": 4000, "feedback": {"num_candidates": 4001}},
+     r"feedback.num_candidates=4001 is not allowed: must be <= min\(buffer_size, total_frames, 5000\) = 4000"),
+    ({"buffer_size": 10}, "buffer_size=10 is not allowed: must be >= frames_per_batch = 200"),
+    ({"total_frames": 500}, r"total_frames=500 is not allowed: must be > random_steps \+ warmup_steps = 3000"),
+    ({"device": "cuda:banana"}, "device='cuda:banana' is not allowed: 'auto', 'cpu' or 'cuda\\[:N\\]'"),
+])
+def test_bad_run_settings_are_refused_at_start_up(over, message):
+    from pref_torchrl.trainers.config import parse_config
+
+    with pytest.raises(ValueError, match=message):
+        parse_config(over)
+
+
+def test_a_logger_whose_package_is_missing_is_refused_at_start_up(monkeypatch):
+    """Case 12: logger=tensorboard without tensorboard fails in parse_config, naming the extra."""
+    import importlib.util
+
+    from pref_torchrl.trainers.config import parse_config
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
+    with pytest.raises(ValueError, match=r"logger='tensorboard' is not allowed here: it needs the tensorboard package"
+                                         r".*pip install 'pref_torchrl\[tensorboard\]'"):
+        parse_config({"logger": "tensorboard"})
+
+
+def test_cuda_on_a_machine_without_it_is_refused_before_the_env_is_built(tmp_path, monkeypatch):
+    """Case 12: device=cuda:0 without CUDA names the setting (not torch's raw error), before anything is built."""
+    from pref_torchrl.trainers import pbrl
+
+    from conftest import train_cfg
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(pbrl, "make_parallel_env", lambda *a, **k: pytest.fail("the env was built"))
+    with pytest.raises(ValueError, match="device='cuda:0' is not allowed: this machine has no CUDA device"):
+        pbrl.train(train_cfg(tmp_path, device="cuda:0"))
+
+
+def test_a_replay_log_with_a_bad_label_fails_at_start_up(tmp_path):
+    """Case 12: a label of 7 in a replay log is refused by parse_config, naming the file and line."""
+    from pref_torchrl.trainers.config import parse_config
+
+    path = tmp_path / "preferences.jsonl"
+    path.write_text(json.dumps(_rec(1)) + "\n" + json.dumps({**_rec(2), "label": 7}) + "\n")
+    with pytest.raises(ValueError, match="preferences.jsonl, line 2: 'label'=7 is not allowed"):
+        parse_config({"teacher": {"preset": "replay", "path": str(path)}})
+
+
+@pytest.mark.parametrize("key", ["skip_done", "save_model"])
+def test_benchmark_booleans_must_be_booleans(key):
+    from pref_torchrl.trainers.config import check_benchmark_config
+
+    with pytest.raises(ValueError, match=f"{key}='maybe' is not allowed: must be true or false"):
+        check_benchmark_config({key: "maybe"})

@@ -55,7 +55,7 @@ class Method:
         return self.defender is not None
 
 
-#: the packaged methods, one ``conf/method/<name>.yaml`` each (tests/test_presets.py checks they agree)
+#: the packaged methods, one ``conf/method/<name>.yaml`` each (tests/trainers/test_presets.py checks they agree)
 METHODS = (
     "hybrid", "hybrid_paired", "seqrank_root", "seqrank_sequential", "proximity", "threshold",
     "no_transitivity", "no_ucb_lcb", "no_dethroning",

@@ -21,7 +21,7 @@ Using the transforms in your own TorchRL SAC loop
 Nothing else in your loop changes: give the replay buffer the transform and point SAC at the
 new reward key. After each reward-model update call ``set_ensemble`` (or train the same
 ensemble in place); samples are labelled with the current ensemble. (Tested in
-``tests/test_transforms_in_sac.py``.)::
+``tests/transforms/test_transforms_in_sac.py``.)::
 
     import torch
     from tensordict.nn import NormalParamExtractor, TensorDictModule

@@ -27,7 +27,7 @@ from pref_torchrl.trainers import METHODS, Method, build_method, make_method
 from pref_torchrl.trainers.config import check_benchmark_config, parse_config
 from pref_torchrl.trainers.methods import method_config, method_config_dir
 
-CONF = Path(__file__).parents[1] / "conf"
+CONF = Path(__file__).parents[2] / "conf"
 HYPER = ("beta", "epsilon", "reset_every", "gamma", "queries_per_round", "oversample")
 
 

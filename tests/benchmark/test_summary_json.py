@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 
-LAUNCH = Path(__file__).parents[1] / "launch"
+LAUNCH = Path(__file__).parents[2] / "launch"
 
 
 def _strict_load(text: str):

@@ -24,9 +24,9 @@ from pref_torchrl.trainers.checkpoint import load_checkpoint
 from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
-from test_pbrl import _cfg
+from conftest import train_cfg
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 
@@ -205,9 +205,9 @@ def test_an_answered_query_is_no_longer_offered_even_before_the_teacher_moves_on
 
 
 def test_replay_teacher_reruns_a_run_without_asking(tmp_path):
-    first = train(_cfg(tmp_path / "asked", teacher={"preset": "mistake", "eps_mistake": 0.2}))
+    first = train(train_cfg(tmp_path / "asked", teacher={"preset": "mistake", "eps_mistake": 0.2}))
     log = tmp_path / "asked" / "preferences.jsonl"
-    again = train(_cfg(tmp_path / "replayed", teacher={"preset": "replay", "path": str(log)}))
+    again = train(train_cfg(tmp_path / "replayed", teacher={"preset": "replay", "path": str(log)}))
     for key in ("queries", "human", "auto", "transitive", "equal", "contradictions", "skipped"):
         assert again[key] == first[key], key
     assert again["final_rho"] == pytest.approx(first["final_rho"], abs=1e-5)
@@ -251,7 +251,7 @@ def test_a_browser_answers_a_cartpole_training_run_through_the_page(tmp_path):
 
     port = _free_port()
     run_dir = tmp_path / "run"
-    cfg = _cfg(run_dir, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 150},
+    cfg = train_cfg(run_dir, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 150},
                feedback={"budget": len(ANSWERS)})
     result: dict = {}
 
@@ -362,7 +362,7 @@ def _pool_pair_ids(pool_dir, pairs_for):
 
 def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_on_the_answers(tmp_path):
     port = _free_port()
-    cfg = _cfg(tmp_path, total_frames=300, frames_per_batch=50, random_steps=100, warmup_steps=50,
+    cfg = train_cfg(tmp_path, total_frames=300, frames_per_batch=50, random_steps=100, warmup_steps=50,
                teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 48, "render_stride": 5},
                feedback={"budget": 4, "queries_per_session": 2, "query_every": 50, "segment_length": 10,
                          "num_candidates": 6, "min_labels_for_auto": 2},
@@ -396,7 +396,7 @@ def _wait_for_query(url: str, proc: subprocess.Popen) -> int:
 
 def test_a_killed_human_labelled_run_resumes_at_the_next_unanswered_query(tmp_path):
     port = _free_port()
-    cfg = _cfg(tmp_path, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 60},
+    cfg = train_cfg(tmp_path, teacher={"preset": "human", "port": port, "timeout": 120, "render_width": 60},
                feedback={"budget": 6, "queries_per_session": 3}, checkpoint_every_queries=3)
     url = f"http://127.0.0.1:{port}/"
     env = {**__import__("os").environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}

@@ -105,7 +105,7 @@ def test_preference_reward_in_plain_torchrl_sac_loop():
 
 
 # --------------------------------------------------------------------------- the README's own loop
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 _SIZES = "FRAMES, RANDOM, BUDGET, PER_SESSION, UPDATES = 20_000, 1_000, 100, 10, 200"
 
 

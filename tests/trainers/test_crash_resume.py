@@ -22,9 +22,10 @@ from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import make_segments
-from test_pbrl import _cfg
+from conftest import train_cfg
+import logging
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # The training job, with a teacher that thinks for `delay` seconds before each answer: that
 # opens a window between two answers in which the test kills the process.
@@ -64,9 +65,9 @@ def _graph(run_dir: Path) -> tuple:
 def test_sigkill_mid_run_then_resume_matches_an_uninterrupted_run(tmp_path):
     settings = {"teacher": {"preset": "mistake", "eps_mistake": 0.2}, "checkpoint_every_queries": 3}
     ref_dir, run_dir = tmp_path / "uninterrupted", tmp_path / "killed"
-    ref = _job(_cfg(ref_dir, **settings))
+    ref = _job(train_cfg(ref_dir, **settings))
 
-    killed = _job(_cfg(run_dir, **settings), delay=0.4)
+    killed = _job(train_cfg(run_dir, **settings), delay=0.4)
     log = run_dir / "preferences.jsonl"
     deadline = time.time() + 240
     while _lines(log) < 7 and killed.poll() is None and time.time() < deadline:
@@ -81,7 +82,7 @@ def test_sigkill_mid_run_then_resume_matches_an_uninterrupted_run(tmp_path):
     assert ckpt_queries == 6 and len(at_kill) == 7  # one answer exists only in the log
 
     assert ref.wait(timeout=300) == 0, ref.stderr.read()[-2000:]
-    resumed = _job(_cfg(run_dir, resume=True, **settings))
+    resumed = _job(train_cfg(run_dir, resume=True, **settings))
     assert resumed.wait(timeout=300) == 0, resumed.stderr.read()[-2000:]
 
     full = json.loads((ref_dir / "summary.json").read_text())
@@ -160,7 +161,7 @@ def test_diverging_ensemble_stops_the_run_and_leaves_the_last_checkpoint_intact(
 
     monkeypatch.setattr(reward_trainer, "bradley_terry_loss", diverge_in_the_third_update)
     with pytest.raises(RewardModelDiverged, match="diverged .* restored to its state before the update"):
-        train(_cfg(tmp_path, reward_model={"max_steps": 30, "batch_size": 32, "target_accuracy": None}))
+        train(train_cfg(tmp_path, reward_model={"max_steps": 30, "batch_size": 32, "target_accuracy": None}))
     ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
     assert ckpt["collector"]["counters"]["queries"] == 6  # written after the second update, still readable
     assert all(torch.isfinite(v).all() for v in ckpt["ensemble"].values())
@@ -193,7 +194,7 @@ def test_non_finite_observation_is_caught_where_it_enters(tmp_path, monkeypatch)
     monkeypatch.setattr(envs_make, "make_env", env_with_nan)  # what make_parallel_env builds the training env with
     with pytest.raises(ValueError, match=r"FiniteCheck: the env returned NaN or inf in 'observation' at env frame "
                                          r"250 \(step 50 of the episode\)"):
-        train(_cfg(tmp_path))
+        train(train_cfg(tmp_path))
     # and data that bypasses the env (a user's own batch) is caught before the buffer
     from pref_torchrl.graph import check_finite
 
@@ -236,9 +237,9 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint"):
         load_checkpoint(path)
     # a run resumed with another env: refused before anything is built from the checkpoint
-    train(_cfg(tmp_path / "run", stop_after_checkpoint=1))
+    train(train_cfg(tmp_path / "run", stop_after_checkpoint=1))
     with pytest.raises(ValueError, match="other settings .*'env'"):
-        train(_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
+        train(train_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
 
 
 def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path):
@@ -260,3 +261,21 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
     assert agg.returncode == 0, agg.stderr[-2000:]
     skipped = (tmp_path / "tables" / "skipped.txt").read_text()
     assert "failed (ValueError: num_candidates=500 exceeds the 380 training segments)" in skipped
+
+
+def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):
+    """Case 14: resume=true with nothing to resume from logs a warning naming the directory."""
+    from pref_torchrl.trainers import pbrl
+
+    from conftest import train_cfg
+
+    class Built(Exception):
+        pass
+
+    def stop(*a, **k):
+        raise Built
+
+    monkeypatch.setattr(pbrl, "make_parallel_env", stop)
+    with caplog.at_level(logging.WARNING), pytest.raises(Built):
+        pbrl.train(train_cfg(tmp_path / "typo", resume=True))
+    assert "resume=true but" in caplog.text and "holds no checkpoint.pt and no preference log" in caplog.text

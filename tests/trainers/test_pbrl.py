@@ -9,34 +9,10 @@ from pref_torchrl.trainers.checkpoint import load_checkpoint
 from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
-TINY = {
-    "progress": False, "logger": "csv", "device": "cpu",
-    "total_frames": 800, "frames_per_batch": 100, "random_steps": 100, "warmup_steps": 100, "buffer_size": 5000,
-    "env": {"name": "cartpole", "horizon": 100, "continuous": False},
-    "method": {"name": "hybrid", "num_members": 3},
-    "agent": {"hidden": [32, 32], "batch_size": 64, "utd_ratio": 0.1},
-    "reward_model": {"max_steps": 30, "batch_size": 32},
-    "feedback": {"budget": 12, "query_every": 100, "queries_per_session": 3, "segment_length": 20,
-                 "num_candidates": 10, "min_labels_for_auto": 4},
-    "entropy": {"k": 3, "reference_size": 500},
-    "eval": {"every": 400, "heldout_segments": 20},
-    "checkpoint_every_queries": 3,
-}
-
-
-def _cfg(tmp_path, **over):
-    cfg = json.loads(json.dumps(TINY))
-    for k, v in over.items():
-        if isinstance(v, dict):
-            cfg[k] = {**cfg.get(k, {}), **v}
-        else:
-            cfg[k] = v
-    cfg["run_dir"] = str(tmp_path)
-    return cfg
-
+from conftest import train_cfg
 
 def test_cartpole_end_to_end_smoke(tmp_path):
-    summary = train(_cfg(tmp_path))
+    summary = train(train_cfg(tmp_path))
     assert summary["frames"] == 800 and summary["queries"] == 12
     assert summary["human"] + summary["skipped"] + summary["duplicates"] + summary["contradictions"] >= 1
     for name in ("summary.json", "history.csv", "learning_curve.png", "checkpoint.pt"):
@@ -46,10 +22,10 @@ def test_cartpole_end_to_end_smoke(tmp_path):
 
 
 def test_resume_reaches_the_same_graph(tmp_path):
-    full = train(_cfg(tmp_path / "full"))
-    part = train(_cfg(tmp_path / "part", stop_after_checkpoint=2))
+    full = train(train_cfg(tmp_path / "full"))
+    part = train(train_cfg(tmp_path / "part", stop_after_checkpoint=2))
     assert part["queries"] < full["queries"]
-    resumed = train(_cfg(tmp_path / "part", resume=True))
+    resumed = train(train_cfg(tmp_path / "part", resume=True))
     ckpt_a = load_checkpoint(tmp_path / "full" / "checkpoint.pt")
     ckpt_b = load_checkpoint(tmp_path / "part" / "checkpoint.pt")
     a, b = ckpt_a["collector"]["graph"], ckpt_b["collector"]["graph"]
@@ -65,9 +41,9 @@ def test_resume_reaches_the_same_graph(tmp_path):
 
 
 def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):
-    train(_cfg(tmp_path, stop_after_checkpoint=1))
+    train(train_cfg(tmp_path, stop_after_checkpoint=1))
     with pytest.raises(ValueError, match="method"):
-        train(_cfg(tmp_path, resume=True, method={"name": "seqrank_root"}))
+        train(train_cfg(tmp_path, resume=True, method={"name": "seqrank_root"}))
 
 
 @pytest.mark.parametrize("over,key", [
@@ -91,11 +67,11 @@ def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):
 ])
 def test_bad_config_is_rejected_before_any_work(over, key, tmp_path):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
-        parse_config(_cfg(tmp_path, **over))
+        parse_config(train_cfg(tmp_path, **over))
 
 
 def test_metaworld_smoke(tmp_path):
-    cfg = _cfg(tmp_path, env={"name": "metaworld", "task": "door-open-v3", "max_episode_steps": 100},
+    cfg = train_cfg(tmp_path, env={"name": "metaworld", "task": "door-open-v3", "max_episode_steps": 100},
                total_frames=400, eval={"every": 400, "heldout_segments": 10}, feedback={"budget": 6})
     cfg["env"] = {"name": "metaworld", "task": "door-open-v3", "max_episode_steps": 100}
     summary = train(cfg)

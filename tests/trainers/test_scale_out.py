@@ -19,9 +19,9 @@ from pref_torchrl.envs import make_parallel_env
 from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
-from test_pbrl import _cfg
+from conftest import train_cfg
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONF = str(ROOT / "conf")
 
 
@@ -48,7 +48,7 @@ def test_parallel_env_batches_keep_each_episode_contiguous_in_the_buffer():
 
 
 def test_trainer_with_two_envs_runs_and_counts_frames(tmp_path):
-    summary = train(_cfg(tmp_path, num_envs=2, frames_per_batch=None))
+    summary = train(train_cfg(tmp_path, num_envs=2, frames_per_batch=None))
     # batches of 2 x 100 frames: a query session (3 queries) after each batch past the 200-frame
     # warm-up, at frames 400, 600 and 800 (one env: 100-frame batches, 4 sessions, 12 queries)
     assert summary["frames"] == 800 and summary["queries"] == 9

@@ -10,7 +10,7 @@ from pref_torchrl.teachers import HUMAN_TEACHERS, TEACHER_PRESETS
 from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.methods import METHODS, build_method, make_method
 
-CONF = str(Path(__file__).parents[1] / "conf")
+CONF = str(Path(__file__).parents[2] / "conf")
 
 
 def _cfg(*overrides):

@@ -208,10 +208,10 @@ def test_label_errors_ignore_ties_and_equal_labels():
 def test_sac_training_runs_end_to_end_with_every_noisy_teacher(tmp_path, preset, method, graph):
     from pref_torchrl.trainers.pbrl import train
 
-    from test_pbrl import _cfg
+    from conftest import train_cfg
 
     teacher = {"preset": preset, **({"eps_skip": 0.5} if preset == "skip" else {})}
-    summary = train(_cfg(tmp_path, teacher=teacher, method={"name": method}, graph=graph))
+    summary = train(train_cfg(tmp_path, teacher=teacher, method={"name": method}, graph=graph))
     assert summary["queries"] == 12 and summary["frames"] == 800
     log = [json.loads(line) for line in (tmp_path / "preferences.jsonl").read_text().splitlines()]
     assert [r["q"] for r in log] == list(range(1, 13))  # every answer on disk, in order

@@ -561,3 +561,29 @@ class TestStateEntropyReward:
             small(_obs_td(torch.randn(2, 3)))
         with pytest.raises(RuntimeError, match="replay buffer"):
             small._call(TensorDict())
+
+
+def test_state_entropy_on_an_env_is_finite_from_the_first_step_and_updates_its_statistics():
+    """Case 13: no division by the std of one sample; on an env (eval mode) the statistics do update."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    from torchrl.envs import GymEnv, TransformedEnv
+
+    from pref_torchrl.transforms import StateEntropyReward
+
+    torch.manual_seed(0)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(500))
+    base = GymEnv("Pendulum-v1")
+    base.set_seed(0)
+    rb.extend(base.rollout(100))
+    t = StateEntropyReward(k=2, reference="storage", reference_buffer=rb)
+    env = TransformedEnv(base, t)
+    assert not t.training  # what TransformedEnv does to its transforms
+    roll = env.rollout(30)
+    r = roll["next", "intrinsic_reward"].squeeze(-1)
+    raw = StateEntropyReward(k=2, reference="storage", reference_buffer=rb, normalize=False)
+    assert int(t.count) == 30  # the docstring's promise: statistics update on an env
+    assert torch.isfinite(r).all() and r.abs().max() < 50  # it was 5e5 on the first step
+    # the first min_count steps pass unscaled: the same as the raw reward's scale
+    assert r[:9].abs().max() < 10 and raw.min_count == 10
+    with pytest.raises(ValueError, match="min_count must be an integer >= 2, got 1"):
+        StateEntropyReward(min_count=1)

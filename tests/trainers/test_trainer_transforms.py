@@ -21,7 +21,7 @@ from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import _sac_update, train
 from pref_torchrl.transforms import PreferenceReward
 
-from test_pbrl import _cfg
+from conftest import train_cfg
 
 
 def _stored(run_dir) -> tuple[dict, TensorDict]:
@@ -34,7 +34,7 @@ def _stored(run_dir) -> tuple[dict, TensorDict]:
 
 
 def _ensemble_of(ckpt, run_dir) -> RewardEnsemble:
-    c = parse_config(_cfg(run_dir))
+    c = parse_config(train_cfg(run_dir))
     dims = env_dims(make_env(c.env, seed=0))
     ens = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
                          num_cells=c.reward_model["num_cells"], num_actions=dims["num_actions"], seed=0)
@@ -44,7 +44,7 @@ def _ensemble_of(ckpt, run_dir) -> RewardEnsemble:
 
 def test_eager_labels_every_stored_transition_with_the_final_ensemble(tmp_path):
     # budget 12, 3 queries a session from frame 300: the last session is at frame 600 of 800
-    summary = train(_cfg(tmp_path, relabel="eager"))
+    summary = train(train_cfg(tmp_path, relabel="eager"))
     assert summary["frames"] == 800 and summary["queries"] == 12
     ckpt, data = _stored(tmp_path)
     assert ckpt["state"]["critic_reset"] and data.batch_size == (800,)
@@ -56,7 +56,7 @@ def test_eager_labels_every_stored_transition_with_the_final_ensemble(tmp_path):
 
 
 def test_lazy_stores_no_labels(tmp_path):
-    summary = train(_cfg(tmp_path, relabel="lazy"))
+    summary = train(train_cfg(tmp_path, relabel="lazy"))
     assert summary["frames"] == 800 and summary["queries"] == 12
     _, data = _stored(tmp_path)
     keys = set(data.keys(True, True))
@@ -75,7 +75,7 @@ def test_entropy_reward_is_on_the_buffer_during_the_warmup_only(tmp_path, monkey
         return _sac_update(loss, optimizer, target, batch)
 
     monkeypatch.setattr(pbrl, "_sac_update", spy)
-    train(_cfg(tmp_path, total_frames=400))
+    train(train_cfg(tmp_path, total_frames=400))
     # random 100 frames, then the warm-up batch (frames 101-200): 10 updates of 64 samples on the entropy reward
     assert seen[:10] == [(True, True, "intrinsic_reward")] * 10
     assert len(seen) > 10 and set(seen[10:]) == {(False, True, "pref_reward")}  # popped at the critic reset

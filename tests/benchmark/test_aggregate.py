@@ -16,7 +16,7 @@ import pytest
 from pref_torchrl.benchmark import aggregate, report, tables
 from pref_torchrl.benchmark.experiments import SCALES, Experiment
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 LAUNCH = ROOT / "launch"
 
 
