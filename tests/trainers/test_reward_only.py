@@ -61,6 +61,18 @@ def test_reward_loop_calibration_options(calibration):
         assert betas[0] == 4.0 and betas == sorted(betas, reverse=True) and betas[-1] >= 2.0
 
 
+def test_temperature_calibration_runs_for_a_rule_without_a_challenger_selector():
+    """Ranked insertion has a UCB/LCB filter but no selector: the fitted temperature goes to the filter only."""
+    pool = make_navigation_pool(num_segments=200, horizon=8, seed=0)
+    ens = RewardEnsemble(2, 2, num_members=5, num_cells=[64, 64], seed=0)
+    method = make_method("ranked_insertion", seed=0)
+    logs = run_reward_learning(pool, method, ens, EnsembleTrainer(ens, max_steps=100, seed=0),
+                               ScriptedTeacher("oracle", seed=0), budget=30, update_every=5, eval_size=60,
+                               calibration="temperature", seed=0)
+    assert len(logs) == 6 and logs[-1].std_scale != 1.0
+    assert method.acquisition.confidence_filter.std_scale == logs[-1].std_scale
+
+
 def test_reward_loop_bad_input():
     pool = make_navigation_pool(num_segments=60, horizon=4)
     ens = RewardEnsemble(2, 2, num_members=2, num_cells=[8])
