@@ -96,3 +96,29 @@ def test_checkpoint5_default_cartpole_run_reaches_rho_above_0_9_within_100_queri
     summary = json.loads((tmp_path / "default" / "summary.json").read_text())
     assert summary["queries"] == 100
     assert summary["final_rho"] > 0.9, summary
+
+
+def test_relative_paths_on_the_command_line_are_read_from_where_it_ran(tmp_path, monkeypatch):
+    """Hydra chdirs into the job dir: teacher.path / pool.path typed relative to the shell's directory
+    are made absolute against it (hydra.runtime.cwd) before the job checks them."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict
+
+    from pref_torchrl.cli import CONF_DIR, resolve_launch_paths
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("reward_benchmark", ["pool=path", "pool.path=pools/mine", "teacher=replay",
+                                           "teacher.path=run/preferences.jsonl"], return_hydra_config=True)
+    resolve_launch_paths(cfg, "pool.path")  # outside a Hydra job: left alone
+    assert cfg.pool.path == "pools/mine"
+    with open_dict(cfg):
+        cfg.hydra.runtime.cwd = str(tmp_path)
+    HydraConfig.instance().set_config(cfg)
+    try:
+        monkeypatch.chdir(tmp_path.parent)  # the job's directory is elsewhere
+        resolve_launch_paths(cfg, "pool.path", "teacher.path", "teacher.nothing", "nothing.at_all")
+    finally:
+        HydraConfig.instance().cfg = None
+    assert cfg.pool.path == str(tmp_path / "pools" / "mine")
+    assert cfg.teacher.path == str(tmp_path / "run" / "preferences.jsonl")

@@ -68,11 +68,19 @@ def test_the_composed_config_is_the_dataclass_defaults(name, cls):
 def test_a_dict_config_and_the_composed_one_agree():
     """The defaults of parse_config({...}) are Hydra's: the method, env and teacher groups' too."""
     composed = parse_config(_compose("config")).fingerprint()
-    given = parse_config({"teacher": {"preset": "oracle", "ties": "equal"}}).fingerprint()
+    given = parse_config({}).fingerprint()
     assert composed == given
     bench = check_benchmark_config(_compose("reward_benchmark", "pool=navigation"))
-    plain = check_benchmark_config({"teacher": {"preset": "oracle", "ties": "equal"}})
+    plain = check_benchmark_config({})
     assert {k: v for k, v in bench.items() if k != "pool"} == {k: v for k, v in plain.items() if k != "pool"}
+
+
+@pytest.mark.parametrize("preset", ["oracle", "mistake", "thesis", "stoc"])
+def test_a_teacher_preset_given_as_a_dict_answers_as_on_the_command_line(preset):
+    """conf/teacher/<preset>.yaml's knobs (ties: equal) complete a preset named in a dict."""
+    composed = parse_config(_compose("config", f"teacher={preset}")).teacher
+    assert parse_config({"teacher": {"preset": preset}}).teacher == composed and composed["ties"] == "equal"
+    assert parse_config({"teacher": {"preset": preset, "ties": "first"}}).teacher["ties"] == "first"
 
 
 def test_the_benchmark_has_its_own_reward_model_defaults():

@@ -41,7 +41,7 @@ from ..trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
 from ..trainers.checkpoint import save_checkpoint
 from ..trainers.reward_only import check_benchmark_pool
 from ..trainers.run_lock import RunDirLock
-from ..cli import CONF_DIR  # pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
+from ..cli import CONF_DIR, resolve_launch_paths  # pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
 
 log = logging.getLogger("pref_torchrl.benchmark")
 
@@ -87,6 +87,7 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
 def main(cfg: DictConfig) -> float:
     # one job per directory: a second benchmark in this job's directory (two sweeps into one
     # hydra.sweep.dir) stops here instead of mixing preference logs
+    resolve_launch_paths(cfg, "pool.path", "teacher.path")  # relative to where the command ran, not the job dir
     with RunDirLock(Path.cwd()):
         return run_job(cfg)
 

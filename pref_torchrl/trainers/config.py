@@ -114,10 +114,25 @@ def check_method(m: dict, where: str = "method.") -> dict:
     return m
 
 
+def _packaged_teacher(preset: Any) -> dict:
+    """The knobs ``conf/teacher/<preset>.yaml`` sets (e.g. ``ties: equal``), so that a teacher given as
+    a dict (``{"preset": "oracle"}``) answers as the same preset chosen on the command line."""
+    from omegaconf import OmegaConf
+
+    from ..cli import CONF_DIR
+
+    path = Path(CONF_DIR) / "teacher" / f"{preset}.yaml"
+    if not isinstance(preset, str) or not path.is_file():
+        return {}
+    node = OmegaConf.load(path)
+    return {k: node[k] for k in node if k != "preset" and not OmegaConf.is_missing(node, k)}
+
+
 def check_teacher(t: dict, where: str = "teacher.") -> dict:
     """Checks a teacher group (a preset name plus overrides of its knobs); returns it with the preset first."""
     t = dict(t)
     preset = t.pop("preset", "oracle")
+    t = {**_packaged_teacher(preset), **t}  # a preset named in a dict gets what its conf/teacher/ YAML gives
     if preset in HUMAN_TEACHERS:
         return _check_human_teacher(preset, t, where)
     _require(preset in TEACHER_PRESETS, f"{where}preset", preset, f"one of {sorted([*TEACHER_PRESETS, *HUMAN_TEACHERS])}")
