@@ -46,11 +46,12 @@ def test_training_summary_json_holds_null_for_nan(tmp_path):
     c = SimpleNamespace(env={"name": "cartpole"}, method={"name": "hybrid"}, teacher={"preset": "oracle"}, seed=0)
     prefs = SimpleNamespace(counters=SimpleNamespace(queries=0), counts=lambda: {"human": 0, "r_aug": float("nan")},
                             teacher=object())
-    summary = _finish(c, tmp_path, prefs, [], {"frames": 0}, 0.0)
+    truth = SimpleNamespace(auto_precision=float("nan"))  # no pseudo-label checked yet
+    summary = _finish(c, tmp_path, prefs, truth, [], {"frames": 0}, 0.0)
     assert math.isnan(summary["final_rho"])  # the returned dict keeps its numbers
     written = _strict_load((tmp_path / "summary.json").read_text())
     assert written["final_rho"] is None and written["final_true_return"] is None and written["success"] is None
-    assert written["r_aug"] is None and written["human"] == 0
+    assert written["r_aug"] is None and written["auto_precision"] is None and written["human"] == 0
 
 
 def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monkeypatch, caplog):
