@@ -22,7 +22,9 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("script", sorted(CASES))
+# bench_vector_envs starts worker processes (about 20 s): with -m slow
+@pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.slow) if s == "bench_vector_envs.py" else s
+                                    for s in sorted(CASES)])
 def test_benchmark_runs_and_prints_its_ratio(script):
     args, marker = CASES[script]
     out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=600)

@@ -43,6 +43,7 @@ def test_cli_help_names_the_app_and_its_main_groups(tmp_path):
     assert not list(tmp_path.iterdir())  # no job ran
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_cli_metaworld_by_config_group(tmp_path):
     out = _run([*[o for o in TINY_OVERRIDES if not o.startswith(("env.", "total_frames", "frames_per_batch"))],
                 "env=door_open", "env.max_episode_steps=100", "total_frames=300", f"hydra.run.dir={tmp_path}/mw"],

@@ -200,10 +200,14 @@ def test_label_errors_ignore_ties_and_equal_labels():
         label_errors([0.0], [0, 1], [1], [1.0], [2.0])
 
 
+_SLOW = pytest.mark.slow  # each case is a SAC run of 15-25 s: two by default, the rest with -m slow
+
+
 @pytest.mark.parametrize("preset,method,graph", [
-    ("mistake", "hybrid", {"transitive_weight": 0.8}), ("mistake", "pebble_uniform", {"reask_contradictions": True}),
-    ("stoc", "seqrank_root", {"max_depth": 2}), ("skip", "hybrid", {}), ("equal", "pebble_uniform", {}),
-    ("myopic", "hybrid", {"propagation": "ratings"}),
+    ("mistake", "hybrid", {"transitive_weight": 0.8}),
+    pytest.param("mistake", "pebble_uniform", {"reask_contradictions": True}, marks=_SLOW),
+    pytest.param("stoc", "seqrank_root", {"max_depth": 2}, marks=_SLOW), pytest.param("skip", "hybrid", {}, marks=_SLOW),
+    ("equal", "pebble_uniform", {}), pytest.param("myopic", "hybrid", {"propagation": "ratings"}, marks=_SLOW),
 ])
 def test_sac_training_runs_end_to_end_with_every_noisy_teacher(tmp_path, preset, method, graph):
     from pref_torchrl.trainers.pbrl import train

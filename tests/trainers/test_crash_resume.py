@@ -242,6 +242,7 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
         train(train_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path):
     sweep = tmp_path / "sweep"
     cmd = [sys.executable, str(ROOT / "launch" / "reward_benchmark.py"), "-m", "pool=navigation", "budget=10",

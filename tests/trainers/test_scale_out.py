@@ -47,6 +47,7 @@ def test_parallel_env_batches_keep_each_episode_contiguous_in_the_buffer():
     assert (steps.diff(dim=1) == 1).all()  # consecutive steps of one episode
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_trainer_with_two_envs_runs_and_counts_frames(tmp_path):
     summary = train(train_cfg(tmp_path, num_envs=2, frames_per_batch=None))
     # batches of 2 x 100 frames: a query session (3 queries) after each batch past the 200-frame
@@ -85,6 +86,7 @@ def _statuses(sweep_dir: Path) -> list[str]:
     return sorted(json.loads(line)["status"] for line in (sweep_dir / "jobs.jsonl").read_text().splitlines())
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines(tmp_path):
     """Machine A runs seeds 0 and 1 through submitit's local executor, machine B seed 2 and a
     failing job through the joblib launcher; one aggregation reads both sweep directories."""
@@ -136,6 +138,7 @@ def test_slurm_launcher_configs_carry_the_cluster_settings():
     assert local.hydra.launcher._target_.endswith("JoblibLauncher") and local.hydra.launcher.n_jobs == 2
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_gpu_check_script_runs_on_the_cpu_and_reports_its_figures(tmp_path):
     out = tmp_path / "check.json"
     cmd = [sys.executable, str(ROOT / "launch" / "gpu_check.py"), "--device", "cpu", "--frames", "200",
@@ -166,6 +169,7 @@ def test_metaworld_budget_presets(preset, task, budget):
     assert cfg.method["name"] == "seqrank_root" and cfg.agent["hidden"] == (256, 256, 256)
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_run_all_sends_each_experiment_through_a_launcher(tmp_path):
     run_all = [sys.executable, str(ROOT / "launch" / "run_all.py"), "--scale", "quick", "--dry-run", "--out", str(tmp_path)]
     out = subprocess.run([*run_all, "--only", "h3_cartpole", "online_cartpole", "--launcher", "slurm",
