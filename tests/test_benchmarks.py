@@ -22,8 +22,8 @@ CASES = {
 }
 
 
-# bench_vector_envs starts worker processes (about 20 s): with -m slow
-@pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.slow) if s == "bench_vector_envs.py" else s
+# each is a fresh process (7-20 s on 2 cores): the closure's by default, every one with -m slow
+@pytest.mark.parametrize("script", [s if s == "bench_closure.py" else pytest.param(s, marks=pytest.mark.slow)
                                     for s in sorted(CASES)])
 def test_benchmark_runs_and_prints_its_ratio(script):
     args, marker = CASES[script]

@@ -53,6 +53,7 @@ def test_cli_metaworld_by_config_group(tmp_path):
     assert summary["env"] == "metaworld" and 0.0 <= summary["success"] <= 1.0
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_cli_multirun_gives_each_job_its_own_directory(tmp_path):
     out = _run(["-m", *TINY_OVERRIDES, f"hydra.sweep.dir={tmp_path}/sweep", "seed=0,1"], tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
@@ -67,11 +68,20 @@ def test_cli_rejects_bad_settings_with_the_key_named(tmp_path):
     assert out.returncode != 0 and "magic" in out.stderr
 
 
-def test_cli_refuses_a_yaml_word_for_a_boolean_with_our_message(tmp_path):
-    """Hydra passes `resume=no` on as the string 'no' (the schema's nodes are typed Any): refused, not read as false."""
-    out = _run([*TINY_OVERRIDES, f"hydra.run.dir={tmp_path}/bad", "resume=no"], tmp_path)
-    assert out.returncode != 0 and "resume='no' is not allowed: must be true or false" in out.stderr
-    assert not (tmp_path / "bad" / "summary.json").exists()
+def test_cli_refuses_a_yaml_word_for_a_boolean_with_our_message(tmp_path, monkeypatch):
+    """Hydra passes `resume=no` on as the string 'no' (the schema's nodes are typed Any): refused, not read as
+    false. The entry point's own function is called with the config Hydra composes from the same overrides."""
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.cli import CONF_DIR, main
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("config", [*TINY_OVERRIDES, f"run_dir={tmp_path}", "resume=no"])
+    assert cfg.resume == "no"
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match="resume='no' is not allowed: must be true or false"):
+        main(cfg)
+    assert not list(tmp_path.iterdir())  # refused before anything was written
 
 
 def test_cli_cfg_job_prints_every_setting_with_its_schema_default(tmp_path):

@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 
 import pytest
 
@@ -27,13 +25,15 @@ def test_demo_runs_other_methods(method, capsys):
     assert "final: rho=" in capsys.readouterr().out
 
 
-def test_demo_rejects_unknown_method():
-    out = subprocess.run([sys.executable, "-m", "pref_torchrl.demo", "--method", "magic"], capture_output=True,
-                         text=True, timeout=300)
-    assert out.returncode == 2 and "invalid choice: 'magic'" in out.stderr
+def test_demo_rejects_unknown_method(capsys):
+    with pytest.raises(SystemExit) as exit_:  # argparse's usage error, exit status 2
+        main(["--method", "magic"])
+    assert exit_.value.code == 2 and "invalid choice: 'magic'" in capsys.readouterr().err
 
 
-def test_demo_rejects_bad_widths():
-    out = subprocess.run([sys.executable, "-m", "pref_torchrl.demo", "--num-cells", "64,x"], capture_output=True,
-                         text=True, timeout=300)
-    assert out.returncode == 2 and "--num-cells takes positive integers" in out.stderr and "'64,x'" in out.stderr
+def test_demo_rejects_bad_widths(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--num-cells", "64,x"])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "--num-cells takes positive integers" in err and "'64,x'" in err
+

@@ -139,18 +139,32 @@ def test_run_all_smoke_scale_end_to_end(tmp_path):
         assert {stem + ".pdf", stem + ".png"} <= figures, stem
 
 
-def test_run_all_dry_run_lists_one_hydra_multirun_per_experiment_shard(tmp_path):
-    out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "quick", "--jobs", "2", "--dry-run",
-                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ")]
+def _run_all(argv, capsys):
+    """launch/run_all.py's main in this process (a dry run only prints): (exit status, stdout, stderr)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_all", LAUNCH / "run_all.py")
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    try:
+        code = run_all.main(argv)
+    except SystemExit as exit_:  # argparse's usage error
+        code = exit_.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_run_all_dry_run_lists_one_hydra_multirun_per_experiment_shard(tmp_path, capsys):
+    code, stdout, stderr = _run_all(["--scale", "quick", "--jobs", "2", "--dry-run", "--out", str(tmp_path)], capsys)
+    assert code == 0, stderr
+    cmds = [line for line in stdout.splitlines() if line.startswith("python ")]
     h3 = [c for c in cmds if "method=seqrank_root,proximity,no_ucb_lcb,hybrid" in c]
     assert len(h3) == 2 and "seed=0,2,4,6,8,10,12,14,16,18" in h3[0] and "seed=1,3,5" in h3[1]  # 20 seeds, 2 shards
     assert any("pool=door_open" in c and "update_every=2" in c and "runs_h1_door_open_fine" in c for c in cmds)
     assert any(c.startswith("python -m pref_torchrl -m env=cartpole") and "resume=true" in c for c in cmds)
     assert not list(tmp_path.iterdir())  # a dry run writes nothing
-    bad = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--only", "h4"], capture_output=True, text=True)
-    assert bad.returncode != 0 and "unknown experiment(s) ['h4']" in bad.stderr
+    code, _, stderr = _run_all(["--only", "h4"], capsys)
+    assert code != 0 and "unknown experiment(s) ['h4']" in stderr
 
 
 def test_runs_repeated_across_machines_count_once_and_other_settings_are_not_mixed(tmp_path):
@@ -168,16 +182,14 @@ def test_runs_repeated_across_machines_count_once_and_other_settings_are_not_mix
     assert any("other settings ['budget']" in s and "machine_b" in s for s in skipped)
 
 
-def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path):
-    out = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--scale", "feedback", "--seeds", "4",
-                          "--only", "feedback_drawer_open", "--dry-run", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ") and "-m pool=" in line]
+def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path, capsys):
+    code, stdout, stderr = _run_all(["--scale", "feedback", "--seeds", "4", "--only", "feedback_drawer_open",
+                                     "--dry-run", "--out", str(tmp_path)], capsys)
+    assert code == 0, stderr
+    cmds = [line for line in stdout.splitlines() if line.startswith("python ") and "-m pool=" in line]
     assert len(cmds) == 2 and "seed=0,2 " in cmds[0] and "seed=1,3 " in cmds[1]  # 4 seeds, not the 10 configured
-    bad = subprocess.run([sys.executable, str(LAUNCH / "run_all.py"), "--seeds", "0", "--dry-run"],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode != 0 and "--seeds must be >= 1, got 0" in bad.stderr
+    code, _, stderr = _run_all(["--seeds", "0", "--dry-run"], capsys)
+    assert code != 0 and "--seeds must be >= 1, got 0" in stderr
 
 
 def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):

@@ -360,6 +360,7 @@ def _pool_pair_ids(pool_dir, pairs_for):
     return [(ids[a], ids[b]) for a, b in pairs_for(pool.batch_size[0], 3, 0)]
 
 
+@pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_on_the_answers(tmp_path):
     port = _free_port()
     cfg = train_cfg(tmp_path, total_frames=300, frames_per_batch=50, random_steps=100, warmup_steps=50,
