@@ -43,6 +43,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import MISSING, Field, asdict, dataclass, field, fields, is_dataclass, make_dataclass
 from functools import partial
+from pathlib import Path
 from typing import Any, ClassVar, Dict
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
@@ -531,6 +532,19 @@ class TrainConfig(_FromDict):
 _BENCHMARK_POOL = {"name": "navigation", "segment_length": 10, "horizon": 200}
 
 
+def _pool_keys() -> list[str]:
+    """The keys a pool group may hold: those the ``conf/pool/*.yaml`` options use (the pool options
+    are YAML files, not a dataclass, so their keys are read from there)."""
+    from omegaconf import OmegaConf
+
+    from .cli import CONF_DIR
+
+    keys = {"name", "segment_length", "horizon"}
+    for path in (Path(CONF_DIR) / "pool").glob("*.yaml"):
+        keys |= {k for k in OmegaConf.load(path) if k != "defaults"}
+    return sorted(keys)
+
+
 @dataclass
 class BenchmarkConfig(_FromDict):
     """The settings of one reward-learning benchmark job (``pref-torchrl-benchmark``; no RL).
@@ -616,6 +630,7 @@ class BenchmarkConfig(_FromDict):
         from pathlib import Path
 
         _require(p.get("name") in _POOL_NAMES, "pool.name", p.get("name"), f"one of {list(_POOL_NAMES)}")
+        _check_known(p, _pool_keys(), "pool.")  # +pool.bugdet=3 or a typo in a dict: named, not ignored
         if p["name"] == "path":
             _require(bool(p.get("path")), "pool.path", p.get("path"), "pool.name=path needs a directory written by "
                                                                       "save_pool")

@@ -95,6 +95,7 @@ def test_training_config_errors_name_the_key(over, message):
     ({"graph": {"transitive_weight": 1.5}}, "graph.transitive_weight=1.5 is not allowed"),
     ({"calibration": "platt"}, "calibration='platt' is not allowed: one of ['none', 'temperature', 'adaptive_beta']"),
     ({"pool": {"name": "atari"}}, "pool.name='atari' is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']"),
+    ({"pool": {"name": "cartpole", "bugdet": 3}}, "unknown setting(s) ['pool.bugdet']; allowed: ['pool.cache_dir', "),
     ({"pool": {"name": "cartpole", "horizon": 200, "segment_length": 300}},
      "pool.segment_length=300 is not allowed: must be in [1, pool.horizon=200]"),
     ({"pool": {"name": "path", "path": "/no/such/pool"}}, "pool.path='/no/such/pool' is not allowed: no such directory"),
