@@ -44,14 +44,19 @@ class JobStatusCallback(Callback):
         if isinstance(error, BaseException):
             record["error"] = f"{type(error).__name__}: {error}"
             record["traceback"] = "".join(traceback.format_exception(error))[-4000:]
-        job_dir = Path(record["dir"])
+        hydra = config.get("hydra") if hasattr(config, "get") else None
+        # a relative sweep dir (hydra.sweep.dir=results/...) is relative to the launch directory, but this
+        # runs inside the job's directory when Hydra changed into it: resolve against the launch directory
+        runtime = hydra.get("runtime") if hydra is not None else None
+        launch_dir = Path(str(runtime.get("cwd"))) if runtime is not None and runtime.get("cwd") else Path.cwd()
+        job_dir = launch_dir / record["dir"]  # an absolute dir stays as it is
+        record["dir"] = str(job_dir)
         job_dir.mkdir(parents=True, exist_ok=True)
         tmp = job_dir / "job_status.json.tmp"
         tmp.write_text(json.dumps(record, indent=2))
         os.replace(tmp, job_dir / "job_status.json")
-        hydra = config.get("hydra") if hasattr(config, "get") else None
         if hydra is not None and str(hydra.get("mode")) == "RunMode.MULTIRUN":
-            sweep = Path(str(hydra.sweep.dir))
+            sweep = launch_dir / str(hydra.sweep.dir)
             sweep.mkdir(parents=True, exist_ok=True)
             with open(sweep / "jobs.jsonl", "a") as f:
                 f.write(json.dumps({k: v for k, v in record.items() if k != "traceback"}) + "\n")

@@ -12,6 +12,8 @@ From the runs to the report, each module a command (``launch/`` holds thin scrip
   docs/feedback_efficiency.md from the results tables;
 * :mod:`~pref_torchrl.benchmark.report` (``pref-torchrl-report``): every table of a ``run_all``
   scale, regenerated from its runs, and the report's figures;
+* :mod:`~pref_torchrl.benchmark.online`: the online table (SAC runs of ``python -m pref_torchrl``:
+  true returns per seed, paired tests) of docs/feedback_efficiency.md;
 * :mod:`~pref_torchrl.benchmark.experiments`: the scales' experiments (``launch/run_all.py``);
 * :mod:`~pref_torchrl.benchmark.pendulum`, :mod:`~pref_torchrl.benchmark.label_structure`,
   :mod:`~pref_torchrl.benchmark.checkpoints`: a pool of our own, the label-structure

@@ -149,7 +149,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "ties_first_cartpole": _e("cartpole", "oracle", TIES, 10, 0.9,
                                   "B-Pref's tie rule: an exact tie is answered 'seg_0 wins'", ("teacher.ties=first",),
                                   reference="pebble_uniform"),
-        "online_cartpole": _e("cartpole", "oracle", ["ranked_insertion", "hybrid", "pebble_uniform"], 5, 0.9,
+        "online_cartpole": _e("cartpole", "oracle", ["ranked_insertion", "hybrid", "pebble_uniform"], 10, 0.9,
                               "SAC from preferences, CartPole (preset cartpole_online)", ("preset=cartpole_online",),
                               online=True, reference="pebble_uniform"),
     },

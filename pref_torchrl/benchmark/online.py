@@ -1,0 +1,142 @@
+"""The online table of docs/feedback_efficiency.md: SAC runs from preferences, one row per method.
+
+    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole
+    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole --out results/feedback/online_cartpole/online.md
+
+Reads the runs of a ``python -m pref_torchrl -m ... 'hydra.sweep.subdir=${method.name}/seed${seed}'``
+multirun (``<runs>/<method>/seed<k>/summary.json`` and ``history.csv``). Columns: the final true
+return of each seed and their mean; the mean over seeds of the last three evaluations (one
+evaluation of a policy that is still learning swings widely); the final reward rho; the teacher's
+strict and "equal" answers; pseudo- plus transitive labels; the wall time of a run; and the paired
+t-test p (by seed) of the final true return and of the last-three mean against ``--reference``.
+``pref-torchrl-aggregate`` tables the reward side of the same runs (rho against queries).
+
+Examples:
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from pref_torchrl.benchmark.online import online_table
+    >>> runs = Path(tempfile.mkdtemp())
+    >>> for method, returns in {"a": [10, 20], "b": [30, 45]}.items():
+    ...     for seed, ret in enumerate(returns):
+    ...         run = runs / method / f"seed{seed}"
+    ...         run.mkdir(parents=True)
+    ...         summary = {"final_true_return": ret, "final_rho": 0.9, "human": 6, "equal": 4,
+    ...                    "auto": 1, "transitive": 2, "wall_time_s": 60.0}
+    ...         _ = (run / "summary.json").write_text(json.dumps(summary))
+    ...         _ = (run / "history.csv").write_text(f"frames,true_return\\n1000,0\\n2000,{ret}\\n")
+    >>> print(online_table(runs, reference="b").splitlines()[2])
+    | a | 0-1 | 10 / 20 | 15 | 7.5 | 0.900 | 6 / 4 | 3 | 1.0 min | 0.07 | 0.07 |
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+__all__ = ["load_online_runs", "main", "online_table"]
+
+LAST = 3  # evaluations averaged in the "last 3" column
+
+
+def _last_mean(history: Path) -> float:
+    """Mean true return of the last :data:`LAST` evaluations of one run's ``history.csv``."""
+    with open(history) as f:
+        values = [float(r["true_return"]) for r in csv.DictReader(f) if r.get("true_return") not in ("", None)]
+    values = [v for v in values if not math.isnan(v)]
+    if not values:
+        raise ValueError(f"{history} holds no evaluation (column true_return)")
+    return float(np.mean(values[-LAST:]))
+
+
+def load_online_runs(runs: Path) -> dict[str, dict[int, dict]]:
+    """``{method: {seed: summary + {"last_mean": ...}}}`` for every ``<runs>/<method>/seed<k>`` with a summary."""
+    out: dict[str, dict[int, dict]] = {}
+    for summary_path in sorted(Path(runs).glob("*/seed*/summary.json")):
+        run = summary_path.parent
+        seed = int(run.name[len("seed"):])
+        summary = json.loads(summary_path.read_text())
+        summary["last_mean"] = _last_mean(run / "history.csv")
+        out.setdefault(run.parent.name, {})[seed] = summary
+    if not out:
+        raise FileNotFoundError(f"no <method>/seed<k>/summary.json under {runs}")
+    return out
+
+
+def _p(a: list[float], b: list[float]) -> str:
+    """Paired t-test p of ``a`` against ``b``, or ``1`` when they are equal seed by seed."""
+    a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return f"{stats.ttest_rel(a_, b_).pvalue:.2g}" if np.any(a_ != b_) else "1"
+
+
+def online_table(runs: Path, methods: list[str] | None = None, reference: str = "pebble_uniform") -> str:
+    """The markdown table of the online runs under ``runs``, methods in the given order (default: sorted).
+
+    Args:
+        runs: the multirun's sweep directory (``<runs>/<method>/seed<k>/``).
+        methods: the rows, in order; each must have runs. Default: every method found.
+        reference: the method the paired tests compare with, paired on the seeds both have.
+    """
+    found = load_online_runs(runs)
+    methods = methods or sorted(found)
+    missing = [m for m in [*methods, reference] if m not in found]
+    if missing:
+        raise ValueError(f"no runs under {runs} for method(s) {missing}; found {sorted(found)}")
+    ref = found[reference]
+    lines = [f"| method | seeds | final true return per seed | mean | last {LAST} evaluations "
+             "(mean over seeds) | final reward rho | strict / \"equal\" answers | pseudo + transitive labels | "
+             f"wall time per run | p final vs {reference} | p last {LAST} vs {reference} |",
+             "|" + " --- |" * 11]
+    for method in methods:
+        rows = found[method]
+        seeds = sorted(rows)
+        paired = [s for s in seeds if s in ref]
+        finals = [rows[s]["final_true_return"] for s in seeds]
+        lines.append("| " + " | ".join([
+            method,
+            _seeds(rows),
+            " / ".join(f"{v:g}" for v in finals),
+            f"{np.mean(finals):.0f}",
+            f"{np.mean([rows[s]['last_mean'] for s in seeds]):.1f}",
+            f"{np.mean([rows[s]['final_rho'] for s in seeds]):.3f}",
+            f"{np.mean([rows[s]['human'] for s in seeds]):.0f} / {np.mean([rows[s]['equal'] for s in seeds]):.0f}",
+            f"{np.mean([rows[s]['auto'] + rows[s]['transitive'] for s in seeds]):,.0f}",
+            f"{np.mean([rows[s]['wall_time_s'] for s in seeds]) / 60:.1f} min",
+            *(("", "") if method == reference else (  # the reference's own row: no test
+                _p([rows[s]["final_true_return"] for s in paired], [ref[s]["final_true_return"] for s in paired]),
+                _p([rows[s]["last_mean"] for s in paired], [ref[s]["last_mean"] for s in paired]))),
+        ]) + " |")
+    return "\n".join(lines)
+
+
+def _seeds(rows: dict[int, dict]) -> str:
+    seeds = sorted(rows)
+    return f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Prints the online table, or writes it to ``--out``."""
+    p = argparse.ArgumentParser(prog="python -m pref_torchrl.benchmark.online", description=__doc__.splitlines()[0])
+    p.add_argument("runs", type=Path, help="the multirun's sweep directory (<runs>/<method>/seed<k>/)")
+    p.add_argument("--methods", default=None, help="comma-separated rows, in order (default: every method found)")
+    p.add_argument("--reference", default="pebble_uniform", help="the method of the paired tests")
+    p.add_argument("--out", type=Path, default=None, help="write the table here instead of printing it")
+    args = p.parse_args(argv)
+    try:
+        text = online_table(args.runs, args.methods.split(",") if args.methods else None, args.reference)
+    except (FileNotFoundError, ValueError) as e:
+        p.error(str(e))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+    else:
+        print(text)  # the CLI's own output
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,84 @@
+"""The online table (pref_torchrl.benchmark.online): its numbers, its errors, and the tracked table in the docs."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from pref_torchrl.benchmark.online import load_online_runs, main, online_table
+
+REPO = Path(__file__).resolve().parents[2]
+ONLINE_RUNS = REPO / "results" / "feedback" / "runs_online_cartpole"
+
+
+def _write_run(runs: Path, method: str, seed: int, final: float, evals: list[float], **summary) -> None:
+    run = runs / method / f"seed{seed}"
+    run.mkdir(parents=True)
+    base = {"final_true_return": final, "final_rho": 0.8, "human": 30, "equal": 70, "auto": 5, "transitive": 10,
+            "wall_time_s": 300.0}
+    (run / "summary.json").write_text(json.dumps({**base, **summary}))
+    # a row without an evaluation (empty true_return) is not an evaluation
+    rows = ["frames,true_return", "500,", *(f"{1000 * (i + 1)},{v}" for i, v in enumerate(evals))]
+    (run / "history.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_the_table_holds_per_seed_returns_means_and_paired_p_values(tmp_path):
+    finals = {"mine": [50, 120, 200], "pebble_uniform": [40, 100, 150]}
+    evals = {("mine", 0): [1, 2, 3, 4], ("mine", 1): [0, 10, 20, 30], ("mine", 2): [5, 5, 5, 5],
+             ("pebble_uniform", 0): [1, 1, 1, 1], ("pebble_uniform", 1): [2, 2, 2, 8],
+             ("pebble_uniform", 2): [3, 3, 3, 3]}
+    for method, values in finals.items():
+        for seed, final in enumerate(values):
+            _write_run(tmp_path, method, seed, final, evals[method, seed], human=20 + seed, equal=80 - seed,
+                       wall_time_s=60.0 * (seed + 1))
+    lines = online_table(tmp_path, ["mine", "pebble_uniform"]).splitlines()
+    assert lines[0].startswith("| method | seeds | final true return per seed |")
+    mine = [c.strip() for c in lines[2].strip("|").split("|")]
+    last3 = np.mean([np.mean([2, 3, 4]), np.mean([10, 20, 30]), 5.0])
+    p_final = stats.ttest_rel([50, 120, 200], [40, 100, 150]).pvalue
+    p_last = stats.ttest_rel([3, 20, 5], [1, 4, 3]).pvalue
+    assert mine == ["mine", "0-2", "50 / 120 / 200", "123", f"{last3:.1f}", "0.800", "21 / 79", "15", "2.0 min",
+                    f"{p_final:.2g}", f"{p_last:.2g}"]
+    reference = [c.strip() for c in lines[3].strip("|").split("|")]
+    assert reference[0] == "pebble_uniform" and reference[-2:] == ["", ""]  # no test against itself
+
+
+def test_only_the_seeds_both_methods_have_are_paired(tmp_path):
+    for seed, final in enumerate([10, 30, 20]):
+        _write_run(tmp_path, "mine", seed, final, [final])
+    for seed, final in enumerate([5, 28]):  # the reference lacks seed 2
+        _write_run(tmp_path, "ref", seed, final, [final])
+    row = online_table(tmp_path, ["mine"], reference="ref").splitlines()[2]
+    assert row.split("|")[-3].strip() == f"{stats.ttest_rel([10, 30], [5, 28]).pvalue:.2g}"
+    assert "| 0-2 | 10 / 30 / 20 |" in row and "| 20 |" in row  # the mean keeps every seed of the method
+
+
+def test_missing_runs_and_methods_are_named(tmp_path, capsys):
+    with pytest.raises(FileNotFoundError, match="no <method>/seed<k>/summary.json under"):
+        load_online_runs(tmp_path)
+    _write_run(tmp_path, "mine", 0, 1, [1])
+    with pytest.raises(ValueError, match=r"method\(s\) \['pebble_uniform'\]; found \['mine'\]"):
+        online_table(tmp_path)
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), "--methods", "mine,nope", "--reference", "mine"])
+    assert "['nope']" in capsys.readouterr().err
+    (tmp_path / "mine" / "seed0" / "history.csv").write_text("frames,true_return\n1000,\n")
+    with pytest.raises(ValueError, match="holds no evaluation"):
+        load_online_runs(tmp_path)
+
+
+def test_out_writes_the_table(tmp_path):
+    for method in ("mine", "pebble_uniform"):
+        _write_run(tmp_path / "runs", method, 0, 7, [7])
+    assert main([str(tmp_path / "runs"), "--out", str(tmp_path / "t" / "online.md")]) == 0
+    assert (tmp_path / "t" / "online.md").read_text() == online_table(tmp_path / "runs") + "\n"
+    mine = online_table(tmp_path / "runs").splitlines()[2]
+    assert mine.endswith("| 1 | 1 |")  # equal seed by seed: no difference to test
+
+
+def test_the_docs_online_table_is_the_one_the_tracked_runs_give():
+    table = online_table(ONLINE_RUNS, ["ranked_insertion", "hybrid", "pebble_uniform"])
+    assert table in (REPO / "docs" / "feedback_efficiency.md").read_text()
