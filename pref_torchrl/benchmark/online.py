@@ -20,50 +20,50 @@ Examples:
     ...     for seed, ret in enumerate(returns):
     ...         run = runs / method / f"seed{seed}"
     ...         run.mkdir(parents=True)
-    ...         summary = {"final_true_return": ret, "final_rho": 0.9, "human": 6, "equal": 4,
+    ...         summary = {"method": method, "seed": seed, "final_true_return": ret, "final_rho": 0.9,
+    ...                    "human": 6, "equal": 4,
     ...                    "auto": 1, "transitive": 2, "wall_time_s": 60.0}
     ...         _ = (run / "summary.json").write_text(json.dumps(summary))
-    ...         _ = (run / "history.csv").write_text(f"frames,true_return\\n1000,0\\n2000,{ret}\\n")
+    ...         _ = (run / "history.csv").write_text(f"frames,rho,true_return\\n1000,0,0\\n2000,0.9,{ret}\\n")
     >>> print(online_table(runs, reference="b").splitlines()[2])
     | a | 0-1 | 10 / 20 | 15 | 7.5 | 0.900 | 6 / 4 | 3 | 1.0 min | 0.07 | 0.07 |
 """
 from __future__ import annotations
 
 import argparse
-import csv
-import json
+import logging
 import math
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
+from .aggregate import load_runs
+
 __all__ = ["load_online_runs", "main", "online_table"]
 
 LAST = 3  # evaluations averaged in the "last 3" column
 
-
-def _last_mean(history: Path) -> float:
-    """Mean true return of the last :data:`LAST` evaluations of one run's ``history.csv``."""
-    with open(history) as f:
-        values = [float(r["true_return"]) for r in csv.DictReader(f) if r.get("true_return") not in ("", None)]
-    values = [v for v in values if not math.isnan(v)]
-    if not values:
-        raise ValueError(f"{history} holds no evaluation (column true_return)")
-    return float(np.mean(values[-LAST:]))
+logger = logging.getLogger(__name__)
 
 
 def load_online_runs(runs: Path) -> dict[str, dict[int, dict]]:
-    """``{method: {seed: summary + {"last_mean": ...}}}`` for every ``<runs>/<method>/seed<k>`` with a summary."""
+    """``{method: {seed: run + {"last_mean": ...}}}`` for every complete run under ``runs``.
+
+    The runs are read by :func:`~pref_torchrl.benchmark.aggregate.load_runs` (summary plus
+    ``history.csv``; a broken or failed run is logged and left out, as in the results table).
+    """
+    found, skipped = load_runs([Path(runs)])
+    for line in skipped:
+        logger.warning("run left out: %s", line)
     out: dict[str, dict[int, dict]] = {}
-    for summary_path in sorted(Path(runs).glob("*/seed*/summary.json")):
-        run = summary_path.parent
-        seed = int(run.name[len("seed"):])
-        summary = json.loads(summary_path.read_text())
-        summary["last_mean"] = _last_mean(run / "history.csv")
-        out.setdefault(run.parent.name, {})[seed] = summary
+    for run in found:
+        evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
+        if not evals:
+            raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
+        out.setdefault(run["method"], {})[int(run["seed"])] = {**run, "last_mean": float(np.mean(evals[-LAST:]))}
     if not out:
-        raise FileNotFoundError(f"no <method>/seed<k>/summary.json under {runs}")
+        raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {runs}")
     return out
 
 

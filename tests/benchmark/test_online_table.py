@@ -17,11 +17,11 @@ ONLINE_RUNS = REPO / "results" / "feedback" / "runs_online_cartpole"
 def _write_run(runs: Path, method: str, seed: int, final: float, evals: list[float], **summary) -> None:
     run = runs / method / f"seed{seed}"
     run.mkdir(parents=True)
-    base = {"final_true_return": final, "final_rho": 0.8, "human": 30, "equal": 70, "auto": 5, "transitive": 10,
+    base = {"method": method, "seed": seed, "final_true_return": final, "final_rho": 0.8, "human": 30, "equal": 70, "auto": 5, "transitive": 10,
             "wall_time_s": 300.0}
     (run / "summary.json").write_text(json.dumps({**base, **summary}))
     # a row without an evaluation (empty true_return) is not an evaluation
-    rows = ["frames,true_return", "500,", *(f"{1000 * (i + 1)},{v}" for i, v in enumerate(evals))]
+    rows = ["frames,rho,true_return", "500,0.1,", *(f"{1000 * (i + 1)},0.5,{v}" for i, v in enumerate(evals))]
     (run / "history.csv").write_text("\n".join(rows) + "\n")
 
 
@@ -57,7 +57,7 @@ def test_only_the_seeds_both_methods_have_are_paired(tmp_path):
 
 
 def test_missing_runs_and_methods_are_named(tmp_path, capsys):
-    with pytest.raises(FileNotFoundError, match="no <method>/seed<k>/summary.json under"):
+    with pytest.raises(FileNotFoundError, match="no complete run"):
         load_online_runs(tmp_path)
     _write_run(tmp_path, "mine", 0, 1, [1])
     with pytest.raises(ValueError, match=r"method\(s\) \['pebble_uniform'\]; found \['mine'\]"):
@@ -65,7 +65,7 @@ def test_missing_runs_and_methods_are_named(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([str(tmp_path), "--methods", "mine,nope", "--reference", "mine"])
     assert "['nope']" in capsys.readouterr().err
-    (tmp_path / "mine" / "seed0" / "history.csv").write_text("frames,true_return\n1000,\n")
+    (tmp_path / "mine" / "seed0" / "history.csv").write_text("frames,rho,true_return\n1000,0.5,\n")
     with pytest.raises(ValueError, match="holds no evaluation"):
         load_online_runs(tmp_path)
 
