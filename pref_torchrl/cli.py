@@ -6,53 +6,28 @@
 """
 from __future__ import annotations
 
-import json
 import logging
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
-from . import schema  # noqa: F401  (registers train_schema and benchmark_schema in Hydra's ConfigStore; no torch)
+# registers train_schema and benchmark_schema in Hydra's ConfigStore (no torch); CONF_DIR and
+# resolve_launch_paths stay importable from here
+from .config import CONF_DIR, resolve_launch_paths
 
-_HERE = Path(__file__).resolve().parent
-# A wheel installs the configs as pref_torchrl/conf (pyproject.toml maps the repository's conf/ there);
-# a checkout and an editable install keep them at the top of the repository, beside this package.
-CONF_DIR = str(_HERE / "conf" if (_HERE / "conf" / "config.yaml").is_file() else _HERE.parent / "conf")
-
-
-def resolve_launch_paths(cfg: DictConfig, *keys: str) -> None:
-    """Makes the file paths at ``keys`` (e.g. ``"teacher.path"``) absolute, against the directory
-    the command was started in.
-
-    Hydra changes into the job's directory before the job runs (``hydra.job.chdir=true``), so a
-    relative path typed on the command line (``teacher.path=outputs/.../preferences.jsonl``,
-    ``pool.path=my_pool``) would otherwise be looked for inside the new job directory. Outside
-    a Hydra job, and for keys that are absent, missing (``???``) or null, nothing changes.
-    """
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.utils import to_absolute_path
-    from omegaconf import OmegaConf
-
-    if not HydraConfig.initialized():
-        return
-    for key in keys:
-        parent, _, leaf = key.rpartition(".")
-        node = OmegaConf.select(cfg, parent) if parent else cfg
-        if not isinstance(node, DictConfig) or leaf not in node or OmegaConf.is_missing(node, leaf):
-            continue
-        if isinstance(node[leaf], str) and node[leaf]:
-            node[leaf] = to_absolute_path(node[leaf])
+__all__ = ["CONF_DIR", "main", "resolve_launch_paths"]
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> float:
+    from .metrics import strict_json
     from .trainers.pbrl import train
 
     resolve_launch_paths(cfg, "teacher.path")  # teacher=replay: the log named from where the command ran
     summary = train(cfg)
-    logging.getLogger("pref_torchrl").info("summary %s", json.dumps(summary, default=float))
-    print(json.dumps(summary, indent=2, default=float))  # the CLI's own output
+    logging.getLogger("pref_torchrl").info("summary %s", strict_json(summary))
+    # the CLI's own output, strict JSON as summary.json is (a metric that is not a number is null, not NaN)
+    print(strict_json(summary, indent=2))
     return float(summary["final_rho"])
 
 

@@ -35,13 +35,19 @@ from ..envs.pools import (
 from ..metrics import queries_to_threshold, strict_json
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, make_teacher
-from ..trainers import build_method, run_reward_learning
-from ..trainers.methods import method_config
-from ..trainers.config import GRAPH_DEFAULTS, check_benchmark_config, make_graph
+from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
+    CONF_DIR,
+    GRAPH_DEFAULTS,
+    build_method,
+    check_benchmark_config,
+    make_graph,
+    method_config,
+    resolve_launch_paths,
+)
+from ..trainers import run_reward_learning
 from ..trainers.checkpoint import save_checkpoint
 from ..trainers.reward_only import check_benchmark_pool
 from ..trainers.run_lock import RunDirLock
-from ..cli import CONF_DIR, resolve_launch_paths  # pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
 
 log = logging.getLogger("pref_torchrl.benchmark")
 

@@ -11,7 +11,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-from . import label_errors
+from .labels import label_errors
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..graph import PreferenceGraph

@@ -11,7 +11,7 @@ from torch import nn
 from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import DiscreteSACLoss, SACLoss, SoftUpdate, group_optimizers
 
-from ..schema import AgentConfig  # the settings (and their checks) live in the schema
+from ..config.schema import AgentConfig  # the settings (and their checks) live in the schema
 
 __all__ = ["AgentConfig", "make_agent", "make_qvalue", "make_loss", "make_optimizers"]
 

@@ -40,11 +40,10 @@ from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, PreferenceLog, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
+from ..config import TrainConfig, build_method, make_graph, parse_config
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
-from .config import TrainConfig, make_graph, parse_config
 from .heldout import make_heldout_segments
-from .methods import build_method
 from .run_lock import RunDirLock
 
 __all__ = ["train"]

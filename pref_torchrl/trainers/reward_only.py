@@ -21,7 +21,7 @@ from ..metrics import pearson_r, spearman_rho
 from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
-from .methods import Method
+from ..config.methods import Method
 
 __all__ = ["RoundLog", "check_benchmark_pool", "run_reward_learning", "CALIBRATIONS"]
 
