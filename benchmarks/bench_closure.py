@@ -55,8 +55,8 @@ def time_incremental(n: int, edges) -> tuple[float, float]:
     g = PreferenceGraph()
     for i in range(n):
         g.add_node(i)
-    for w, l in edges:
-        g.add_edge(w, l)
+    for w, lo in edges:
+        g.add_edge(w, lo)
     elapsed = time.perf_counter() - start
     current = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
@@ -69,11 +69,11 @@ def time_recompute(n: int, edges, sample: int | None) -> float:
     g = nx.DiGraph()
     g.add_nodes_from(range(n))
     timed = edges if sample is None else edges[-sample:]
-    for w, l in edges[: len(edges) - len(timed)]:
-        g.add_edge(w, l)  # build up without timing
+    for w, lo in edges[: len(edges) - len(timed)]:
+        g.add_edge(w, lo)  # build up without timing
     start = time.perf_counter()
-    for w, l in timed:
-        g.add_edge(w, l)
+    for w, lo in timed:
+        g.add_edge(w, lo)
         nx.transitive_closure_dag(g)
     return (time.perf_counter() - start) / len(timed)
 

@@ -55,7 +55,7 @@ def baseline_epoch(features: torch.Tensor, edges: TensorDict, k: int, batch: int
     opts = [torch.optim.Adam(m.parameters(), lr=3e-4) for m in members]
     s0, s1, label = edges["seg_0"].long(), edges["seg_1"].long(), edges["label"].float()
     start = time.perf_counter()
-    for m, opt in zip(members, opts):
+    for m, opt in zip(members, opts, strict=True):
         order = torch.randperm(label.shape[0])
         for i in range(0, label.shape[0], batch):
             idx = order[i:i + batch]

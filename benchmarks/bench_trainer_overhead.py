@@ -75,7 +75,8 @@ def main(argv=None) -> None:
     total = args.updates * args.blocks
     print(f"door-open dims, batch 256, 2x256 networks, {total} updates per loop in {args.blocks} alternating blocks")
     print(f"plain TorchRL SAC loop : {total / t['plain']:6.1f} updates/s")
-    print(f"our trainer's update   : {total / t['ours']:6.1f} updates/s  = {t['plain'] / t['ours']:.2f}x the plain loop")
+    print(f"our trainer's update   : {total / t['ours']:6.1f} updates/s  = "
+          f"{t['plain'] / t['ours']:.2f}x the plain loop")
 
 
 if __name__ == "__main__":

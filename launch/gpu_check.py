@@ -67,7 +67,8 @@ def main(argv=None) -> int:
     p.add_argument("--random-steps", type=int, default=1000, help="of the short run")
     p.add_argument("--warmup-steps", type=int, default=1000, help="entropy warm-up steps of the short run")
     p.add_argument("--query-every", type=int, default=1000, help="env steps between the short run's sessions")
-    p.add_argument("--episode-steps", type=int, default=None, help="episode length of the short run (default: the preset's)")
+    p.add_argument("--episode-steps", type=int, default=None,
+                   help="episode length of the short run (default: the preset's)")
     p.add_argument("--updates", type=int, default=500, help="SAC updates timed in step 1")
     p.add_argument("--ensemble-steps", type=int, default=30, help="reward-ensemble steps timed in step 3")
     p.add_argument("--out", type=Path, default=None, help="also write the figures as JSON here")
@@ -79,8 +80,7 @@ def main(argv=None) -> int:
     from pref_torchrl.trainers.agent import AgentConfig
     from pref_torchrl.trainers.config import parse_config
     from pref_torchrl.trainers.pbrl import resolve_device, train
-    from pref_torchrl.trainers.throughput import (collection_rate, ensemble_step_rate, relabel_seconds,
-                                                  sac_update_rate)
+    from pref_torchrl.trainers.throughput import collection_rate, ensemble_step_rate, relabel_seconds, sac_update_rate
 
     full = parse_config(compose_preset(args.preset, args.method, []))  # the preset as a user runs it
     device = resolve_device(args.device)

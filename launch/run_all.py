@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="run each experiment as one multirun through this Hydra launcher (conf/hydra/launcher/); "
                         "cluster settings by --launcher-override")
     p.add_argument("--launcher-override", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="launcher settings for every sweep, e.g. hydra.launcher.partition=gpu hydra.launcher.timeout_min=600")
+                   help="launcher settings for every sweep, e.g. hydra.launcher.partition=gpu "
+                        "hydra.launcher.timeout_min=600")
     p.add_argument("--only", nargs="*", default=None, help="run only these experiments")
     p.add_argument("--skip-online", action="store_true", help="leave out the SAC (online) experiments")
     p.add_argument("--out", type=Path, default=ROOT / "results")

@@ -35,7 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=int, default=100,
                    help="gradient steps per update, exactly (the reward benchmark's protocol: no early stop)")
     p.add_argument("--num-cells", default="64,64,64",
-                   help="each member's hidden widths, comma-separated (the benchmark's 3 x 64; the thesis: 256,256,256)")
+                   help="each member's hidden widths, comma-separated (the benchmark's 3 x 64; "
+                        "the thesis: 256,256,256)")
     p.add_argument("--calibration", default="none", choices=CALIBRATIONS,
                    help="thesis 3.5.3 mitigations (UCB/LCB methods only)")
     p.add_argument("--eval-size", type=int, default=None,

@@ -95,7 +95,8 @@ def test_cli_cfg_job_prints_every_setting_with_its_schema_default(tmp_path):
     assert set(job) == set(defaults)
     assert {k: v for k, v in job.items() if k not in ("env", "method", "teacher")} == \
         {k: v for k, v in defaults.items() if k not in ("env", "method", "teacher")}
-    assert job["env"]["name"] == "cartpole" and job["method"]["name"] == "hybrid" and job["teacher"]["preset"] == "oracle"
+    assert job["env"]["name"] == "cartpole" and job["method"]["name"] == "hybrid"
+    assert job["teacher"]["preset"] == "oracle"
     assert not list(tmp_path.iterdir())  # no job ran
 
 

@@ -129,8 +129,8 @@ def render_settings(cls: type, config_name: str) -> str:
         elif f.metadata.get("open"):
             if f.name not in meaning:
                 missing.append(f"{cls.__name__}.{f.name}")
-            rows.append(f"| **`{f.name}`** | `{f.name}={groups[f.name]}` | {_rst_to_md(meaning.get(f.name, '')).rstrip('.')}; "
-                        f"options: {_options(f.name)} |")
+            what = _rst_to_md(meaning.get(f.name, "")).rstrip(".")
+            rows.append(f"| **`{f.name}`** | `{f.name}={groups[f.name]}` | {what}; options: {_options(f.name)} |")
         else:
             if f.name not in meaning:
                 missing.append(f"{cls.__name__}.{f.name}")

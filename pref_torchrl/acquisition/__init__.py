@@ -9,14 +9,22 @@ from __future__ import annotations
 from .base import Acquisition, ChallengerSelector, ConfidenceFilter, QueryContext, Selection
 from .calibration import AdaptiveBeta, TemperatureScaling
 from .challengers import ActiveDethroning, ProximityChallenger, RandomChallenger, segment_features
-from .confidence import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ThresholdFilter, UCBLCBFilter,
-                         delta_stats, win_probability)
+from .confidence import (
+    CHALLENGER_WINS,
+    DEFENDER_WINS,
+    UNCERTAIN,
+    ThresholdFilter,
+    UCBLCBFilter,
+    delta_stats,
+    win_probability,
+)
 from .graph_wide import ClosureGainPairs, RankedInsertion, pairwise_win_probability, position_entropy
 from .selection import DefenderChallengerAcquisition, PairAcquisition
 
 __all__ = [
     "Acquisition", "QueryContext", "ChallengerSelector", "ConfidenceFilter",
-    "UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN",
+    "UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats",
+    "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN",
     "ActiveDethroning", "RandomChallenger", "ProximityChallenger", "segment_features",
     "DefenderChallengerAcquisition", "PairAcquisition", "Selection",
     "RankedInsertion", "ClosureGainPairs", "pairwise_win_probability", "position_entropy",

@@ -57,7 +57,8 @@ class RandomChallenger:
     Examples:
         >>> import torch
         >>> from pref_torchrl.acquisition import RandomChallenger
-        >>> RandomChallenger().select(torch.zeros(2), torch.zeros(2, 5), generator=torch.Generator().manual_seed(0)) in range(5)
+        >>> gen = torch.Generator().manual_seed(0)
+        >>> RandomChallenger().select(torch.zeros(2), torch.zeros(2, 5), generator=gen) in range(5)
         True
     """
 

@@ -11,7 +11,8 @@ import math
 
 import torch
 
-__all__ = ["UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS", "UNCERTAIN"]
+__all__ = ["UCBLCBFilter", "ThresholdFilter", "win_probability", "delta_stats", "DEFENDER_WINS", "CHALLENGER_WINS",
+           "UNCERTAIN"]
 
 DEFENDER_WINS, CHALLENGER_WINS, UNCERTAIN = 1, -1, 0
 _RULES = ("thesis", "paired")
@@ -29,7 +30,8 @@ def _check_returns(defender: torch.Tensor, challengers: torch.Tensor) -> None:
         raise ValueError("ensemble returns hold NaN or inf: the reward model has diverged")
 
 
-def delta_stats(defender: torch.Tensor, challengers: torch.Tensor, rule: str = "thesis") -> tuple[torch.Tensor, torch.Tensor]:
+def delta_stats(defender: torch.Tensor, challengers: torch.Tensor,
+                rule: str = "thesis") -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and std of Delta = R(challenger) - R(defender), per challenger.
 
     Args:

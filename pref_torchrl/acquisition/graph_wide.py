@@ -246,7 +246,7 @@ class RankedInsertion:
             if not any(sid in column for sid in seg_ids):
                 return returns_of(seg_ids)
             stored = [sid for sid in seg_ids if sid not in column]
-            by_id = dict(zip(stored, returns_of(stored).unbind(1)))
+            by_id = dict(zip(stored, returns_of(stored).unbind(1), strict=True))
             return torch.stack([candidate_returns[:, column[sid]] if sid in column else by_id[sid]
                                 for sid in seg_ids], dim=1)
 

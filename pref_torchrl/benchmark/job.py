@@ -22,6 +22,15 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ..collectors import PreferenceCollector
+from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
+    CONF_DIR,
+    GRAPH_DEFAULTS,
+    build_method,
+    check_benchmark_config,
+    make_graph,
+    method_config,
+    resolve_launch_paths,
+)
 from ..envs import make_navigation_pool
 from ..envs.metaworld import normalize_task_name
 from ..envs.pools import (
@@ -35,15 +44,6 @@ from ..envs.pools import (
 from ..metrics import queries_to_threshold, strict_json
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, make_teacher
-from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository's conf/ in a checkout
-    CONF_DIR,
-    GRAPH_DEFAULTS,
-    build_method,
-    check_benchmark_config,
-    make_graph,
-    method_config,
-    resolve_launch_paths,
-)
 from ..trainers import run_reward_learning
 from ..trainers.checkpoint import save_checkpoint
 from ..trainers.reward_only import check_benchmark_pool
@@ -155,7 +155,7 @@ def run_job(cfg: DictConfig) -> float:
     if cfg.save_model:  # for the report's decision-boundary and graph figures
         save_checkpoint(Path("model.pt"), {"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
                                            "graph": collector.graph.state_dict(), "pool": source})
-    rows = [l.as_dict() for l in logs]
+    rows = [r.as_dict() for r in logs]
     with open("curve.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -189,9 +189,9 @@ def trace(pool_path: str, seed: int = 9, method_name: str = "hybrid", rule: str 
 
     def after_update(log) -> None:
         degree = collections.Counter()
-        for w, l, _, _ in collector.graph.direct_edges():
+        for w, lo, _, _ in collector.graph.direct_edges():
             degree[w] += 1
-            degree[l] += 1
+            degree[lo] += 1
         centre = degree.most_common(1)[0][0]
         edges = collector.preferences()
         with torch.no_grad():

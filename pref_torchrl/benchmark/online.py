@@ -1,7 +1,8 @@
 """The online table of docs/feedback_efficiency.md: SAC runs from preferences, one row per method.
 
     python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole
-    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole --out results/feedback/online_cartpole/online.md
+    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole \
+        --out results/feedback/online_cartpole/online.md
 
 Reads the runs of a ``python -m pref_torchrl -m ... 'hydra.sweep.subdir=${method.name}/seed${seed}'``
 multirun (``<runs>/<method>/seed<k>/summary.json`` and ``history.csv``). Columns: the final true

@@ -131,7 +131,7 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
         save(viz.plot_decision_boundary(ensemble, graph, title="hybrid, CartPole, seed 0: ensemble std"),
              "fig5_decision_boundary")
         data = graph.store.data
-        true = dict(zip(graph.store.ids().tolist(), data.get(("next", "reward")).sum((1, 2)).tolist()))
+        true = dict(zip(graph.store.ids().tolist(), data.get(("next", "reward")).sum((1, 2)).tolist(), strict=True))
         save(viz.plot_preference_graph(graph, true, title="preference graph, hybrid, CartPole, seed 0"),
              "fig7_preference_graph")
     else:
@@ -142,8 +142,9 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
             parts = dict(kv.split("=") for kv in r["method"].split("[", 1)[-1].rstrip("]").split(",") if "=" in kv)
             r["method"] = f"eps {parts.get('+teacher.eps_mistake', '0.1')}, {parts.get('graph', 'hard')}"
         order = sorted({r["method"] for r in mitigation})
-        save(viz.plot_ablation_bars(mitigation, "final_rho", order, reference=None,
-                                    title="hybrid, mistake teacher: final rho by graph setting"), "fig8a_mitigation_rho")
+        title = "hybrid, mistake teacher: final rho by graph setting"
+        save(viz.plot_ablation_bars(mitigation, "final_rho", order, reference=None, title=title),
+             "fig8a_mitigation_rho")
         save(viz.plot_ablation_bars(mitigation, "spread", order, reference=None,
                                     title="wrong transitive labels per wrong direct label"), "fig8b_mitigation_spread")
     else:

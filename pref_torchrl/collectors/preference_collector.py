@@ -12,15 +12,14 @@ from __future__ import annotations
 
 import logging
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import torch
 from tensordict import TensorDictBase
 from torch.utils.hooks import RemovableHandle
 
-from ..acquisition import (AdaptiveBeta, QueryContext, TemperatureScaling, UCBLCBFilter, delta_stats,
-                           segment_features)
+from ..acquisition import AdaptiveBeta, QueryContext, TemperatureScaling, UCBLCBFilter, delta_stats, segment_features
 from ..graph import AddOutcome, PreferenceGraph, segment_ids_of
 from ..metrics import augmentation_ratio, expected_calibration_error
 from ..reward import RewardEnsemble
@@ -161,7 +160,7 @@ class PreferenceCollector:
         n_auto = sel.auto.batch_size[0]
         if n_auto:
             for s0, s1, lab in zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(),
-                                   sel.auto["label"].tolist()):
+                                   sel.auto["label"].tolist(), strict=True):
                 graph.add_preference(s0, s1, lab, source="auto")
             for hook in list(self._auto_label_hooks.values()):
                 hook(self, sel.auto)
@@ -174,7 +173,7 @@ class PreferenceCollector:
             spare = max_queries - q.batch_size[0]  # queries left for re-asking contradicted answers
             answer = self.teacher(graph.store.get(q["seg_0"]), graph.store.get(q["seg_1"]))
             for s0, s1, lab, skip in zip(q["seg_0"].tolist(), q["seg_1"].tolist(),
-                                         answer["label"].tolist(), answer["skipped"].tolist()):
+                                         answer["label"].tolist(), answer["skipped"].tolist(), strict=True):
                 asked += 1
                 if skip:
                     skipped += 1
@@ -287,7 +286,8 @@ class PreferenceCollector:
             "ensemble_updates": self.ensemble_updates,
             "window": list(self._window),
             "calib": [c.clone() for c in self._calib],
-            "filter": {"beta": getattr(self.filter, "beta", None), "std_scale": getattr(self.filter, "std_scale", None)},
+            "filter": {"beta": getattr(self.filter, "beta", None), "std_scale": getattr(self.filter, "std_scale",
+                                                                                        None)},
             "selector_std_scale": getattr(getattr(acq, "selector", None), "std_scale", None),
             "schedule_beta": None if self._schedule is None else self._schedule.beta,
             "ece": self.ece,

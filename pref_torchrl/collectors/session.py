@@ -6,8 +6,9 @@ reward-only benchmark (candidates from a fixed pool) call :func:`query_and_updat
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from tensordict import TensorDictBase
 

@@ -96,7 +96,8 @@ PART_METHODS = {
 _NEEDS = {
     "acquisition": "an acquisition needs select(context), state_dict() and load_state_dict(state)",
     "defender": "a defender strategy needs select, set_defender, observe, state_dict and load_state_dict",
-    "confidence_filter": "a confidence filter needs decide(defender, challengers) and decide_pairs(returns_0, returns_1)",
+    "confidence_filter": ("a confidence filter needs decide(defender, challengers) and "
+                          "decide_pairs(returns_0, returns_1)"),
     "selector": "a challenger selector needs select(defender_returns, candidate_returns, generator, ...)",
 }
 _PROTOCOL_NAMES = {"acquisition": "pref_torchrl.acquisition.Acquisition",
@@ -356,7 +357,8 @@ def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> M
         >>> m.acquisition.confidence_filter.beta, type(m.defender).__name__, m.include_transitive
         (2.0, 'RootPairwise', True)
         >>> m = build_method({"name": "mine", "include_transitive": False,
-        ...                   "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition", "mode": "entropy"}})
+        ...                   "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition",
+                                              "mode": "entropy"}})
         >>> m.name, m.acquisition.mode, m.defender
         ('mine', 'entropy', None)
     """

@@ -50,7 +50,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING, Field, asdict, dataclass, field, fields, is_dataclass, make_dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any, ClassVar, Dict
+from typing import Any, ClassVar
 
 from .paths import conf_file
 from .validate import check_known, int_at_least, is_bool, number, require, widths
@@ -85,7 +85,7 @@ def _check_logger_installed(name: str) -> None:
 
 
 def _plain(cfg: Any) -> dict:
-    """A plain, deep-copied dict of ``cfg`` (a dict, a ``DictConfig``, interpolations resolved, or a schema dataclass)."""
+    """A plain, deep-copied dict of ``cfg``: a dict, a ``DictConfig`` (resolved) or a schema dataclass."""
     if cfg is None:
         return {}
     if type(cfg).__module__.startswith("omegaconf"):
@@ -392,7 +392,8 @@ class TrainConfig(_FromDict):
         checkpoint_every_queries: query sessions between checkpoints.
         stop_after_checkpoint: testing aid: stop after the N-th query session's checkpoint.
         env: the env group (``conf/env/``, checked by ``parse_env_cfg``).
-        method: the method group (``conf/method/``; a name given alone is completed from its packaged YAML by ``check_method``).
+        method: the method group (``conf/method/``; a name given alone is completed from its packaged YAML by
+            ``check_method``).
         teacher: the teacher group, a preset and overrides of its knobs (``conf/teacher/``).
         agent, reward_model, feedback, entropy, eval, graph: the groups of their own classes.
 
@@ -678,7 +679,8 @@ def settings_diff(old: Mapping | None, new: Mapping | None) -> list[str]:
         ['teacher.eps_mistake: (unset) -> 1.0', "teacher.preset: 'oracle' -> 'mistake'"]
     """
     a, b = flatten(result_settings(old)), flatten(result_settings(new))
-    return [f"{k}: {_show(a, k)} -> {_show(b, k)}" for k in sorted(set(a) | set(b)) if a.get(k, _UNSET) != b.get(k, _UNSET)]
+    return [f"{k}: {_show(a, k)} -> {_show(b, k)}" for k in sorted(set(a) | set(b)) if a.get(k, _UNSET) != b.get(k,
+                                                                                                                 _UNSET)]
 
 
 def _show(flat: dict, key: str) -> str:
@@ -730,7 +732,7 @@ def schema_node(cls: type, name: str, **overrides: Any) -> type:
     specs = []
     for f in fields(cls):
         if f.metadata.get("open"):
-            specs.append((f.name, Dict[str, Any], field(default_factory=dict)))
+            specs.append((f.name, dict[str, Any], field(default_factory=dict)))
         elif "group" in f.metadata:
             sub_name = f.metadata["group"].__name__.removesuffix("Config")
             sub = schema_node(f.metadata["group"], (name if name != "Train" else "") + sub_name,

@@ -42,7 +42,8 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
     t = {**_packaged_teacher(preset), **t}  # a preset named in a dict gets what its conf/teacher/ YAML gives
     if preset in HUMAN_TEACHERS:
         return _check_human_teacher(preset, t, where, HUMAN_TEACHERS[preset])
-    require(preset in TEACHER_PRESETS, f"{where}preset", preset, f"one of {sorted([*TEACHER_PRESETS, *HUMAN_TEACHERS])}")
+    require(preset in TEACHER_PRESETS, f"{where}preset", preset,
+            f"one of {sorted([*TEACHER_PRESETS, *HUMAN_TEACHERS])}")
     allowed = {f.name for f in fields(TeacherConfig)}
     bad = sorted(set(t) - allowed)
     require(not bad, where.rstrip("."), bad, f"teacher overrides must be among {sorted(allowed)}")

@@ -28,9 +28,9 @@ direct answers, including the contradicted ones, give each inferred pair a soft 
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import Enum
-from typing import Iterator
 
 import numpy as np
 import torch
@@ -298,7 +298,8 @@ class PreferenceGraph:
         winner, loser = (seg_0, seg_1) if label == 0.0 else (seg_1, seg_0)
         return self.add_edge(winner, loser, source=source, weight=weight)
 
-    def add_equal(self, seg_0: int, seg_1: int, source: str | EdgeSource = EdgeSource.HUMAN, weight: float = 1.0) -> AddOutcome:
+    def add_equal(self, seg_0: int, seg_1: int, source: str | EdgeSource = EdgeSource.HUMAN,
+                  weight: float = 1.0) -> AddOutcome:
         """Stores an "equally preferable" answer (soft label 0.5); with ``equal_closure`` it
         also joins the two tie classes, unless the closure orders the pair (a contradiction)."""
         src = _source(source)
@@ -339,7 +340,8 @@ class PreferenceGraph:
         for y in _bits(below):
             anc[y] |= merged | above
 
-    def add_edge(self, winner: int, loser: int, source: str | EdgeSource = EdgeSource.HUMAN, weight: float = 1.0) -> AddOutcome:
+    def add_edge(self, winner: int, loser: int, source: str | EdgeSource = EdgeSource.HUMAN,
+                 weight: float = 1.0) -> AddOutcome:
         """Adds ``winner > loser`` and its transitive consequences, unless it contradicts them."""
         src = _source(source)
         if src is EdgeSource.TRANSITIVE:
@@ -494,7 +496,7 @@ class PreferenceGraph:
     def _tied_inferred_pairs(self) -> list[tuple[int, int]]:
         """Node pairs ``(a, b)``, a < b, tied through their class but not answered "equal"."""
         pairs, seen = [], set()
-        for node, cls in enumerate(self._cls):
+        for _node, cls in enumerate(self._cls):
             if cls in seen or cls & (cls - 1) == 0:  # visited, or a class of one
                 continue
             seen.add(cls)
@@ -601,8 +603,8 @@ class PreferenceGraph:
         if closure:
             g.add_edges_from(self.closure_edges())
         else:
-            for w, l, s, wt in self.direct_edges():
-                g.add_edge(w, l, source=s.value, weight=wt)
+            for w, lo, s, wt in self.direct_edges():
+                g.add_edge(w, lo, source=s.value, weight=wt)
         return g
 
     def pagerank(self, alpha: float = 0.85) -> dict[int, float]:

@@ -5,7 +5,7 @@ only useful while its segments exist, so the preference graph keeps its own copy
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import torch
 from tensordict import TensorDict, TensorDictBase

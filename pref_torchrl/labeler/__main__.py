@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     pairs = pairs_for(pool.batch_size[0], args.budget, args.seed)
     seg_id = pool.get("segment_id")[:, 0].tolist()
     done = PreferenceLog(args.log).read()
-    for rec, (a, b) in zip(done, pairs):
+    for rec, (a, b) in zip(done, pairs, strict=False):  # the log may hold fewer answers than pairs
         if (rec["seg_0"], rec["seg_1"]) != (seg_id[a], seg_id[b]):
             p.error(f"{args.log} answers other pairs than --pool/--seed draw (query {rec['q']}: "
                     f"{rec['seg_0']} vs {rec['seg_1']}); use another --log or the seed it was made with")

@@ -161,7 +161,8 @@ class SegmentRenderer:
         self.cache_dir.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp")
         images = [Image.fromarray(f) for f in frames]
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 * self.stride / self.fps),
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=round(1000 * self.stride / self.fps),
                        loop=0)
         os.replace(tmp, out)  # a half-written GIF is never served
         logger.debug("rendered segment %d (%d frames) to %s", segment_id, len(frames), out)

@@ -87,7 +87,7 @@ class GroundTruthEvaluator:
         r0 = _true_returns(self.graph.store.get(labels["seg_0"]), self.reward_key)
         r1 = _true_returns(self.graph.store.get(labels["seg_1"]), self.reward_key)
         truth = (r1 > r0).float()
-        for lab, true in zip(labels["label"].tolist(), truth.tolist()):
+        for lab, true in zip(labels["label"].tolist(), truth.tolist(), strict=True):
             self.checked += 1
             self.correct += int(lab == true)
 

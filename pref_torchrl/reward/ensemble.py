@@ -1,7 +1,7 @@
 """Deep-ensemble reward model: K MLPs evaluated in one vectorized pass."""
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDict, TensorDictBase

@@ -58,7 +58,7 @@ class ReplayTeacher:
         n = len(ids_0)
         labels = torch.full((n,), float("nan"))
         skipped = torch.zeros(n, dtype=torch.bool)
-        for i, pair in enumerate(zip(ids_0, ids_1)):
+        for i, pair in enumerate(zip(ids_0, ids_1, strict=True)):
             if pair not in self.answers:
                 if self.missing == "error":
                     raise KeyError(f"{self.path} has no answer for segments {pair}: the run asks another pair than "

@@ -158,7 +158,8 @@ class ScriptedTeacher:
     def label_rewards(self, rewards_0: torch.Tensor, rewards_1: torch.Tensor) -> TensorDict:
         """Labels pairs from per-step true rewards ``[B, H]`` each."""
         if rewards_0.shape != rewards_1.shape:
-            raise ValueError(f"seg_0 and seg_1 rewards differ in shape: {tuple(rewards_0.shape)} vs {tuple(rewards_1.shape)}")
+            raise ValueError(f"seg_0 and seg_1 rewards differ in shape: {tuple(rewards_0.shape)} vs "
+                             f"{tuple(rewards_1.shape)}")
         if not (torch.isfinite(rewards_0).all() and torch.isfinite(rewards_1).all()):
             raise ValueError("ground-truth rewards hold NaN or inf")
         cfg, gen = self.config, self.generator

@@ -65,7 +65,8 @@ def make_qvalue(cfg: AgentConfig, dims: dict, device="cpu") -> TensorDictModule:
 def make_loss(cfg: AgentConfig, actor, qvalue, dims: dict, reward_key: str = "pref_reward"):
     """SAC loss reading ``("next", reward_key)``, its value estimator and target updater."""
     if dims["discrete"]:
-        loss = DiscreteSACLoss(actor, qvalue, action_space="one-hot", num_actions=dims["num_actions"], num_qvalue_nets=2,
+        loss = DiscreteSACLoss(actor, qvalue, action_space="one-hot", num_actions=dims["num_actions"],
+                               num_qvalue_nets=2,
                                loss_function="l2", alpha_init=cfg.alpha_init,
                                target_entropy_weight=cfg.target_entropy_weight, delay_qvalue=True)
     else:

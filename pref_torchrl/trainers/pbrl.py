@@ -32,6 +32,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
+from ..config import TrainConfig, build_method, make_graph, parse_config
 from ..envs import env_dims, make_env, make_parallel_env
 from ..envs.pools import true_returns
 from ..graph import check_finite
@@ -40,7 +41,6 @@ from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, PreferenceLog, make_teacher
 from ..transforms import PreferenceReward, StateEntropyReward
-from ..config import TrainConfig, build_method, make_graph, parse_config
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
 from .heldout import make_heldout_segments
@@ -288,7 +288,8 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
 
         collector.set_seed(c.seed + state["iteration"])
         if prefs.counters.queries >= state["next_checkpoint"] or frames >= c.total_frames:
-            state["next_checkpoint"] = (prefs.counters.queries // c.checkpoint_every_queries + 1) * c.checkpoint_every_queries
+            every = c.checkpoint_every_queries
+            state["next_checkpoint"] = (prefs.counters.queries // every + 1) * every
             save_checkpoint(ckpt_path, {
                 "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
                 "loss": loss.state_dict(), "target": target.state_dict(),

@@ -9,19 +9,19 @@ is read by the evaluation only (:class:`~pref_torchrl.metrics.ground_truth.Groun
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import torch
 from tensordict import TensorDictBase
 
 from ..collectors import CALIBRATIONS, PreferenceCollector, query_and_update
+from ..config.methods import Method
 from ..envs.pools import stratified_split, true_returns
 from ..metrics import pearson_r, spearman_rho
 from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
-from ..config.methods import Method
 
 __all__ = ["RoundLog", "check_benchmark_pool", "run_reward_learning", "CALIBRATIONS"]
 

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase, is_tensor_collection
@@ -281,7 +282,7 @@ class PreferenceReward(Transform):
         return mean, std
 
     def _explain_nonfinite(self, obs: torch.Tensor, act: torch.Tensor, offset: int) -> None:
-        for key, value in zip(self.in_keys, (obs, act)):
+        for key, value in zip(self.in_keys, (obs, act), strict=True):
             if torch.is_floating_point(value) and not torch.isfinite(value).all():
                 row = int((~torch.isfinite(value)).reshape(value.shape[0], -1).any(-1).nonzero()[0]) + offset
                 raise ValueError(f"PreferenceReward: input {key!r} holds NaN or inf (row {row}); "
@@ -415,7 +416,7 @@ class PreferenceReward(Transform):
             values.append(_require(source, rest if is_next else key, "PreferenceReward",
                                    "step's next tensordict" if is_next else "step's input tensordict"))
         mean, std = self.reward_stats(*values)
-        for key, value in zip(self.out_keys, (mean, std)):
+        for key, value in zip(self.out_keys, (mean, std), strict=True):
             _, rest = _split_next(key)
             next_tensordict.set(rest, value)
         return next_tensordict
@@ -429,7 +430,7 @@ class PreferenceReward(Transform):
             other_keys = set(parent.full_action_spec.keys(True, True)) | set(
                 parent.full_state_spec.keys(True, True)
             )
-        for key, kind in zip(self.in_keys, ("observation", "action")):
+        for key, kind in zip(self.in_keys, ("observation", "action"), strict=True):
             is_next, rest = _split_next(key)
             name = rest if is_next else key
             allowed = obs_keys if is_next or parent is None else obs_keys | other_keys

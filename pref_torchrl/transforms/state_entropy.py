@@ -8,7 +8,8 @@ states are sparse, so the policy learns to cover the state space before any pref
 from __future__ import annotations
 
 import logging
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -248,7 +249,7 @@ class StateEntropyReward(Transform):
     def _states(self, td: TensorDictBase, keys: Sequence[NestedKey], where: str) -> torch.Tensor:
         parts = [_require(td, key, "StateEntropyReward", where) for key in keys]
         batch = parts[0].shape[:-1]
-        for key, part in zip(keys, parts):
+        for key, part in zip(keys, parts, strict=True):
             if part.shape[:-1] != batch:
                 raise ValueError(
                     f"StateEntropyReward: in_key {key!r} has batch {tuple(part.shape[:-1])}, "

@@ -47,12 +47,12 @@ def plot_decision_boundary(ensemble, graph=None, theta_range: float = 0.35, thet
     for x in (-_THETA_LIMIT, _THETA_LIMIT):
         ax.axvline(x, color="red", ls="--", lw=1)
     if graph is not None:
-        human = [(w, l) for w, l, s, _ in graph.direct_edges() if s == EdgeSource.HUMAN]
+        human = [(w, lo) for w, lo, s, _ in graph.direct_edges() if s == EdgeSource.HUMAN]
         if human:
             data = graph.store.get(torch.tensor([i for pair in human for i in pair])).get("observation")
             pts = data[..., 2:4].mean(1).numpy().reshape(len(human), 2, 2)
-            for (w, l) in pts:
-                ax.plot([w[0], l[0]], [w[1], l[1]], color="white", lw=0.4, alpha=0.6)
+            for (w, lo) in pts:
+                ax.plot([w[0], lo[0]], [w[1], lo[1]], color="white", lw=0.4, alpha=0.6)
             ax.scatter(pts[:, 0, 0], pts[:, 0, 1], marker="^", s=14, c="#ff7f0e", label="queried: preferred")
             ax.scatter(pts[:, 1, 0], pts[:, 1, 1], marker="v", s=14, c="#d62728", label="queried: rejected")
             ax.legend(fontsize=7, loc="upper right")
@@ -101,13 +101,13 @@ def plot_preference_graph(graph, true_return: dict[int, float] | None = None, ma
     pos = {n: (xs[n], rng.uniform()) for n in keep}
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
     direct_edges = graph.direct_edges()
-    direct = {(w, l) for w, l, _, _ in direct_edges}
-    trans = [(w, l) for w, l in graph.closure_edges() if (w, l) not in direct and w in keep_set and l in keep_set]
+    direct = {(w, lo) for w, lo, _, _ in direct_edges}
+    trans = [(w, lo) for w, lo in graph.closure_edges() if (w, lo) not in direct and w in keep_set and lo in keep_set]
     colours = {"transitive": "#55a868", EdgeSource.AUTO: "#dd8452", EdgeSource.HUMAN: "#4c72b0"}
     nx.draw_networkx_edges(nx.DiGraph(trans), pos, ax=ax, edge_color=colours["transitive"], alpha=0.15,
                            arrows=False, width=0.5)
     for source in (EdgeSource.AUTO, EdgeSource.HUMAN):
-        edges = [(w, l) for w, l, s, _ in direct_edges if s == source and w in keep_set and l in keep_set]
+        edges = [(w, lo) for w, lo, s, _ in direct_edges if s == source and w in keep_set and lo in keep_set]
         nx.draw_networkx_edges(nx.DiGraph(edges), pos, ax=ax, edge_color=colours[source], width=0.9,
                                arrowsize=5, alpha=0.8)
     nx.draw_networkx_nodes(g.subgraph(keep), pos, ax=ax, node_size=8, node_color="black")

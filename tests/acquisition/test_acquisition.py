@@ -6,10 +6,22 @@ import math
 import pytest
 import torch
 
-from pref_torchrl.acquisition import (CHALLENGER_WINS, DEFENDER_WINS, UNCERTAIN, ActiveDethroning, AdaptiveBeta,
-                                      DefenderChallengerAcquisition, PairAcquisition, ProximityChallenger,
-                                      QueryContext, RandomChallenger, TemperatureScaling, ThresholdFilter,
-                                      UCBLCBFilter, win_probability)
+from pref_torchrl.acquisition import (
+    CHALLENGER_WINS,
+    DEFENDER_WINS,
+    UNCERTAIN,
+    ActiveDethroning,
+    AdaptiveBeta,
+    DefenderChallengerAcquisition,
+    PairAcquisition,
+    ProximityChallenger,
+    QueryContext,
+    RandomChallenger,
+    TemperatureScaling,
+    ThresholdFilter,
+    UCBLCBFilter,
+    win_probability,
+)
 from pref_torchrl.metrics import expected_calibration_error
 from pref_torchrl.validation import dethroning_check, ucb_lcb_check
 
@@ -76,7 +88,7 @@ def test_acquisition_round_auto_labels_dethrones_and_queries():
     cands = _returns_with(torch.tensor([0.0, 10.5, 30.0, 29.8, 45.0]), torch.tensor([0.5, 0.5, 0.5, 4.0, 0.5]))
     acq = DefenderChallengerAcquisition(UCBLCBFilter(beta=3.0), ActiveDethroning(), epsilon=0.0)
     sel = acq.select(QueryContext(torch.tensor([1, 2, 3, 4, 5]), cands, defender_id=100, defender_returns=defender))
-    got = list(zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(), sel.auto["label"].tolist()))
+    got = list(zip(sel.auto["seg_0"].tolist(), sel.auto["seg_1"].tolist(), sel.auto["label"].tolist(), strict=True))
     assert got == [(100, 1, 0.0), (100, 3, 1.0), (3, 5, 1.0)]
     assert sel.defender == 5 and sel.info["dethroned"] == 2 and sel.info["n_uncertain"] == 2
     # the uncertain candidates (ids 2 and 4) meet the final defender; 29.8 is the closer call

@@ -6,8 +6,14 @@ import math
 import torch
 from tensordict import TensorDict
 
-from pref_torchrl.acquisition import (ClosureGainPairs, DefenderChallengerAcquisition, QueryContext,
-                                      RandomChallenger, RankedInsertion, UCBLCBFilter)
+from pref_torchrl.acquisition import (
+    ClosureGainPairs,
+    DefenderChallengerAcquisition,
+    QueryContext,
+    RandomChallenger,
+    RankedInsertion,
+    UCBLCBFilter,
+)
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import PreferenceGraph
@@ -149,7 +155,7 @@ def test_closure_gain_never_asks_a_pair_the_graph_orders():
     asked_ordered = []
 
     def teacher(seg_0, seg_1):
-        for a, b in zip(seg_0["segment_id"][:, 0].tolist(), seg_1["segment_id"][:, 0].tolist()):
+        for a, b in zip(seg_0["segment_id"][:, 0].tolist(), seg_1["segment_id"][:, 0].tolist(), strict=True):
             asked_ordered.append(graph.compared(a, b))
         return oracle(seg_0, seg_1)
 
@@ -165,8 +171,8 @@ def test_closure_gain_never_asks_a_pair_the_graph_orders():
 
 def test_closure_gain_prefers_the_pair_whose_answer_orders_the_most():
     g = PreferenceGraph()
-    for w, l in [(1, 2), (2, 3), (3, 4), (5, 6)]:
-        g.add_edge(w, l)
+    for w, lo in [(1, 2), (2, 3), (3, 4), (5, 6)]:
+        g.add_edge(w, lo)
     sel = ClosureGainPairs(seed=0).select(QueryContext(
         torch.tensor([], dtype=torch.long), torch.zeros(3, 0), graph=g,
         returns_of=lambda ids: torch.zeros(3, len(ids)) + torch.arange(3.0)[:, None]))

@@ -6,7 +6,6 @@ import pytest
 from conftest import lock_holder
 
 
-
 def test_two_benchmarks_in_one_job_directory_do_not_mix(tmp_path, monkeypatch):
     """Case 3 for the benchmark: a job directory held by a live run refuses a second benchmark job."""
     import signal

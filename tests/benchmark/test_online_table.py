@@ -17,7 +17,8 @@ ONLINE_RUNS = REPO / "results" / "feedback" / "runs_online_cartpole"
 def _write_run(runs: Path, method: str, seed: int, final: float, evals: list[float], **summary) -> None:
     run = runs / method / f"seed{seed}"
     run.mkdir(parents=True)
-    base = {"method": method, "seed": seed, "final_true_return": final, "final_rho": 0.8, "human": 30, "equal": 70, "auto": 5, "transitive": 10,
+    base = {"method": method, "seed": seed, "final_true_return": final, "final_rho": 0.8, "human": 30, "equal": 70,
+            "auto": 5, "transitive": 10,
             "wall_time_s": 300.0}
     (run / "summary.json").write_text(json.dumps({**base, **summary}))
     # a row without an evaluation (empty true_return) is not an evaluation

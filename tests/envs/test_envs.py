@@ -13,7 +13,6 @@ from pref_torchrl.envs import FixedHorizonCartPole, env_dims, make_env
 from pref_torchrl.envs.cartpole import register_cartpole
 from pref_torchrl.envs.make import parse_env_cfg
 
-
 # --------------------------------------------------------------------------- CartPole
 
 

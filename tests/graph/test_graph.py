@@ -7,8 +7,17 @@ import networkx as nx
 import pytest
 import torch
 
-from pref_torchrl.graph import (SOURCE_CODES, AddOutcome, EdgeSource, PageRankDefender, PreferenceGraph,
-                                RootPairwise, SegmentStore, SequentialPairwise, make_defender)
+from pref_torchrl.graph import (
+    SOURCE_CODES,
+    AddOutcome,
+    EdgeSource,
+    PageRankDefender,
+    PreferenceGraph,
+    RootPairwise,
+    SegmentStore,
+    SequentialPairwise,
+    make_defender,
+)
 from pref_torchrl.metrics import augmentation_ratio
 from pref_torchrl.validation import augmentation_check
 
@@ -85,7 +94,7 @@ def test_upgrade_and_duplicate_and_sources():
     g.add_edge(0, 1)  # 0 > 1 > 2 > 3: three new transitive pairs (0,2), (0,3)
     edges = g.training_edges()
     by_pair = {(a, b): (s, w) for a, b, s, w in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(),
-                                                     edges["source"].tolist(), edges["weight"].tolist())}
+                                                     edges["source"].tolist(), edges["weight"].tolist(), strict=True)}
     assert by_pair[(2, 3)] == (SOURCE_CODES[EdgeSource.AUTO], 0.5)
     assert by_pair[(1, 3)] == (SOURCE_CODES[EdgeSource.HUMAN], 1.0)
     assert by_pair[(0, 3)][0] == SOURCE_CODES[EdgeSource.TRANSITIVE]
@@ -93,7 +102,8 @@ def test_upgrade_and_duplicate_and_sources():
     assert set(by_pair) == {(1, 2), (2, 3), (1, 3), (0, 1), (0, 2), (0, 3)}
     assert (edges["label"] == 0).all()  # exported winner-first
     direct_only = g.training_edges(include_transitive=False)
-    assert set(zip(direct_only["seg_0"].tolist(), direct_only["seg_1"].tolist())) == {(1, 2), (2, 3), (1, 3), (0, 1)}
+    direct_pairs = set(zip(direct_only["seg_0"].tolist(), direct_only["seg_1"].tolist(), strict=True))
+    assert direct_pairs == {(1, 2), (2, 3), (1, 3), (0, 1)}
 
 
 def test_equal_answers_are_soft_labels_outside_the_closure():
@@ -241,8 +251,8 @@ def _reference_weak_order(n, answers):
     quotient.add_nodes_from({find(i) for i in range(n)})
     for a, b, label in answers:
         if label != 0.5:
-            w, l = (a, b) if label == 0.0 else (b, a)
-            quotient.add_edge(find(w), find(l))
+            w, lo = (a, b) if label == 0.0 else (b, a)
+            quotient.add_edge(find(w), find(lo))
     closure = nx.transitive_closure(quotient, reflexive=False)
     beats = {(a, b) for a in range(n) for b in range(n) if closure.has_edge(find(a), find(b))}
     tied = {(a, b) for a in range(n) for b in range(n) if a != b and find(a) == find(b)}
@@ -267,10 +277,11 @@ def test_tie_closure_matches_union_find_reference(n, m, levels, seed):
             assert {(a, b) for a in range(n) for b in range(n) if g.prefers(a, b)} == beats
             assert {(a, b) for a in range(n) for b in range(n) if g.tied(a, b)} == tied
     edges = g.training_edges()
-    ordered = {(a, b) for a, b, lab in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(), edges["label"].tolist())
+    ordered = {(a, b) for a, b, lab in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(), edges["label"].tolist(),
+                                           strict=True)
                if lab == 0.0}
     equal = {frozenset((a, b)) for a, b, lab in zip(edges["seg_0"].tolist(), edges["seg_1"].tolist(),
-                                                    edges["label"].tolist()) if lab == 0.5}
+                                                    edges["label"].tolist(), strict=True) if lab == 0.5}
     assert ordered == beats and equal == {frozenset(p) for p in tied}
     assert edges.batch_size[0] == len(beats) + len(tied) // 2  # every pair once
     c = g.counts()

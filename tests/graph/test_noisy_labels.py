@@ -8,6 +8,7 @@ import networkx as nx
 import numpy as np
 import pytest
 import torch
+from test_graph import _random_dag_edges
 
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
@@ -18,8 +19,6 @@ from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import make_method, run_reward_learning
 from pref_torchrl.trainers.config import GRAPH_DEFAULTS, make_graph
-
-from test_graph import _random_dag_edges
 
 
 def _noisy_graph(graph: PreferenceGraph, n=60, answers=150, eps=0.2, seed=0):
@@ -51,7 +50,7 @@ def test_depth_cap_exports_exactly_the_pairs_within_that_many_direct_edges():
         expected = {(a, b) for a in ref for b, d in nx.single_source_shortest_path_length(ref, a, cutoff=depth).items()
                     if d >= 1}
         e = g.training_edges()
-        got = set(zip(e["seg_0"].tolist(), e["seg_1"].tolist()))
+        got = set(zip(e["seg_0"].tolist(), e["seg_1"].tolist(), strict=True))
         assert got == expected
         assert g.num_inferred() == len(expected) - ref.number_of_edges()
         # contradiction detection still sees the whole closure: the graph stays acyclic
@@ -75,8 +74,8 @@ def test_ratings_give_inferred_pairs_soft_labels_and_doubt_a_contradicted_chain(
     e = chain.training_edges()
     inferred = e["source"] == SOURCE_CODES[EdgeSource.TRANSITIVE]
     assert (e["label"][~inferred] == 0).all()  # answers stay hard labels
-    p_win = dict(zip(zip(e["seg_0"][inferred].tolist(), e["seg_1"][inferred].tolist()),
-                     (1 - e["label"][inferred]).tolist()))
+    p_win = dict(zip(zip(e["seg_0"][inferred].tolist(), e["seg_1"][inferred].tolist(), strict=True),
+                     (1 - e["label"][inferred]).tolist(), strict=True))
     assert 0.5 < p_win[(1, 3)] < p_win[(1, 4)] < 1.0  # the longer the chain, the surer
     doubted = PreferenceGraph(propagation="ratings")
     for a, b in [(1, 2), (2, 3), (3, 4)]:
@@ -206,7 +205,8 @@ _SLOW = pytest.mark.slow  # each case is a SAC run of 15-25 s: two by default, t
 @pytest.mark.parametrize("preset,method,graph", [
     ("mistake", "hybrid", {"transitive_weight": 0.8}),
     pytest.param("mistake", "pebble_uniform", {"reask_contradictions": True}, marks=_SLOW),
-    pytest.param("stoc", "seqrank_root", {"max_depth": 2}, marks=_SLOW), pytest.param("skip", "hybrid", {}, marks=_SLOW),
+    pytest.param("stoc", "seqrank_root", {"max_depth": 2}, marks=_SLOW), pytest.param("skip", "hybrid", {},
+                                                                                      marks=_SLOW),
     ("equal", "pebble_uniform", {}), pytest.param("myopic", "hybrid", {"propagation": "ratings"}, marks=_SLOW),
 ])
 def test_sac_training_runs_end_to_end_with_every_noisy_teacher(tmp_path, preset, method, graph):

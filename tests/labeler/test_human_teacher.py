@@ -221,7 +221,8 @@ def test_replay_teacher_reruns_a_run_without_asking(tmp_path):
 
 
 @pytest.mark.parametrize("teacher,message", [
-    ({"preset": "replay", "path": "/no/such/log.jsonl"}, "teacher.path='/no/such/log.jsonl' is not allowed: must be an existing preference log"),
+    ({"preset": "replay", "path": "/no/such/log.jsonl"},
+     "teacher.path='/no/such/log.jsonl' is not allowed: must be an existing preference log"),
     ({"preset": "replay", "path": None}, "teacher.path=None is not allowed"),
     ({"preset": "human", "port": 70000}, "teacher.port=70000 is not allowed: must be an integer in [0, 65535]"),
     ({"preset": "human", "eps_mistake": 0.1}, "teacher=['eps_mistake'] is not allowed: teacher=human takes only"),
@@ -305,7 +306,7 @@ def test_a_browser_answers_a_cartpole_training_run_through_the_page(tmp_path):
     decided = [(r["seg_0"], r["seg_1"], r["label"]) for r in records if r["label"] in (0.0, 1.0)]
     seg = graph["segment_of"]
     edges = {(seg[u], seg[v]) for u, v, _source, _w in graph["direct"]}
-    rejected = {(w, l) for w, l, source in graph["contradictions"] if source == "human"}
+    rejected = {(w, lo) for w, lo, source in graph["contradictions"] if source == "human"}
     for s0, s1, lab in decided:  # a winner -> loser edge, or recorded as contradicting the closure
         winner, loser = (s1, s0) if lab == 1.0 else (s0, s1)
         assert (winner, loser) in edges or (winner, loser) in rejected, (winner, loser)
@@ -377,15 +378,17 @@ def test_a_metaworld_run_with_teacher_human_shows_rendered_segments_and_trains_o
         pending = _pending_query(url, trainer, timeout=180)["query"]
         assert pending["query"] == q
         with urllib.request.urlopen(url + pending["media"][0].lstrip("/")) as r:
-            from PIL import Image
             import io
+
+            from PIL import Image
 
             gif = Image.open(io.BytesIO(r.read()))
             assert gif.size == (48, 48) and gif.n_frames == 2  # 10 steps at stride 5
         assert _post(url, {"query": q, "choice": choice})[0] == 200
     trainer.join(300)
     assert result["summary"]["queries"] == 4 and result["summary"]["equal"] == 1
-    assert [r["choice"] for r in PreferenceLog(tmp_path / "preferences.jsonl").read()] == ["left", "right", "equal", "left"]
+    assert [r["choice"] for r in PreferenceLog(tmp_path / "preferences.jsonl").read()] == ["left", "right", "equal",
+                                                                                           "left"]
 
 
 JOB = "import json, sys; from pref_torchrl.trainers.pbrl import train; train(json.loads(sys.argv[1]))"

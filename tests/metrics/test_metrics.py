@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 import torch
 
-from pref_torchrl.metrics import (augmentation_ratio, auto_label_precision, expected_calibration_error, pearson_r,
-                                  queries_to_threshold, spearman_rho)
+from pref_torchrl.metrics import (
+    augmentation_ratio,
+    auto_label_precision,
+    expected_calibration_error,
+    pearson_r,
+    queries_to_threshold,
+    spearman_rho,
+)
 
 
 def test_rank_and_linear_correlation():
@@ -98,7 +104,7 @@ def test_ground_truth_evaluator_counts_pseudo_labels_as_made():
     labels = TensorDict({"seg_0": torch.tensor([0, 1, 2, 2]), "seg_1": torch.tensor([1, 2, 3, 3]),
                          "label": torch.tensor([0.0, 1.0, 0.0, 1.0])}, [4])
     outcomes = [g.add_preference(s0, s1, lab, source="auto")
-                for s0, s1, lab in zip(*(labels[k].tolist() for k in ("seg_0", "seg_1", "label")))]
+                for s0, s1, lab in zip(*(labels[k].tolist() for k in ("seg_0", "seg_1", "label")), strict=True)]
     # the last label contradicts the one before it: the graph rejects it, the evaluator still counts it
     assert outcomes[-1] is AddOutcome.CONTRADICTION and g.counts()["auto"] == 3
     truth.observe(labels)

@@ -8,7 +8,6 @@ import torch
 from tensordict import TensorDict
 
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, bradley_terry_loss, check_preferences
-
 from pref_torchrl.validation import calibration_check
 
 from conftest import make_segments
@@ -62,7 +61,7 @@ def test_unique_segment_batching_equals_naive_per_member_loss_and_grads():
     naive = torch.stack([full[k, segs_idx[k]] for k in range(3)])
     torch.testing.assert_close(fast, naive)
     naive.sum().backward()
-    for a, p in zip(g_fast, ens.member_parameters()):
+    for a, p in zip(g_fast, ens.member_parameters(), strict=True):
         torch.testing.assert_close(a, p.grad)
     # each member forwards the distinct rows of its own segments: member 1 has 6 and 7, 3 rows shared
     assert trainer.rows_forwarded == 16 + 13 + 16

@@ -1,4 +1,5 @@
-"""PreferenceLog and LoggedTeacher: a crash-cut or disk-full write loses no acknowledged answer, and every record is type-checked."""
+"""PreferenceLog and LoggedTeacher: a crash-cut or disk-full write loses no acknowledged answer, and every record
+is type-checked."""
 from __future__ import annotations
 
 import errno
@@ -100,5 +101,6 @@ def test_a_log_record_of_the_wrong_type_is_refused_naming_the_line(tmp_path, fie
     path = tmp_path / "preferences.jsonl"
     bad = {**_rec(2), field: value}
     path.write_text(json.dumps(_rec(1)) + "\n" + json.dumps(bad) + "\n")
-    with pytest.raises(ValueError, match=rf"preferences.jsonl, line 2: {message}".replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=rf"preferences.jsonl, line 2: {message}".replace("(", r"\(").replace(")",
+                                                                                                              r"\)")):
         PreferenceLog(path).read()

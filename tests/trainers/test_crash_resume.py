@@ -6,6 +6,7 @@ checkpoint intact, and checkpoints of the wrong version, settings or file.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -21,9 +22,7 @@ from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from pref_torchrl.trainers.pbrl import train
 
-from conftest import make_segments
-from conftest import train_cfg
-import logging
+from conftest import make_segments, train_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -169,8 +168,9 @@ def test_diverging_ensemble_stops_the_run_and_leaves_the_last_checkpoint_intact(
 
 
 def test_non_finite_observation_is_caught_where_it_enters(tmp_path, monkeypatch):
-    import pref_torchrl.envs.make as envs_make
     from torchrl.envs.transforms import Transform
+
+    import pref_torchrl.envs.make as envs_make
 
     class NaNAtFrame(Transform):
         def __init__(self, frame):

@@ -14,14 +14,23 @@ import torch
 import yaml
 from hydra import compose, initialize_config_dir
 
-from pref_torchrl.acquisition import (Acquisition, ActiveDethroning, ClosureGainPairs, DefenderChallengerAcquisition,
-                                      PairAcquisition, ProximityChallenger, RandomChallenger, RankedInsertion,
-                                      ThresholdFilter, UCBLCBFilter)
+from pref_torchrl.acquisition import (
+    Acquisition,
+    ActiveDethroning,
+    ClosureGainPairs,
+    DefenderChallengerAcquisition,
+    PairAcquisition,
+    ProximityChallenger,
+    RandomChallenger,
+    RankedInsertion,
+    ThresholdFilter,
+    UCBLCBFilter,
+)
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.pools import true_returns
-from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.graph import make_defender
+from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import METHODS, Method, build_method, make_method
 from pref_torchrl.trainers.config import check_benchmark_config, parse_config
@@ -58,7 +67,8 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
     if name == "no_ucb_lcb":
         return Method(name, DefenderChallengerAcquisition(None, selector, epsilon=epsilon, seed=seed), root(), True)
     if name == "no_dethroning":
-        return Method(name, DefenderChallengerAcquisition(ucb, RandomChallenger(), epsilon=0.0, seed=seed), root(), True)
+        return Method(name, DefenderChallengerAcquisition(ucb, RandomChallenger(), epsilon=0.0, seed=seed), root(),
+                      True)
     if name == "threshold":
         acq = DefenderChallengerAcquisition(ThresholdFilter(gamma), RandomChallenger(), epsilon=0.0, seed=seed)
         return Method(name, acq, root(), True)
@@ -201,7 +211,8 @@ def test_a_name_only_group_is_filled_from_its_packaged_yaml():
     ({"name": "hybrid", "acquisition": {"selector": {"_target_": "pref_torchrl.acquisition.Nope"}}},
      "method.acquisition.selector._target_='pref_torchrl.acquisition.Nope' is not allowed: cannot import"),
     ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition"},
-      "defender": {"_target_": "pref_torchrl.graph.NoDefender"}}, "method.defender._target_='pref_torchrl.graph.NoDefender'"),
+      "defender": {"_target_": "pref_torchrl.graph.NoDefender"}},
+     "method.defender._target_='pref_torchrl.graph.NoDefender'"),
     ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.UCBLCBFilter"}},
      "an acquisition needs select(context), state_dict() and load_state_dict(state)"),
     ({"name": "mine", "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition", "bogus": 1}},

@@ -11,6 +11,7 @@ from pref_torchrl.trainers.pbrl import train
 
 from conftest import train_cfg
 
+
 def test_cartpole_end_to_end_smoke(tmp_path):
     summary = train(train_cfg(tmp_path))
     assert summary["frames"] == 800 and summary["queries"] == 12

@@ -1,4 +1,5 @@
-"""The reward-only loop (run_reward_learning): the toy 2-D integration test, the update schedule, calibration, bad input."""
+"""The reward-only loop (run_reward_learning): the toy 2-D integration test, the update schedule, calibration,
+bad input."""
 from __future__ import annotations
 
 import math
@@ -23,11 +24,11 @@ def test_toy_2d_reward_learned_from_fewer_than_50_queries():
         logs = run_reward_learning(pool, make_method(name, seed=3), ens, trainer, ScriptedTeacher("oracle", seed=3),
                                    budget=40, update_every=5, eval_size=80, seed=3)
         assert logs[-1].queries == 40
-        assert logs[-1].rho > 0.9, (name, [round(l.rho, 3) for l in logs])
+        assert logs[-1].rho > 0.9, (name, [round(r.rho, 3) for r in logs])
         if name == "hybrid":
             assert logs[-1].auto > 0 and logs[-1].auto_precision > 0.95
         else:
-            assert {l.train_steps for l in logs} == {200}
+            assert {r.train_steps for r in logs} == {200}
 
 
 def test_updates_happen_at_the_scheduled_query_counts_for_every_method():
@@ -39,7 +40,7 @@ def test_updates_happen_at_the_scheduled_query_counts_for_every_method():
         logs = run_reward_learning(pool, make_method(name, queries_per_round=10, seed=0), ens,
                                    EnsembleTrainer(ens, max_steps=3, seed=0), ScriptedTeacher("oracle"),
                                    budget=20, update_at=[2, 4, 6, 10, 15, 30], eval_size=30, seed=0)
-        assert [l.queries for l in logs] == [2, 4, 6, 10, 15, 20], name
+        assert [r.queries for r in logs] == [2, 4, 6, 10, 15, 20], name
     with pytest.raises(ValueError, match="update_at must hold query counts >= 1"):
         run_reward_learning(pool, make_method("hybrid"), ens, EnsembleTrainer(ens), ScriptedTeacher("oracle"),
                             budget=20, update_at=[0, 5])
@@ -53,11 +54,11 @@ def test_reward_loop_calibration_options(calibration):
     logs = run_reward_learning(pool, method, ens, EnsembleTrainer(ens, max_steps=100, seed=0),
                                ScriptedTeacher("oracle", seed=0), budget=30, update_every=5, eval_size=60,
                                calibration=calibration, seed=0)
-    assert len(logs) == 6 and all(math.isfinite(l.ece) for l in logs[1:])
+    assert len(logs) == 6 and all(math.isfinite(r.ece) for r in logs[1:])
     if calibration == "temperature":
         assert logs[-1].std_scale != 1.0 and method.acquisition.selector.std_scale == logs[-1].std_scale
     else:
-        betas = [l.beta for l in logs]
+        betas = [r.beta for r in logs]
         assert betas[0] == 4.0 and betas == sorted(betas, reverse=True) and betas[-1] >= 2.0
 
 

@@ -10,7 +10,6 @@ import pytest
 from conftest import lock_holder
 
 
-
 def test_a_second_run_in_a_busy_run_dir_stops_naming_thelock_holder(tmp_path, caplog):
     """Case 3: the second run stops before building anything; a killed holder's lock is taken over."""
     import signal

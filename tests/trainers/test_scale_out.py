@@ -133,8 +133,10 @@ def test_slurm_launcher_configs_carry_the_cluster_settings():
                       return_hydra_config=True)
         local = compose("config", overrides=["hydra/launcher=local"], return_hydra_config=True)
     assert cpu.hydra.launcher._target_.endswith("SlurmLauncher")
-    assert (cpu.hydra.launcher.partition, cpu.hydra.launcher.timeout_min, cpu.hydra.launcher.gpus_per_node) == ("cpu", 30, 0)
-    assert (gpu.hydra.launcher.gpus_per_node, gpu.hydra.launcher.mem_gb, gpu.hydra.launcher.timeout_min) == (1, 32, 1440)
+    assert (cpu.hydra.launcher.partition, cpu.hydra.launcher.timeout_min, cpu.hydra.launcher.gpus_per_node) == ("cpu",
+                                                                                                                30, 0)
+    assert (gpu.hydra.launcher.gpus_per_node, gpu.hydra.launcher.mem_gb, gpu.hydra.launcher.timeout_min) == (1, 32,
+                                                                                                             1440)
     assert local.hydra.launcher._target_.endswith("JoblibLauncher") and local.hydra.launcher.n_jobs == 2
 
 
@@ -171,9 +173,11 @@ def test_metaworld_budget_presets(preset, task, budget):
 
 @pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_run_all_sends_each_experiment_through_a_launcher(tmp_path):
-    run_all = [sys.executable, str(ROOT / "launch" / "run_all.py"), "--scale", "quick", "--dry-run", "--out", str(tmp_path)]
+    run_all = [sys.executable, str(ROOT / "launch" / "run_all.py"), "--scale", "quick", "--dry-run", "--out",
+               str(tmp_path)]
     out = subprocess.run([*run_all, "--only", "h3_cartpole", "online_cartpole", "--launcher", "slurm",
-                          "--launcher-override", "hydra.launcher.partition=gpu"], capture_output=True, text=True, timeout=120)
+                          "--launcher-override", "hydra.launcher.partition=gpu"],
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     cmds = [line for line in out.stdout.splitlines() if line.startswith("python ")]
     sweeps = [c for c in cmds if " -m " in c]
@@ -188,5 +192,6 @@ def test_run_all_sends_each_experiment_through_a_launcher(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "hydra.launcher.KEY=VALUE" in bad.stderr
     unknown = subprocess.run([*run_all, "--launcher", "pbs"], capture_output=True, text=True, timeout=120)
-    assert unknown.returncode != 0 and "--launcher 'pbs' is not a launcher config; allowed: ['joblib', 'local'" in unknown.stderr
+    assert unknown.returncode != 0
+    assert "--launcher 'pbs' is not a launcher config; allowed: ['joblib', 'local'" in unknown.stderr
     assert not list(tmp_path.iterdir())

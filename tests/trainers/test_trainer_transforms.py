@@ -97,8 +97,10 @@ def test_grouped_optimizer_steps_as_the_three_adams_it_joins():
         return loss, target
 
     g = torch.Generator().manual_seed(1)
-    batches = [TensorDict({"observation": torch.randn(32, 3, generator=g), "action": torch.rand(32, 1, generator=g) * 2 - 1,
-                           "next": {"observation": torch.randn(32, 3, generator=g), "reward": torch.randn(32, 1, generator=g),
+    batches = [TensorDict({"observation": torch.randn(32, 3, generator=g), "action": torch.rand(32, 1,
+                                                                                                generator=g) * 2 - 1,
+                           "next": {"observation": torch.randn(32, 3, generator=g), "reward": torch.randn(32, 1,
+                                                                                                          generator=g),
                                     "done": torch.zeros(32, 1, dtype=torch.bool),
                                     "terminated": torch.zeros(32, 1, dtype=torch.bool)}}, [32]) for _ in range(3)]
 
@@ -123,5 +125,5 @@ def test_grouped_optimizer_steps_as_the_three_adams_it_joins():
         for opt in separate:
             opt.step()
         ref_target.step()
-    for (name, got), (_, want) in zip(loss.state_dict().items(), ref_loss.state_dict().items()):
+    for (name, got), (_, want) in zip(loss.state_dict().items(), ref_loss.state_dict().items(), strict=True):
         assert torch.equal(got, want), name

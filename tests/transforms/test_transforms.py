@@ -489,7 +489,8 @@ class TestStateEntropyReward:
         t = StateEntropyReward(k=2, in_keys=(("next", "agent", "obs"),), out_keys=(("next", "agent", "ent"),),
                                normalize=False)
         out = t(td)["next", "agent", "ent"].squeeze(-1)
-        np.testing.assert_allclose(out.numpy(), np.log(1e-6 + _brute_kth(x.double().numpy(), x.double().numpy(), 2, True)),
+        np.testing.assert_allclose(out.numpy(), np.log(1e-6 + _brute_kth(x.double().numpy(), x.double().numpy(), 2,
+                                                                         True)),
                                    rtol=1e-5, atol=1e-6)
 
     def test_compose_on_buffer(self):

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_segments
 
 from pref_torchrl import viz
 from pref_torchrl.graph import PreferenceGraph
 from pref_torchrl.reward import RewardEnsemble
+
+from conftest import make_segments
 
 
 def _runs():
@@ -25,10 +26,10 @@ def _runs():
 def test_learning_curves_plot_the_seed_mean_and_the_threshold():
     fig = viz.plot_learning_curves(_runs(), threshold=0.9, order=["hybrid", "pebble_uniform"])
     ax = fig.axes[0]
-    lines = {l.get_label(): l for l in ax.lines}
+    lines = {line.get_label(): line for line in ax.lines}
     np.testing.assert_allclose(lines["hybrid (n=3)"].get_ydata(), [0.5, 0.85])
     np.testing.assert_allclose(lines["pebble_uniform (n=3)"].get_ydata(), [0.4, 0.7])
-    assert any(np.allclose(l.get_ydata(), 0.9) for l in ax.lines)  # the threshold line
+    assert any(np.allclose(line.get_ydata(), 0.9) for line in ax.lines)  # the threshold line
 
 
 def test_augmentation_breakdown_stacks_labels_per_human_label():
