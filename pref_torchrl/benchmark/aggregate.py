@@ -9,7 +9,8 @@ Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (or
 multirun
 directories from several machines can be mixed), keeps the runs of one pool and teacher
 (and the listed methods), skips broken or incomplete runs with a listed warning
-(``skipped.txt``), and writes into ``--out``:
+(``skipped.txt``: a summary without a method, a seed or a finite final rho, a curve cut short,
+a job whose status file is unreadable; the other runs are kept), and writes into ``--out``:
 
 * ``results.csv`` / ``results.md``: per method, final rho (mean, 95% t-CI, IQM with 95%
   bootstrap CI), runs reaching the threshold within the budget and queries to reach it
@@ -18,6 +19,14 @@ directories from several machines can be mixed), keeps the runs of one pool and 
 * ``runs.csv``: one row per run;
 * ``rho_vs_queries.pdf/.png``: mean rho vs queries with 95% bands and the threshold line
   (``--no-figure``: none).
+
+A table compares like with like (:func:`incomparable`): the runs of a row must agree on every
+setting but their seed, and two rows on every setting but their method and the ones their
+names give (a sweep's variant, ``hybrid[graph=soft]``, differs from ``hybrid[graph=hard]`` in
+``graph.*`` by name). :func:`comparison_settings` are those settings: the budget, the teacher's
+knobs, the pool, the reward model... Runs that differ otherwise are refused (exit 2) with the
+differing settings and the runs of each value named; ``--where KEY=VALUE`` keeps one group
+(``--where budget=10``).
 
 The table itself is :func:`summarize` (one row per method) and :func:`write_table`; the
 figure is :func:`pref_torchrl.viz.plot_learning_curves` (matplotlib, imported when drawn).
@@ -47,10 +56,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from ..config import flatten, result_settings
 from ..metrics import bootstrap_ci, iqm, mean_ci, queries_to_threshold
 
-__all__ = ["RUN_FIELDS", "base_method", "load_runs", "main", "queries_to", "rho_at", "select_runs", "summarize",
-           "write_runs", "write_table"]
+__all__ = ["RUN_FIELDS", "base_method", "comparison_settings", "differing_settings", "group_by_settings", "load_runs",
+           "main", "queries_to", "rho_at", "select_runs", "summarize", "write_runs", "write_table"]
 
 RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
               "equal", "skipped", "contradictions", "r_aug", "auto_precision", "wrong_human", "wrong_transitive",
@@ -60,9 +70,34 @@ RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries",
 _TEXT_FIELDS = ("pool_label", "teacher", "method", "env", "pool", "config")
 
 
+#: the counts every table reads from a summary (each must be a number)
+_COUNTS = ("human", "auto", "transitive")
+
+
 def _numbers_from_null(summary: dict) -> dict:
     """A summary's top-level nulls as NaN: summary.json writes a metric that is not a finite number as null."""
     return {k: float("nan") if v is None and k not in _TEXT_FIELDS else v for k, v in summary.items()}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_summary(summary: dict) -> None:
+    """Raises ``ValueError`` naming what makes a summary unusable in a table (read before NaN-filling)."""
+    if not isinstance(summary, dict):
+        raise ValueError(f"summary.json holds a JSON {type(summary).__name__}, not an object")
+    method, seed, rho = summary.get("method"), summary.get("seed"), summary.get("final_rho")
+    if not (isinstance(method, str) and method):
+        raise ValueError(f"summary.json has no method (method={method!r})")
+    if not (isinstance(seed, int) and not isinstance(seed, bool)):
+        raise ValueError(f"summary.json has no integer seed (seed={seed!r})")
+    if not (_is_number(rho) and math.isfinite(rho)):
+        why = "null: the run made no evaluation, or its rho was undefined" if rho is None else "not a finite number"
+        raise ValueError(f"final_rho={rho!r} is {why}")
+    for key in _COUNTS:
+        if not _is_number(summary.get(key)):
+            raise ValueError(f"summary.json lacks the count {key!r} ({key}={summary.get(key)!r})")
 
 
 def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
@@ -77,15 +112,21 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             if not curve_path.exists() and (summary_path.parent / "history.csv").exists():
                 curve_path = summary_path.parent / "history.csv"  # an online run (python -m pref_torchrl)
             try:
-                summary = _numbers_from_null(json.loads(summary_path.read_text()))
+                raw = json.loads(summary_path.read_text())
+                _check_summary(raw)
+                summary = _numbers_from_null(raw)
                 summary.setdefault("pool_label", summary.get("env"))
                 with open(curve_path) as f:
                     curve = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
                 curve = [row for row in curve if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
                 if not curve:
                     raise ValueError("empty curve")
+                last = curve[-1].get("queries")
+                if _is_number(summary.get("queries")) and last is not None and last < summary["queries"]:
+                    raise ValueError(f"{curve_path.name} ends at {last:g} queries but summary.json counts "
+                                     f"{summary['queries']:g}: the curve was cut short")
             except Exception as err:  # a broken run must not hide the others
-                skipped.append(f"{summary_path.parent}: {err}")
+                skipped.append(f"{summary_path.parent}: broken ({err})")
                 continue
             # a hyperparameter sweep's runs sit in <method>/<overrides>/seed<k>: name the variant
             variant = summary_path.parent.parent.name
@@ -94,7 +135,15 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
         failed = set()
         for status_path in sorted(d.rglob("job_status.json")):  # written by the Hydra JobStatusCallback
-            status = json.loads(status_path.read_text())
+            try:
+                status = json.loads(status_path.read_text())
+                if not isinstance(status, dict):
+                    raise ValueError(f"a JSON {type(status).__name__}, not an object")
+            except ValueError as err:  # cut short by a crash: say so, keep going
+                skipped.append(f"{status_path.parent}: job_status.json is unreadable ({err}); the job's state is "
+                               "unknown" + (" (its summary.json is read)" if (status_path.parent / "summary.json")
+                                            .exists() else ""))
+                continue
             if status.get("status") == "FAILED" and not (status_path.parent / "summary.json").exists():
                 failed.add(status_path.parent)
                 skipped.append(f"{status_path.parent}: failed ({status.get('error', 'no error recorded')})")
@@ -104,34 +153,111 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
     return _drop_repeats(runs, skipped)
 
 
-def _settings(run: dict) -> dict:
-    config = dict(run.get("config") or {})
-    if isinstance(config.get("pool"), dict):  # where a machine caches its pools is not a setting
-        config["pool"] = {k: v for k, v in config["pool"].items() if k != "cache_dir"}
-    return config
+def comparison_settings(run: dict) -> dict:
+    """The settings of ``run`` that must agree for it to share a table with others, as dotted keys:
+    its result settings (:func:`~pref_torchrl.config.result_settings`) but its method and seed.
+
+    A run whose summary records no ``config`` (an earlier version's) is described by its teacher
+    preset alone: it shares a table only with runs that record no more.
+
+    Examples:
+        >>> from pref_torchrl.benchmark.aggregate import comparison_settings
+        >>> comparison_settings({"config": {"seed": 3, "budget": 10, "method": {"name": "hybrid"},
+        ...                                 "teacher": {"preset": "oracle"}, "skip_done": True}})
+        {'budget': 10, 'teacher.preset': 'oracle'}
+    """
+    config = run.get("config")
+    if not isinstance(config, dict) or not config:
+        return {"teacher.preset": run.get("teacher")}
+    config = {k: v for k, v in result_settings(config).items() if k not in ("method", "seed")}
+    return flatten(config)
+
+
+def group_by_settings(runs: list[dict]) -> list[tuple[dict, list[dict]]]:
+    """``(settings, runs)`` per distinct :func:`comparison_settings`, in the order first seen."""
+    groups: dict[str, tuple[dict, list[dict]]] = {}
+    for r in runs:
+        settings = comparison_settings(r)
+        groups.setdefault(json.dumps(settings, sort_keys=True, default=str), (settings, []))[1].append(r)
+    return list(groups.values())
+
+
+def differing_settings(groups: list[tuple[dict, list[dict]]]) -> list[str]:
+    """The keys whose values differ between the groups of :func:`group_by_settings`."""
+    keys = set().union(*(s for s, _ in groups)) if groups else set()
+    return sorted(k for k in keys if len({json.dumps(s.get(k, "(unset)"), default=str) for s, _ in groups}) > 1)
+
+
+def _named_keys(label: str) -> list[str]:
+    """The settings a sweep variant's name gives: ``hybrid[+teacher.eps_mistake=0.1,graph=soft]`` ->
+    ``['teacher.eps_mistake', 'graph']`` (Hydra's override_dirname)."""
+    inside = label.split("[", 1)[1].rstrip("]") if "[" in label else ""
+    return [kv.split("=", 1)[0].lstrip("+~") for kv in inside.split(",") if "=" in kv]
+
+
+def incomparable(runs: list[dict]) -> list[str]:
+    """The settings that make ``runs`` unfit for one table, each ``"key"``; empty when they fit.
+
+    A row's runs (one method label) must agree on :func:`comparison_settings`; two rows may differ
+    only in settings their labels name (``graph`` names ``graph.max_depth`` and the group's
+    other keys).
+
+    Examples:
+        >>> from pref_torchrl.benchmark.aggregate import incomparable
+        >>> run = lambda method, budget: {"method": method, "config": {"budget": budget, "graph": {"max_depth": 2}}}
+        >>> incomparable([run("hybrid", 10), run("pebble_uniform", 20)])
+        ['budget']
+        >>> incomparable([run("hybrid[budget=10]", 10), run("hybrid[budget=20]", 20)])
+        []
+    """
+    rows: dict[str, list[dict]] = defaultdict(list)
+    for r in runs:
+        rows[r["method"]].append(r)
+    bad: set[str] = set()
+    for group in rows.values():  # a row never mixes settings
+        bad |= set(differing_settings(group_by_settings(group)))
+    labels = list(rows)
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            named = _named_keys(a) + _named_keys(b)
+            diff = differing_settings([(comparison_settings(rows[a][0]), []), (comparison_settings(rows[b][0]), [])])
+            bad |= {k for k in diff if not any(k == n or k.startswith(n + ".") for n in named)}
+    return sorted(bad)
+
+
+def _where(runs: list[dict], conditions: list[str]) -> list[dict]:
+    """The runs whose comparison settings match every ``KEY=VALUE`` (VALUE read as JSON, else as text)."""
+    wanted = []
+    for cond in conditions:
+        key, sep, text = cond.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--where {cond!r} is not KEY=VALUE (e.g. --where budget=10)")
+        try:
+            value = json.loads(text)
+        except ValueError:
+            value = text
+        wanted.append((key, value, text))
+    return [r for r in runs if all((got := comparison_settings(r).get(k, "(unset)")) == v or str(got) == t
+                                   for k, v, t in wanted)]
 
 
 def _drop_repeats(runs: list[dict], skipped: list[str]) -> tuple[list[dict], list[str]]:
-    """One run per (pool, teacher, method, seed): sweeps from several machines may share runs.
+    """One run per (pool, teacher, method, seed, settings): sweeps from several machines may share runs.
 
-    The same settings twice (a job rerun elsewhere) counts once; the same method and seed with
-    other settings that no sweep variant tells apart would be silently mixed, so it is left out.
+    The same settings twice (a job rerun elsewhere) counts once. The same method and seed under
+    other settings is kept: :func:`incomparable` then refuses to table the two together (naming
+    the settings), and the online table gives each its own row.
     """
     first: dict[tuple, dict] = {}
     kept = []
     for r in runs:
-        key = (r.get("pool_label"), r.get("teacher"), r["method"], int(r["seed"]))
+        key = (r.get("pool_label"), r.get("teacher"), r["method"], int(r["seed"]),
+               json.dumps(comparison_settings(r), sort_keys=True, default=str))
         if key not in first:
             first[key] = r
             kept.append(r)
-            continue
-        a, b = _settings(first[key]), _settings(r)
-        if a == b:
-            skipped.append(f"{r['dir']}: duplicate of {first[key]['dir']} (same settings and seed), counted once")
         else:
-            diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-            skipped.append(f"{r['dir']}: same method and seed as {first[key]['dir']} but other settings {diff}; "
-                           f"left out (aggregate them separately)")
+            skipped.append(f"{r['dir']}: duplicate of {first[key]['dir']} (same settings and seed), counted once")
     return kept, skipped
 
 
@@ -162,7 +288,7 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
     by_method: dict[str, dict[int, dict]] = defaultdict(dict)
     for r in runs:
         by_method[r["method"]][int(r["seed"])] = r
-    budget = max(r["curve"][-1]["queries"] for r in runs)
+    budget = _budget(runs)
     step = min(r["curve"][0]["queries"] for r in runs)
     censor = budget + step
 
@@ -188,7 +314,7 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         prec = [s["auto_precision"] for s in seeds.values()
                 if s.get("auto") and s["auto_precision"] == s["auto_precision"]]
         within_half = int(sum(crossing[id(s)] <= budget / 2 for s in seeds.values()))
-        row = {"method": method, "seeds": len(seeds),
+        row = {"method": method, "seeds": len(seeds), "budget": budget,
                "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
                "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",
                **{f"rho_at_{q}": float(np.nanmean([rho_at(s["curve"], q) for s in seeds.values()]))
@@ -200,7 +326,7 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
                "auto_per_human": np.mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
                "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
-               "contradictions_mean": np.mean([s["contradictions"] for s in seeds.values()])}
+               "contradictions_mean": np.mean([s.get("contradictions", np.nan) for s in seeds.values()])}
         # every training label (human, pseudo, transitive) judged by the true reward; exact ties are never wrong
         lp = [1 - (s["wrong_human"] + s["wrong_auto"] + s["wrong_transitive"]) / max(1, s["human"] + s["auto"]
                                                                                      + s["transitive"])
@@ -233,6 +359,15 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
             row[f"queries_ratio_vs_{base_method(reference)}"] = float(np.median(qb / qa))
         rows.append(row)
     return rows
+
+
+def _budget(runs: list[dict]) -> int:
+    """The query budget the runs were given (their config's), else the most queries any curve reached."""
+    given = {(r.get("config") or {}).get("budget", ((r.get("config") or {}).get("feedback") or {}).get("budget"))
+             for r in runs}
+    if len(given) == 1 and _is_number(next(iter(given))):
+        return int(next(iter(given)))
+    return int(max(r["curve"][-1]["queries"] for r in runs))
 
 
 def write_table(rows: list[dict], out: Path, note: str = "") -> str:
@@ -274,6 +409,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threshold", type=float, default=0.9)
     p.add_argument("--seeds", type=int, default=None,
                    help="keep seeds 0..N-1 only (runs shared with a bigger experiment have more)")
+    p.add_argument("--where", action="append", default=[], metavar="KEY=VALUE",
+                   help="keep runs with this setting (a dotted key of their config, e.g. budget=10 or "
+                        "teacher.eps_mistake=0.3); repeatable")
     p.add_argument("--title", default="")
     p.add_argument("--no-figure", action="store_true", help="write the tables only (no rho_vs_queries figure)")
     args = p.parse_args(argv)
@@ -287,9 +425,25 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"no complete runs found for pool={args.pool} teacher={args.teacher} methods={methods}", file=sys.stderr)
         return 1
+    try:
+        runs = _where(runs, args.where)
+    except ValueError as err:
+        p.error(str(err))
+    if not runs:
+        print(f"no complete runs with {args.where}", file=sys.stderr)
+        return 1
     mixed = {(r.get("pool_label"), r.get("teacher")) for r in runs}
     if len(mixed) > 1:
         print(f"runs mix pools/teachers {sorted(map(str, mixed))}; pass --pool and --teacher", file=sys.stderr)
+        return 2
+    keys = incomparable(runs)
+    if keys:  # never one table over runs of other settings (a budget of 10 beside one of 20)
+        groups = group_by_settings(runs)
+        lines = [", ".join(f"{k}={s.get(k, '(unset)')!r}" for k in keys)
+                 + f": {len(g)} runs ({', '.join(sorted({r['method'] for r in g}))})" for s, g in groups]
+        print(f"runs differ in settings other than their method and seed ({', '.join(keys)}), so they are not "
+              "compared in one table:\n  " + "\n  ".join(lines) + "\naggregate each group apart: --where KEY=VALUE "
+              f"(e.g. --where {keys[0]}={groups[0][0].get(keys[0])})", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     rows = summarize(runs, args.threshold, args.reference, methods)

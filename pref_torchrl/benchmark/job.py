@@ -30,6 +30,8 @@ from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository
     make_graph,
     method_config,
     resolve_launch_paths,
+    result_settings,
+    settings_diff,
 )
 from ..envs import make_navigation_pool
 from ..envs.metaworld import normalize_task_name
@@ -98,27 +100,31 @@ def main(cfg: DictConfig) -> float:
         return run_job(cfg)
 
 
+def job_settings(config: dict) -> dict:
+    """The settings that decide a job's result (:func:`~pref_torchrl.config.result_settings`), as a
+    summary.json records them, completed for runs of earlier versions: before the graph group
+    existed a run used what is now its default, and before methods named their parts, a method
+    had the parts its packaged yaml gives it."""
+    out = {"graph": dict(GRAPH_DEFAULTS), **result_settings(config)}
+    if isinstance(out.get("method"), dict) and "acquisition" not in out["method"]:
+        try:
+            out["method"] = method_config(out["method"])
+        except ValueError:
+            pass
+    return out
+
+
 def run_job(cfg: DictConfig) -> float:
     """One benchmark job in the current directory (Hydra's job directory)."""
-    def result_settings(c: dict) -> dict:  # skip_done and save_model do not change the result
-        # runs from before the graph group existed used what is now its default
-        out = {"graph": dict(GRAPH_DEFAULTS), **{k: v for k, v in c.items() if k not in ("skip_done", "save_model")}}
-        if isinstance(out.get("method"), dict) and "acquisition" not in out["method"]:
-            try:  # runs from before methods named their parts: the parts their packaged yaml gives them
-                out["method"] = method_config(out["method"])
-            except ValueError:
-                pass
-        return out
-
     checked = check_benchmark_config(cfg)  # every key, before the pool is made or loaded
-    settings = result_settings(OmegaConf.to_container(cfg, resolve=True))
+    settings = job_settings(OmegaConf.to_container(cfg, resolve=True))
     if cfg.skip_done and Path("summary.json").exists():
         done = json.loads(Path("summary.json").read_text())
-        old = result_settings(done.get("config") or {})
-        if old != settings:
-            differ = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
-            raise ValueError(f"{Path.cwd()} holds a finished run with other settings (differing keys: {differ}); "
-                             "use another hydra.sweep.dir, or skip_done=false to overwrite it")
+        differ = settings_diff(job_settings(done.get("config") or {}), settings)
+        if differ:
+            raise ValueError(f"{Path.cwd()} holds a finished run with other settings ({'; '.join(differ)}; "
+                             "finished -> this run); use another hydra.sweep.dir, or skip_done=false to run this one "
+                             "there (the finished run's answers are then set aside, not replayed)")
         log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
         return float("nan") if done["final_rho"] is None else float(done["final_rho"])  # null: not a number
     torch.manual_seed(cfg.seed)
@@ -137,11 +143,12 @@ def run_job(cfg: DictConfig) -> float:
     trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **reward_model)
     m = cfg.method
     method = build_method(checked["method"], cfg.seed)
-    # answers go to preferences.jsonl as they come; a rerun of a killed job replays them (the run is seeded)
+    # answers go to preferences.jsonl as they come; a rerun of a killed job with the same settings replays
+    # them (the run is seeded); a log made under other settings is set aside, never replayed
     log_path = Path("preferences.jsonl").resolve()  # Hydra chdirs into the job's directory
     answerer = make_teacher(checked["teacher"], seed=cfg.seed, log_path=log_path, env_name=cfg.pool.name,
                             budget=cfg.budget)
-    teacher = LoggedTeacher(answerer, log_path, resume=True)
+    teacher = LoggedTeacher(answerer, log_path, resume=True, settings=settings)
     collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
                                     min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
                                     reask_contradictions=checked["graph"]["reask_contradictions"])
@@ -170,7 +177,8 @@ def run_job(cfg: DictConfig) -> float:
                "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
                ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
                 "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
-               "replayed": teacher.num_replayed,
+               "replayed": teacher.num_replayed, "replay_mismatches": teacher.replay_mismatches,
+               "set_aside_logs": [p.name for p in teacher.set_aside_logs],
                "config": settings}
     # summary.json marks the job done (skip_done): write it last, atomically; strict JSON, so a
     # metric that is not a finite number (auto_precision with no pseudo-label, a threshold never

@@ -9,8 +9,15 @@ multirun (``<runs>/<method>/seed<k>/summary.json`` and ``history.csv``). Columns
 return of each seed and their mean; the mean over seeds of the last three evaluations (one
 evaluation of a policy that is still learning swings widely); the final reward rho; the teacher's
 strict and "equal" answers; pseudo- plus transitive labels; the wall time of a run; and the paired
-t-test p (by seed) of the final true return and of the last-three mean against ``--reference``.
+t-test p (by seed) of the final true return and of the last-three mean against ``--reference``
+(``n/a`` where fewer than two seeds pair up: a t-test needs two).
 ``pref-torchrl-aggregate`` tables the reward side of the same runs (rho against queries).
+
+Runs that differ in a setting other than their method and seed (another teacher, budget or
+schedule; :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`) never replace each other
+or share a row: each group of settings gets rows of its own, named by the settings that tell the
+groups apart (``hybrid (teacher.preset='mistake')``), and is compared with the reference's row of
+the same group.
 
 Examples:
     >>> import json, tempfile
@@ -39,7 +46,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .aggregate import load_runs
+from .aggregate import differing_settings, group_by_settings, load_runs
 
 __all__ = ["load_online_runs", "main", "online_table"]
 
@@ -49,28 +56,40 @@ logger = logging.getLogger(__name__)
 
 
 def load_online_runs(runs: Path) -> dict[str, dict[int, dict]]:
-    """``{method: {seed: run + {"last_mean": ...}}}`` for every complete run under ``runs``.
+    """``{row: {seed: run + {"last_mean": ..., "group": ...}}}`` for every complete run under ``runs``.
 
-    The runs are read by :func:`~pref_torchrl.benchmark.aggregate.load_runs` (summary plus
-    ``history.csv``; a broken or failed run is logged and left out, as in the results table).
+    A row is a method, or, when the runs differ in settings other than method and seed, a method
+    and the settings of its group (``"hybrid (teacher.preset='mistake')"``; ``group`` holds the
+    part in brackets). The runs are read by :func:`~pref_torchrl.benchmark.aggregate.load_runs`
+    (summary plus ``history.csv``; a broken or failed run is logged and left out, as in the
+    results table).
     """
     found, skipped = load_runs([Path(runs)])
     for line in skipped:
         logger.warning("run left out: %s", line)
+    groups = group_by_settings(found)
+    keys = differing_settings(groups)
     out: dict[str, dict[int, dict]] = {}
-    for run in found:
-        evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
-        if not evals:
-            raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
-        out.setdefault(run["method"], {})[int(run["seed"])] = {**run, "last_mean": float(np.mean(evals[-LAST:]))}
+    for settings, members in groups:
+        group = ", ".join(f"{k}={settings.get(k, '(unset)')!r}" for k in keys)
+        for run in members:
+            evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
+            if not evals:
+                raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
+            row = f"{run['method']} ({group})" if group else run["method"]
+            out.setdefault(row, {})[int(run["seed"])] = {**run, "group": group,
+                                                        "last_mean": float(np.mean(evals[-LAST:]))}
     if not out:
         raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {runs}")
     return out
 
 
 def _p(a: list[float], b: list[float]) -> str:
-    """Paired t-test p of ``a`` against ``b``, or ``1`` when they are equal seed by seed."""
+    """Paired t-test p of ``a`` against ``b``; ``1`` when they are equal seed by seed; ``n/a`` for fewer
+    than two pairs (no test)."""
     a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a_.size < 2:
+        return "n/a"
     return f"{stats.ttest_rel(a_, b_).pvalue:.2g}" if np.any(a_ != b_) else "1"
 
 
@@ -80,25 +99,31 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
     Args:
         runs: the multirun's sweep directory (``<runs>/<method>/seed<k>/``).
         methods: the rows, in order; each must have runs. Default: every method found.
-        reference: the method the paired tests compare with, paired on the seeds both have.
+        reference: the method the paired tests compare with, paired on the seeds both have (in
+            the same group of settings; ``n/a`` where the group has no reference run).
     """
     found = load_online_runs(runs)
-    methods = methods or sorted(found)
-    missing = [m for m in [*methods, reference] if m not in found]
+    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    methods = methods or sorted(set(method_of.values()))
+    missing = [m for m in [*methods, reference] if m not in method_of.values()]
     if missing:
-        raise ValueError(f"no runs under {runs} for method(s) {missing}; found {sorted(found)}")
-    ref = found[reference]
+        raise ValueError(f"no runs under {runs} for method(s) {missing}; found {sorted(set(method_of.values()))}")
+    groups = list(dict.fromkeys(next(iter(seeds.values()))["group"] for seeds in found.values()))
+    rows_of = [row for group in groups for m in methods for row in found
+               if method_of[row] == m and next(iter(found[row].values()))["group"] == group]
     lines = [f"| method | seeds | final true return per seed | mean | last {LAST} evaluations "
              "(mean over seeds) | final reward rho | strict / \"equal\" answers | pseudo + transitive labels | "
              f"wall time per run | p final vs {reference} | p last {LAST} vs {reference} |",
              "|" + " --- |" * 11]
-    for method in methods:
-        rows = found[method]
+    for row in rows_of:
+        rows = found[row]
+        method, group = method_of[row], next(iter(rows.values()))["group"]
+        ref = found.get(f"{reference} ({group})" if group else reference, {})
         seeds = sorted(rows)
         paired = [s for s in seeds if s in ref]
         finals = [rows[s]["final_true_return"] for s in seeds]
         lines.append("| " + " | ".join([
-            method,
+            row,
             _seeds(rows),
             " / ".join(f"{v:g}" for v in finals),
             f"{np.mean(finals):.0f}",

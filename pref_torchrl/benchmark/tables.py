@@ -6,10 +6,13 @@
 
 Each table is a column subset of ``<dir>/<experiment>/results.csv`` (written by
 ``pref-torchrl-aggregate``; the full table with confidence intervals and label counts is the
-``results.md`` beside it). Columns: seeds; runs reaching rho 0.9 within 50 and within 100
-queries; median queries to 0.9 (a run that never gets there counts at the censoring value,
-the budget plus the first evaluation's query count: 102); mean held-out rho at 25, 50 and 100 queries; labels per human answer (R_aug) and the
-share of those labels that agree with the true returns; the paired t-test p of final rho and
+``results.md`` beside it). Columns, where B is the budget the runs were given (the ``budget``
+column of results.csv; one budget per table, as aggregate refuses runs of several): seeds;
+runs reaching rho 0.9 within B/2 and within B queries; median queries to 0.9 (a run that never
+gets there counts at the censoring value, the budget plus the first evaluation's query count:
+102 for B = 100); mean held-out rho at 25 and 50 queries and at the end (B); labels per human
+answer (R_aug) and the share of those labels that agree with the true returns; the paired
+t-test p of final rho and
 of queries-to-0.9 against PEBBLE uniform, and the median ratio of queries-to-0.9 to PEBBLE
 uniform's over paired seeds (<= 0.5: at most half of its queries). ``pref-torchrl-report``
 writes the same tables into ``<dir>/tables.md``.
@@ -23,6 +26,8 @@ Examples:
     ...     w = csv.DictWriter(f, fieldnames=["method", "seeds", "reached_0.9", "final_rho_mean"])
     ...     _ = w.writeheader()
     ...     _ = w.writerow({"method": "hybrid", "seeds": 10, "reached_0.9": "9/10", "final_rho_mean": 0.9512})
+    >>> print(table(path).splitlines()[0])   # no budget column: a table of an earlier version, budget 100
+    | method | seeds | 0.9 by 50 | 0.9 by 100 | median q to 0.9 | rho@25 | rho@50 | rho@100 | ... |
     >>> print(table(path).splitlines()[2])
     | hybrid | 10 |  | 9/10 |  |  |  | 0.951 |  |  |  |  |  |
 """
@@ -35,15 +40,15 @@ from pathlib import Path
 
 __all__ = ["COLUMNS", "experiments", "main", "table", "tables_markdown"]
 
-COLUMNS = [  # (header, results.csv key, format); {t}: the threshold the table was aggregated at
+COLUMNS = [  # (header, results.csv key, format); {t}: the threshold the table was aggregated at, {b}: the budget
     ("method", "method", "{}"),
     ("seeds", "seeds", "{}"),
-    ("{t} by 50", "reached_{t}_by_50", "{}"),
-    ("{t} by 100", "reached_{t}", "{}"),
+    ("{t} by {h}", "reached_{t}_by_{h}", "{}"),
+    ("{t} by {b}", "reached_{t}", "{}"),
     ("median q to {t}", "queries_to_{t}_median", "{:g}"),
     ("rho@25", "rho_at_25", "{:.3f}"),
     ("rho@50", "rho_at_50", "{:.3f}"),
-    ("rho@100", "final_rho_mean", "{:.3f}"),
+    ("rho@{b}", "final_rho_mean", "{:.3f}"),
     ("R_aug", "r_aug_mean", "{:.1f}"),
     ("label prec.", "label_precision", "{:.3f}"),
     ("p rho vs uniform", "p_final_rho_vs_pebble_uniform", "{:.2g}"),
@@ -53,8 +58,6 @@ COLUMNS = [  # (header, results.csv key, format); {t}: the threshold the table w
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:
-    if key.startswith("reached_") and key.endswith("_by_50"):  # the name carries the budget's half ("_by_50.0")
-        key = next((k for k in row if k.startswith(key[:-2])), key)
     value = row.get(key, "")
     if value in ("", None):
         return ""
@@ -71,9 +74,16 @@ def table(results_csv: Path) -> str:
     """One experiment's compact markdown table (at the threshold its results.csv was aggregated at)."""
     with open(results_csv) as f:
         rows = list(csv.DictReader(f))
-    t = next((k[len("reached_"):] for k in (rows[0] if rows else {}) if k.startswith("reached_") and "_by_" not in k),
-             "0.9")
-    cols = [(h.format(t=t), k.format(t=t), fmt) for h, k, fmt in COLUMNS]
+    first = rows[0] if rows else {}
+    t = next((k[len("reached_"):] for k in first if k.startswith("reached_") and "_by_" not in k), "0.9")
+    # the budget: its own column; a table of an earlier version has none and was made at budget 100
+    budgets = {int(float(r["budget"])) for r in rows if r.get("budget")}
+    if len(budgets) > 1:
+        raise ValueError(f"{results_csv} mixes budgets {sorted(budgets)}: a table compares runs of one budget")
+    b = budgets.pop() if budgets else 100
+    # "reached_0.9_by_<half>": the name carries the budget's half as aggregate wrote it (50, or 50.0)
+    half = next((k.rsplit("_by_", 1)[1] for k in first if k.startswith(f"reached_{t}_by_")), str(b // 2))
+    cols = [(h.format(t=t, b=b, h=f"{float(half):g}"), k.format(t=t, b=b, h=half), fmt) for h, k, fmt in COLUMNS]
     lines = ["| " + " | ".join(h for h, _, _ in cols) + " |", "|" + " --- |" * len(cols)]
     for row in rows:
         lines.append("| " + " | ".join(_cell(row, k, fmt) for _, k, fmt in cols) + " |")

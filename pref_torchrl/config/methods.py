@@ -358,7 +358,7 @@ def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> M
         (2.0, 'RootPairwise', True)
         >>> m = build_method({"name": "mine", "include_transitive": False,
         ...                   "acquisition": {"_target_": "pref_torchrl.acquisition.PairAcquisition",
-                                              "mode": "entropy"}})
+        ...                                   "mode": "entropy"}})
         >>> m.name, m.acquisition.mode, m.defender
         ('mine', 'entropy', None)
     """

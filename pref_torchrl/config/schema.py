@@ -52,6 +52,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any, ClassVar
 
+from ..dictdiff import differences, flatten
 from .paths import conf_file
 from .validate import check_known, int_at_least, is_bool, number, require, widths
 
@@ -636,8 +637,6 @@ NOT_RESULT_SETTINGS = (
     "teacher.host", "teacher.port", "teacher.timeout", "teacher.render_stride", "teacher.render_width",
 )
 
-_UNSET = "(unset)"
-
 
 def result_settings(config: Mapping | None) -> dict:
     """A copy of ``config`` (a train or benchmark config as a plain dict) without :data:`NOT_RESULT_SETTINGS`.
@@ -658,19 +657,9 @@ def result_settings(config: Mapping | None) -> dict:
     return out
 
 
-def flatten(config: Mapping, prefix: str = "") -> dict[str, Any]:
-    """``{"teacher": {"preset": "oracle"}}`` as ``{"teacher.preset": "oracle"}`` (lists stay values)."""
-    out: dict[str, Any] = {}
-    for key, value in config.items():
-        if isinstance(value, Mapping) and value:
-            out.update(flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def settings_diff(old: Mapping | None, new: Mapping | None) -> list[str]:
-    """The result settings that differ between two configs, one ``"key: old -> new"`` each, sorted.
+    """The result settings that differ between two configs, one ``"key: old -> new"`` each, sorted
+    (:data:`NOT_RESULT_SETTINGS` are left out).
 
     Examples:
         >>> from pref_torchrl.config import settings_diff
@@ -678,13 +667,7 @@ def settings_diff(old: Mapping | None, new: Mapping | None) -> list[str]:
         ...               {"seed": 0, "teacher": {"preset": "mistake", "eps_mistake": 1.0, "port": 2}})
         ['teacher.eps_mistake: (unset) -> 1.0', "teacher.preset: 'oracle' -> 'mistake'"]
     """
-    a, b = flatten(result_settings(old)), flatten(result_settings(new))
-    return [f"{k}: {_show(a, k)} -> {_show(b, k)}" for k in sorted(set(a) | set(b)) if a.get(k, _UNSET) != b.get(k,
-                                                                                                                 _UNSET)]
-
-
-def _show(flat: dict, key: str) -> str:
-    return _UNSET if key not in flat else repr(flat[key])
+    return differences(result_settings(old), result_settings(new))
 
 
 # ------------------------------------------------------------------------------------ Hydra

@@ -12,6 +12,12 @@ One JSON object per line::
 
 ``q`` is the 1-based query number; ``label`` is ``P(seg_1 preferred)`` (0, 0.5 or 1; ``null``
 when skipped).
+
+A run's log has a companion, ``<stem>.settings.json``: the settings its answers were given under
+(:meth:`PreferenceLog.write_settings`). A rerun in the same directory replays the log only if
+its own settings are the same; a log made under other settings, or one that does not say, is
+set aside (never deleted) and the teacher is asked afresh, so a new run's summary never holds
+another run's answers.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from ..dictdiff import differences
 from ..graph.segment_store import segment_ids_of
 
 __all__ = ["PreferenceLog", "LoggedTeacher", "check_record"]
@@ -98,6 +105,30 @@ class PreferenceLog:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+
+    @property
+    def settings_path(self) -> Path:
+        """``<stem>.settings.json`` beside the log: the settings its answers were given under."""
+        return self.path.with_name(f"{self.path.stem}.settings.json")
+
+    def read_settings(self) -> dict | None:
+        """The settings recorded beside the log, or None (none recorded, or the file is unreadable)."""
+        try:
+            data = json.loads(self.settings_path.read_text())
+        except (OSError, ValueError):
+            return None
+        return data.get("settings") if isinstance(data, dict) and isinstance(data.get("settings"), dict) else None
+
+    def write_settings(self, settings: dict) -> None:
+        """Records ``settings`` beside the log (atomically: a temp file, fsynced, then renamed)."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.settings_path.with_name(self.settings_path.name + ".tmp")
+        with open(tmp, "w") as f:
+            f.write(json.dumps({"log": self.path.name, "settings": settings}, indent=1, sort_keys=True,
+                               default=str))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.settings_path)
 
     def read(self) -> list[dict]:
         """All complete records, checked; a last line cut short by a crash is dropped with a warning.
@@ -203,10 +234,12 @@ class PreferenceLog:
         logger.warning("%s: a last line cut short (%d bytes) was moved to %s before appending", self.path,
                        len(tail), aside)
 
-    def set_aside(self, keep: int, reason: str) -> Path | None:
+    def set_aside(self, keep: int, reason: str, *, with_settings: bool = False) -> Path | None:
         """Keeps the first ``keep`` records; moves the rest to a ``.stale-N.jsonl`` file beside it.
 
         Nothing is deleted: the moved answers stay on disk. The log is rewritten atomically.
+        ``with_settings`` also moves the settings file beside the stale file
+        (``.stale-N.settings.json``): the whole log was given under those settings.
         """
         records = self.read()
         if len(records) <= keep:
@@ -215,6 +248,8 @@ class PreferenceLog:
         while (stale := self.path.with_name(f"{self.path.stem}.stale-{n}.jsonl")).exists():
             n += 1
         stale.write_text("".join(json.dumps(r) + "\n" for r in records[keep:]))
+        if with_settings and self.settings_path.exists():
+            os.replace(self.settings_path, stale.with_name(f"{stale.stem}.settings.json"))
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_text("".join(json.dumps(r) + "\n" for r in records[:keep]))
         os.replace(tmp, self.path)
@@ -235,11 +270,25 @@ class LoggedTeacher:
     took another path) ends the replay: the unused answers are set aside in a stale file
     and the teacher is asked.
 
+    Given ``settings`` (what the run's answers depend on: the teacher, the seed, the method,
+    the pool...), a log is replayed only if it was written under the same settings
+    (:meth:`PreferenceLog.read_settings`); one written under others, or one that does not say
+    which, is set aside whole, with a warning naming the differing keys, and the teacher is
+    asked afresh. A replayed answer a scripted teacher would now give differently is counted
+    (:attr:`replay_mismatches`) and logged as a warning naming the query.
+
     Args:
         teacher: the teacher to ask (any :class:`~pref_torchrl.teachers.Teacher`).
         log (PreferenceLog | str | Path): where answers go.
         resume (bool): replay the log from its start (a run that restarts without a
             checkpoint); otherwise a non-empty log is set aside and a fresh one begun.
+        settings (dict | None): the settings the answers are given under (plain JSON values),
+            recorded beside the log and compared on a resume; None: not checked.
+
+    Attributes:
+        num_replayed (int): answers taken from the log instead of the teacher.
+        replay_mismatches (int): replayed answers the wrapped teacher would now give differently.
+        set_aside_logs (list[Path]): logs of other settings moved aside when this one started.
 
     Examples:
         >>> import tempfile, pathlib, torch
@@ -257,17 +306,46 @@ class LoggedTeacher:
         ([1.0], 1)
     """
 
-    def __init__(self, teacher: Any, log: PreferenceLog | str | Path, *, resume: bool = False) -> None:
+    def __init__(self, teacher: Any, log: PreferenceLog | str | Path, *, resume: bool = False,
+                 settings: dict | None = None) -> None:
         self.teacher = teacher
         self.log = log if isinstance(log, PreferenceLog) else PreferenceLog(log)
         self.answered = 0
         self.num_replayed = 0
         self.replay_mismatches = 0  # replayed answers a scripted teacher would now give differently
+        self.set_aside_logs: list[Path] = []
+        # compared as JSON holds them (tuples as lists), as the settings file is read back
+        self.settings = None if settings is None else json.loads(json.dumps(settings, default=str))
         self._queue: list[dict] = []
+        records = self.log.read()
+        if records and resume and self.settings is not None:
+            self._check_settings(len(records))
+            records = self.log.read()
         if resume:
-            self._queue = self.log.read()
-        elif self.log.read():
-            self.log.set_aside(0, "a new run started in this directory")
+            self._queue = records
+        elif records:
+            self._set_aside(0, "a new run started in this directory")
+        if self.settings is not None:
+            self.log.write_settings(self.settings)
+
+    def _check_settings(self, n: int) -> None:
+        """Sets the whole log aside unless it was written under this run's settings."""
+        saved = self.log.read_settings()
+        if saved is None:
+            why = (f"it does not record the settings its {n} answers were given under (no readable "
+                   f"{self.log.settings_path.name}: a log of an earlier version, or one copied in)")
+        else:
+            diff = differences(saved, self.settings)
+            if not diff:
+                return
+            why = f"its {n} answers were given under other settings ({'; '.join(diff)})"
+        self._set_aside(0, f"not replayed: {why}; the teacher is asked afresh (teacher=replay "
+                           "teacher.path=<the stale file> answers from them)")
+
+    def _set_aside(self, keep: int, reason: str) -> None:
+        stale = self.log.set_aside(keep, reason, with_settings=keep == 0)
+        if stale is not None:
+            self.set_aside_logs.append(stale)
 
     def __getattr__(self, name: str) -> Any:  # set_return_scale, config, ... of the wrapped teacher
         if name == "teacher":
@@ -299,11 +377,16 @@ class LoggedTeacher:
             if hasattr(self.teacher, "replayed"):
                 now = self.teacher.replayed(seg_0[:k], seg_1[:k])
                 same = torch.isclose(now["label"], labels[:k], equal_nan=True) & (now["skipped"] == skipped[:k])
+                for i in (~same).nonzero().flatten().tolist():
+                    logger.warning("%s, query %d (segments %d vs %d): the logged answer %s is not what the teacher "
+                                   "answers now (%s); the logged one is used. Was the log made by another teacher "
+                                   "or under other settings?", self.log.path, self.answered + i + 1, ids_0[i], ids_1[i],
+                                   _answer(labels[i], skipped[i]), _answer(now["label"][i], now["skipped"][i]))
                 self.replay_mismatches += int((~same).sum())
             self.num_replayed += k
         if k < n and self._queue:
             # the resumed run asks something else: the rest of the log answers other questions
-            self.log.set_aside(self.answered + k, f"query {self.answered + k + 1} differs from the logged one")
+            self._set_aside(self.answered + k, f"query {self.answered + k + 1} differs from the logged one")
             self._queue = []
         if k < n:
             if hasattr(self.teacher, "first_query"):  # a teacher that numbers its own log records
@@ -324,7 +407,8 @@ class LoggedTeacher:
 
     def state_dict(self) -> dict:
         inner = self.teacher.state_dict() if hasattr(self.teacher, "state_dict") else None
-        return {"teacher": inner, "answered": self.answered, "num_replayed": self.num_replayed}
+        return {"teacher": inner, "answered": self.answered, "num_replayed": self.num_replayed,
+                "replay_mismatches": self.replay_mismatches}
 
     def load_state_dict(self, state: dict) -> None:
         """Restores a checkpoint; the answers logged after it become the replay queue."""
@@ -332,6 +416,7 @@ class LoggedTeacher:
             self.teacher.load_state_dict(state["teacher"])
         self.answered = int(state["answered"])
         self.num_replayed = int(state.get("num_replayed", 0))
+        self.replay_mismatches = int(state.get("replay_mismatches", 0))
         records = self.log.read()
         logged = [r["q"] for r in records[: self.answered]]
         if logged != list(range(1, min(len(records), self.answered) + 1)):
@@ -343,3 +428,11 @@ class LoggedTeacher:
         self._queue = records[self.answered:]
         if self._queue:
             logger.info("replaying %d answers logged after the checkpoint", len(self._queue))
+
+
+def _answer(label: Any, skipped: Any) -> str:
+    """An answer as a person would read it: ``skipped``, ``equal``, ``seg_0`` or ``seg_1`` (preferred)."""
+    if bool(skipped):
+        return "skipped"
+    value = float(label)
+    return {0.0: "seg_0", 0.5: "equal", 1.0: "seg_1"}.get(value, f"label {value:g}")

@@ -1,6 +1,7 @@
 """A saved preference log as a teacher: rerun an experiment without asking anyone again."""
 from __future__ import annotations
 
+from collections import deque
 from pathlib import Path
 
 import torch
@@ -16,8 +17,11 @@ class ReplayTeacher:
     """Answers each pair as the log answered it (by segment ids, in either order).
 
     A run with the same seed and settings asks the same pairs, so it is answered exactly as the
-    person answered before. A pair the log never saw is an error naming it (``missing="error"``)
-    or a skipped query (``missing="skip"``). A pair answered twice keeps its last answer.
+    person answered before. A pair asked more than once (``graph=reask``, a repeated PEBBLE pair,
+    a person who changed their mind) gets the log's answers to it in the order they were given:
+    the first asking the first answer, the second the second. A pair the log never saw, or asked
+    more often than the log answers it, is an error naming it (``missing="error"``) or a skipped
+    query (``missing="skip"``).
 
     Args:
         path: a preference log (``preferences.jsonl`` of a run, or of the standalone labeler).
@@ -32,6 +36,10 @@ class ReplayTeacher:
         >>> segs = lambda ids: TensorDict({"segment_id": torch.tensor(ids)[:, None]}, [len(ids), 1])
         >>> ReplayTeacher(path)(segs([5]), segs([3]))["label"].tolist()   # the same pair, swapped
         [0.0]
+        >>> PreferenceLog(path).append([{"q": 2, "seg_0": 3, "seg_1": 5, "label": 0.0, "skipped": False}])
+        >>> teacher = ReplayTeacher(path)   # asked twice: the first answer, then the second
+        >>> teacher(segs([3, 3]), segs([5, 5]))["label"].tolist()
+        [1.0, 0.0]
     """
 
     MISSING = ("error", "skip")  #: what to do with a pair the log never saw
@@ -43,11 +51,15 @@ class ReplayTeacher:
         if not self.path.is_file():
             raise FileNotFoundError(f"teacher.path={str(path)!r}: no such preference log")
         self.missing = missing
-        self.answers: dict[tuple[int, int], float | None] = {}
+        # per unordered pair (smaller id first), its answers in log order, as P(larger id preferred)
+        self.answers: dict[tuple[int, int], deque[float | None]] = {}
         for rec in PreferenceLog(self.path).read():
+            a, b = int(rec["seg_0"]), int(rec["seg_1"])
             label = None if rec["skipped"] else float(rec["label"])
-            self.answers[(int(rec["seg_0"]), int(rec["seg_1"]))] = label
-            self.answers[(int(rec["seg_1"]), int(rec["seg_0"]))] = None if label is None else 1.0 - label
+            if label is not None and a > b:
+                label = 1.0 - label
+            self.answers.setdefault((min(a, b), max(a, b)), deque()).append(label)
+        self.asked: dict[tuple[int, int], int] = {}  # how often each pair was asked so far
         self.missed = 0
 
     def set_return_scale(self, *args) -> None:
@@ -58,17 +70,23 @@ class ReplayTeacher:
         n = len(ids_0)
         labels = torch.full((n,), float("nan"))
         skipped = torch.zeros(n, dtype=torch.bool)
-        for i, pair in enumerate(zip(ids_0, ids_1, strict=True)):
-            if pair not in self.answers:
+        for i, (a, b) in enumerate(zip(ids_0, ids_1, strict=True)):
+            key = (min(a, b), max(a, b))
+            self.asked[key] = self.asked.get(key, 0) + 1
+            queue = self.answers.get(key)
+            if not queue:
+                given = self.asked[key] - 1
                 if self.missing == "error":
-                    raise KeyError(f"{self.path} has no answer for segments {pair}: the run asks another pair than "
-                                   f"the logged one (other seed or settings?); teacher.missing=skip skips such pairs")
+                    why = (f"the log answers it {given} time(s) and this run asks it again" if given else
+                           "the run asks another pair than the logged ones (other seed or settings?)")
+                    raise KeyError(f"{self.path} has no answer for segments {(a, b)}: {why}; teacher.missing=skip "
+                                   "skips such pairs")
                 self.missed += 1
                 skipped[i] = True
                 continue
-            label = self.answers[pair]
+            label = queue.popleft()
             if label is None:
                 skipped[i] = True
             else:
-                labels[i] = label
+                labels[i] = 1.0 - label if a > b else label
         return TensorDict({"label": labels, "skipped": skipped}, batch_size=[n])

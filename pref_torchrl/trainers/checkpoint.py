@@ -17,6 +17,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from ..config.schema import settings_diff
+
 __all__ = ["save_checkpoint", "load_checkpoint", "CHECKPOINT_VERSION"]
 
 #: 2: numpy arrays and TensorDicts stored as tensors, loaded with ``weights_only=True``;
@@ -125,9 +127,11 @@ def load_checkpoint(path: str | Path, expected_config: dict | None = None) -> di
         raise ValueError(f"{path}: checkpoint version {ckpt.get('version') if isinstance(ckpt, dict) else None} "
                          f"is not the supported version {CHECKPOINT_VERSION}")
     ckpt = _decode(ckpt)
-    if expected_config is not None and ckpt.get("config") != expected_config:
-        saved = ckpt.get("config") or {}
-        diff = sorted(k for k in set(saved) | set(expected_config) if saved.get(k) != expected_config.get(k))
-        raise ValueError(f"{path} was written by a run with other settings ({diff}); "
-                         "resume with the same config or start a new run directory")
+    if expected_config is not None:
+        # settings that cannot change the results (the labeler's port, the logger...) may change on a
+        # resume; a checkpoint of an earlier version may still hold them
+        diff = settings_diff(ckpt.get("config") or {}, expected_config)
+        if diff:
+            raise ValueError(f"{path} was written by a run with other settings ({'; '.join(diff)}; checkpoint -> "
+                             "this run); resume with the same settings or start a new run directory")
     return ckpt

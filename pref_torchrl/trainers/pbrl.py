@@ -158,7 +158,8 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     log_path = run_dir / "preferences.jsonl"
     answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
                             budget=c.feedback["budget"], task=c.env.get("task"))
-    teacher = LoggedTeacher(answerer, log_path, resume=c.resume)
+    # a log written under other settings is set aside, not replayed (the same check as the checkpoint's)
+    teacher = LoggedTeacher(answerer, log_path, resume=c.resume, settings=c.fingerprint())
     prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
                                 min_labels_for_auto=c.feedback["min_labels_for_auto"],
                                 calibration=c.feedback["calibration"],
@@ -342,7 +343,11 @@ def _finish(c, run_dir: Path, prefs, truth, history, state, start_time) -> dict:
         "final_true_return": last.get("true_return", float("nan")), "final_rho": last.get("rho", float("nan")),
         "success": last.get("success", float("nan")), **prefs.counts(), "auto_precision": truth.auto_precision,
         "replayed": getattr(prefs.teacher, "num_replayed", 0),  # answers taken from preferences.jsonl
+        # replayed answers the teacher would now give otherwise (each also a warning in the log)
+        "replay_mismatches": getattr(prefs.teacher, "replay_mismatches", 0),
+        "set_aside_logs": [p.name for p in getattr(prefs.teacher, "set_aside_logs", [])],
         "wall_time_s": round(time.perf_counter() - start_time, 1),
+        "config": c.fingerprint(),  # what decides the results: tables compare runs that agree on it
     }
     # strict JSON: a metric that is not a finite number (no evaluation yet, rho undefined) is null
     (run_dir / "summary.json").write_text(strict_json(summary, indent=2))

@@ -115,7 +115,7 @@ def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
               "eval_size=20", "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3",
               "method=seqrank_root", "method.beta=2"]
     other = subprocess.run(single, capture_output=True, text=True, timeout=600)
-    assert other.returncode != 0 and "differing keys: ['num_candidates']" in other.stderr
+    assert other.returncode != 0 and "other settings (num_candidates: 20 -> 10; finished -> this run)" in other.stderr
     bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
                           "pool.name=atari"], capture_output=True, text=True, timeout=600)
     assert bad.returncode != 0 and "pool.name='atari' is not allowed" in bad.stderr
@@ -177,9 +177,90 @@ def test_runs_repeated_across_machines_count_once_and_other_settings_are_not_mix
         path = root / "cartpole" / "oracle" / "hybrid" / "seed1" / "summary.json"
         path.write_text(json.dumps({**json.loads(path.read_text()), "config": {"budget": budget}}))
     runs, skipped = aggregate.load_runs([a, b])
-    assert sorted((r["seed"], r["final_rho"]) for r in runs) == [(0, 0.7), (1, 0.6)]
+    # the same settings twice count once; other settings are kept, and never tabled together
+    assert sorted((r["seed"], r["final_rho"]) for r in runs) == [(0, 0.7), (1, 0.6), (1, 0.9)]
     assert any("duplicate of" in s and "machine_b" in s and "seed0" in s for s in skipped)
-    assert any("other settings ['budget']" in s and "machine_b" in s for s in skipped)
+    assert "budget" in aggregate.incomparable(runs)
+
+
+def _configure(root: Path, method: str, seed: int, **config) -> None:
+    path = root / "cartpole" / "oracle" / method / f"seed{seed}" / "summary.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "config": {"seed": seed, "method": {"name": method},
+                                                                          **config}}))
+
+
+def test_aggregate_never_compares_runs_of_other_budgets_and_names_the_setting(tmp_path, capsys):
+    """Issue 20, case 2: hybrid at budget 10 and PEBBLE at budget 20 in one sweep dir used to give a table
+    (ratio 0.525, p-values: rho at 10 against rho at 20)."""
+    sweep = tmp_path / "sweep"
+    for seed in range(3):
+        _run(sweep, "hybrid", seed, [0.5 + 0.1 * seed])  # one evaluation, at 10 queries
+        _configure(sweep, "hybrid", seed, budget=10, teacher={"preset": "oracle"})
+        _run(sweep, "pebble_uniform", seed, [0.4, 0.9 + 0.01 * seed])  # 10, 20 queries
+        _configure(sweep, "pebble_uniform", seed, budget=20, teacher={"preset": "oracle"})
+    out = tmp_path / "out"
+    args = [str(sweep), "--out", str(out), "--pool", "cartpole", "--teacher", "oracle"]
+    assert aggregate.main(args) == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert "runs differ in settings other than their method and seed (budget)" in err
+    assert "budget=10: 3 runs (hybrid)" in err and "budget=20: 3 runs (pebble_uniform)" in err
+    assert "--where budget=10" in err
+    # one group at a time; the table says its budget
+    assert aggregate.main([*args, "--where", "budget=20"]) == 0
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [(r["method"], r["budget"]) for r in rows] == [("pebble_uniform", "20")]
+    assert "reached_0.9_by_10" in rows[0]
+    assert aggregate.main([*args, "--where", "budget=30"]) == 1  # nothing left
+    with pytest.raises(SystemExit):
+        aggregate.main([*args, "--where", "budget"])
+    assert "--where 'budget' is not KEY=VALUE" in capsys.readouterr().err
+    # a row never mixes settings either: seed 2 of hybrid at another budget is refused, named
+    _configure(sweep, "hybrid", 2, budget=20, teacher={"preset": "oracle"})
+    assert aggregate.main([*args, "--methods", "hybrid", "--out", str(tmp_path / "o2")]) == 2
+    assert "(budget)" in capsys.readouterr().err
+
+
+def test_a_sweep_variant_differs_by_the_settings_its_name_gives():
+    def run(method, **config):
+        return {"method": method, "seed": 0, "config": config}
+
+    soft = run("hybrid[+teacher.eps_mistake=0.1,graph=soft]", teacher={"eps_mistake": 0.1}, graph={"weight": 0.8})
+    hard = run("hybrid[+teacher.eps_mistake=0.3,graph=hard]", teacher={"eps_mistake": 0.3}, graph={"weight": 1.0})
+    assert aggregate.incomparable([soft, hard]) == []
+    assert aggregate.incomparable([soft, {**hard, "config": {**hard["config"], "budget": 20}}]) == ["budget"]
+
+
+def test_one_broken_run_is_listed_with_its_reason_and_the_others_are_kept(tmp_path):
+    """Issue 20, case 8: a summary with final_rho null, NaN or a string, or no human count, method or seed, a cut
+    job_status.json and a curve cut at a line boundary each used to abort the aggregation or pass silently."""
+    sweep = tmp_path / "sweep"
+    for seed in range(2):
+        _run(sweep, "hybrid", seed, [0.5, 0.9])
+    broken = {"rho_null": {"final_rho": None}, "rho_nan": {"final_rho": float("nan")},
+              "rho_text": {"final_rho": "0.9"}, "no_human": {"human": None}, "no_method": {"method": None},
+              "no_seed": {"seed": None}}
+    for i, (name, change) in enumerate(broken.items()):
+        _run(sweep, name, 10 + i, [0.5, 0.9])
+        path = sweep / "cartpole" / "oracle" / name / f"seed{10 + i}" / "summary.json"
+        summary = {**json.loads(path.read_text()), **change}
+        path.write_text(json.dumps({k: v for k, v in summary.items() if v is not None or k == "final_rho"}))
+    _run(sweep, "cut_curve", 20, [0.5, 0.9, 0.95])
+    curve = sweep / "cartpole" / "oracle" / "cut_curve" / "seed20" / "curve.csv"
+    curve.write_text("".join(curve.read_text().splitlines(keepends=True)[:3]))  # header + 2 of 3 rows
+    (sweep / "cut_status").mkdir()
+    (sweep / "cut_status" / "job_status.json").write_text('{"status": "FAI')
+    runs, skipped = aggregate.load_runs([sweep])
+    assert sorted((r["method"], r["seed"]) for r in runs) == [("hybrid", 0), ("hybrid", 1)]
+    text = "\n".join(skipped)
+    for name, reason in (("rho_null", "final_rho=None is null"), ("rho_nan", "final_rho=nan is not a finite number"),
+                         ("rho_text", "final_rho='0.9' is not a finite number"),
+                         ("no_human", "lacks the count 'human'"),
+                         ("no_method", "has no method"), ("no_seed", "has no integer seed"),
+                         ("cut_curve", "curve.csv ends at 20 queries but summary.json counts 30")):
+        assert any(name in line and "broken" in line and reason in line for line in skipped), (name, text)
+    assert any("cut_status: job_status.json is unreadable" in line for line in skipped), text
+    assert aggregate.main([str(sweep), "--out", str(tmp_path / "out"), "--pool", "cartpole"]) == 0
+    assert [r["method"] for r in csv.DictReader(open(tmp_path / "out" / "results.csv"))] == ["hybrid"]
 
 
 def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path, capsys):
@@ -205,6 +286,9 @@ def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0] == "#### feedback_cartpole"
+    # the columns name the budget the runs had (30 queries here), not a fixed 50 / 100
+    header = "| method | seeds | 0.9 by 15 | 0.9 by 30 | median q to 0.9 | rho@25 | rho@50 | rho@30 |"
+    assert lines[2].startswith(header)
     ranked = next(line for line in lines if line.startswith("| ranked_insertion"))
     cells = [c.strip() for c in ranked.strip("|").split("|")]
     # 3 seeds; 0.9 first at 10 queries (within half the budget of 30), against uniform's 30 (never by 15)

@@ -76,8 +76,33 @@ def test_out_writes_the_table(tmp_path):
         _write_run(tmp_path / "runs", method, 0, 7, [7])
     assert main([str(tmp_path / "runs"), "--out", str(tmp_path / "t" / "online.md")]) == 0
     assert (tmp_path / "t" / "online.md").read_text() == online_table(tmp_path / "runs") + "\n"
+    assert online_table(tmp_path / "runs").splitlines()[2].endswith("| n/a | n/a |")  # one pair: no test
+    for method in ("mine", "pebble_uniform"):
+        _write_run(tmp_path / "runs", method, 1, 9, [9])
     mine = online_table(tmp_path / "runs").splitlines()[2]
     assert mine.endswith("| 1 | 1 |")  # equal seed by seed: no difference to test
+
+
+def test_runs_under_two_teachers_get_rows_of_their_own_and_no_pair_is_na(tmp_path):
+    """Issue 20, case 3: one method and seed under two teachers used to replace each other silently, and a
+    method that shares no seed with the reference got p = 1."""
+    for seed in (0, 1):
+        _write_run(tmp_path, "mine", seed, 100 + seed, [1, 2], teacher="oracle")
+        _write_run(tmp_path / "other", "mine", seed, 5 + seed, [1, 2], teacher="mistake")
+    for seed in (2, 3):
+        _write_run(tmp_path, "pebble_uniform", seed, 50, [1, 2], teacher="oracle")
+    import shutil
+
+    shutil.copytree(tmp_path / "other" / "mine", tmp_path / "mine_mistake")  # one sweep directory
+    shutil.rmtree(tmp_path / "other")
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")]
+            for r in online_table(tmp_path).splitlines()[2:]}
+    assert set(rows) == {"mine (teacher.preset='mistake')", "mine (teacher.preset='oracle')",
+                         "pebble_uniform (teacher.preset='oracle')"}
+    assert rows["mine (teacher.preset='oracle')"][2] == "100 / 101"  # neither replaced the other
+    assert rows["mine (teacher.preset='mistake')"][2] == "5 / 6"
+    assert rows["mine (teacher.preset='oracle')"][-2:] == ["n/a", "n/a"]  # no seed shared with the reference
+    assert rows["mine (teacher.preset='mistake')"][-2:] == ["n/a", "n/a"]  # no reference under that teacher
 
 
 def test_the_docs_online_table_is_the_one_the_tracked_runs_give():

@@ -8,6 +8,8 @@ import logging
 import os
 
 import pytest
+import torch
+from tensordict import TensorDict
 
 from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 
@@ -104,3 +106,32 @@ def test_a_log_record_of_the_wrong_type_is_refused_naming_the_line(tmp_path, fie
     with pytest.raises(ValueError, match=rf"preferences.jsonl, line 2: {message}".replace("(", r"\(").replace(")",
                                                                                                               r"\)")):
         PreferenceLog(path).read()
+
+
+def test_replay_gives_each_query_of_a_pair_asked_twice_its_own_answer_in_order(tmp_path):
+    """Issue 20, case 5: a pair asked twice (graph=reask, a repeated PEBBLE pair, a person who changed
+    their mind) is answered first with the first answer, then with the second, not twice with the last."""
+    from pref_torchrl.teachers import ReplayTeacher
+
+    path = tmp_path / "preferences.jsonl"
+    PreferenceLog(path).append([
+        {"q": 1, "seg_0": 3, "seg_1": 5, "label": 1.0, "skipped": False},   # 5 is better
+        {"q": 2, "seg_0": 7, "seg_1": 8, "label": None, "skipped": True},
+        {"q": 3, "seg_0": 5, "seg_1": 3, "label": 1.0, "skipped": False},   # asked again, swapped: now 3 is better
+        {"q": 4, "seg_0": 7, "seg_1": 8, "label": 0.5, "skipped": False},   # skipped first, then "equal"
+    ])
+
+    def ids(values):
+        return TensorDict({"segment_id": torch.tensor(values)[:, None]}, [len(values), 1])
+
+    teacher = ReplayTeacher(path)
+    first = teacher(ids([3, 7]), ids([5, 8]))
+    assert first["label"][0].item() == 1.0 and first["skipped"].tolist() == [False, True]
+    second = teacher(ids([3, 8]), ids([5, 7]))  # the same pairs, in the run's order and sides
+    assert second["label"].tolist() == [0.0, 0.5] and not second["skipped"].any()
+    with pytest.raises(KeyError, match=r"no answer for segments \(3, 5\): the log answers it 2 time\(s\) and this run "
+                                       r"asks it again"):
+        teacher(ids([3]), ids([5]))
+    skip = ReplayTeacher(path, missing="skip")
+    skip(ids([3, 3]), ids([5, 5]))
+    assert skip(ids([5]), ids([3]))["skipped"].tolist() == [True] and skip.missed == 1

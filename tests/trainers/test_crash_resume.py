@@ -20,6 +20,7 @@ import torch
 from pref_torchrl.reward import RewardModelDiverged
 from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
+from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import make_segments, train_cfg
@@ -224,7 +225,7 @@ def test_preference_reward_refuses_to_write_nan_rewards():
 def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     path = tmp_path / "checkpoint.pt"
     save_checkpoint(path, {"config": {"env": {"name": "cartpole"}, "seed": 0}})
-    with pytest.raises(ValueError, match=r"other settings \(\['env'\]\)"):
+    with pytest.raises(ValueError, match=r"other settings \(env.name: 'cartpole' -> 'metaworld'; checkpoint -> "):
         load_checkpoint(path, expected_config={"env": {"name": "metaworld"}, "seed": 0})
     torch.save({"version": 99, "config": {}}, path)
     with pytest.raises(ValueError, match="checkpoint version 99 is not the supported version 3"):
@@ -238,8 +239,35 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
         load_checkpoint(path)
     # a run resumed with another env: refused before anything is built from the checkpoint
     train(train_cfg(tmp_path / "run", stop_after_checkpoint=1))
-    with pytest.raises(ValueError, match="other settings .*'env'"):
+    with pytest.raises(ValueError, match=r"other settings \(env.horizon: 100 -> 50; checkpoint -> this run\)"):
         train(train_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
+    # settings that cannot change the results may change on a resume (issue 20, case 9): the logger, progress
+    done = train(train_cfg(tmp_path / "run", resume=True, logger="", progress=True))
+    assert done["queries"] == 12 and done["replayed"] == 0
+
+
+def test_resume_ignores_the_labelers_address_and_names_each_changed_setting(tmp_path):
+    """Issue 20, case 9: teacher.port=18812 resume=true after a run on 18811 (what the busy-port message
+    suggests) resumes; a setting that changes results is named with its old and new value."""
+    import socket
+
+    with socket.socket() as s:  # a port free now (the settings check binds it)
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    on = {p: parse_config({"teacher": {"preset": "human", "port": p, "timeout": t}, "logger": lg}).fingerprint()
+          for p, t, lg in ((0, None, "csv"), (free, 30, ""))}
+    assert on[0] == on[free] and "port" not in on[0]["teacher"] and "logger" not in on[0]
+    path = tmp_path / "checkpoint.pt"
+    saved = parse_config({"teacher": {"preset": "human", "port": 0}, "logger": "csv"}).fingerprint()
+    save_checkpoint(path, {"config": {**saved, "logger": "csv", "teacher": {**saved["teacher"], "port": 18811}}})
+    assert load_checkpoint(path, expected_config=on[free])["version"] == 3  # an earlier version kept port and logger
+    other = parse_config({"teacher": {"preset": "human", "port": 0}, "feedback": {"budget": 50},
+                          "method": {"name": "hybrid", "beta": 2.0}}).fingerprint()
+    with pytest.raises(ValueError) as err:
+        load_checkpoint(path, expected_config=other)
+    message = str(err.value)
+    assert "feedback.budget: 100 -> 50" in message and "method.beta: 3.0 -> 2.0" in message
+    assert "port" not in message and "logger" not in message
 
 
 @pytest.mark.slow  # long: run with -m slow (docs/testing.md)
