@@ -25,9 +25,10 @@ def main(cfg: DictConfig) -> float:
 
     resolve_launch_paths(cfg, "teacher.path")  # teacher=replay: the log named from where the command ran
     summary = train(cfg)
-    logging.getLogger("pref_torchrl").info("summary %s", strict_json(summary))
+    shown = {k: v for k, v in summary.items() if k != "config"}  # the settings are in summary.json and .hydra/
+    logging.getLogger("pref_torchrl").info("summary %s", strict_json(shown))
     # the CLI's own output, strict JSON as summary.json is (a metric that is not a number is null, not NaN)
-    print(strict_json(summary, indent=2))
+    print(strict_json(shown, indent=2))
     return float(summary["final_rho"])
 
 

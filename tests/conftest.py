@@ -25,27 +25,29 @@ def segments():
     return make_segments(12)
 
 
-# a script holding a run directory's lock for 60 s, for the lock tests
+# a script holding a lock file for 60 s, for the lock tests
 HOLD = """
 import importlib.util, sys, time
-spec = importlib.util.spec_from_file_location("run_lock", sys.argv[2])
-run_lock = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(run_lock)
-with run_lock.RunDirLock(sys.argv[1]):
+spec = importlib.util.spec_from_file_location("locks", sys.argv[2])
+locks = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(locks)
+with locks.FileLock(sys.argv[1]):
     print("locked", flush=True)
     time.sleep(60)
 """
 
 
-def lock_holder(run_dir):
-    """A process that holds ``run_dir``'s RunDirLock (it loads run_lock.py alone: no torch import)."""
+def lock_holder(run_dir, name="run.lock"):
+    """A process that holds the lock file ``run_dir / name`` (a run directory's ``RunDirLock`` by default; it
+    loads pref_torchrl/locks.py alone: no torch import)."""
     import subprocess
     import sys
+    from pathlib import Path
 
-    import pref_torchrl.trainers.run_lock as run_lock
+    import pref_torchrl.locks as locks
 
-    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run_dir), run_lock.__file__], stdout=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(Path(run_dir) / name), locks.__file__],
+                            stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "locked"
     return proc
 
@@ -76,3 +78,48 @@ def train_cfg(tmp_path, **over):
             cfg[k] = v
     cfg["run_dir"] = str(tmp_path)
     return cfg
+
+
+# ---------------------------------------------------------------------------- system packages
+def _in_ci() -> bool:
+    import os
+
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+def require_system_package(what: str, present: bool, packages: str) -> None:
+    """A test that needs a system library or program (not a Python package) calls this first.
+
+    Missing on a developer's machine: the test is skipped, the skip naming the exact command that
+    installs it. Missing in CI (``CI=true``, as ``.ci/run`` sets it): the test fails, since CI must
+    install it (``.ci/run`` runs ``launch/install_system_packages.sh``).
+    """
+    import os
+
+    if present:
+        return
+    sudo = "" if os.geteuid() == 0 else "sudo "
+    install = f"{sudo}apt-get update && {sudo}apt-get install -y {packages}"
+    message = f"{what} is missing; install it with: {install}  (or: sh launch/install_system_packages.sh)"
+    if _in_ci():
+        pytest.fail(f"{message}; CI=true, so this is a failure, not a skip")
+    pytest.skip(message)
+
+
+def chromium() -> str:
+    """Debian's chromium for the browser tests, skipped (or failed in CI) with its install command when missing."""
+    import shutil
+
+    path = shutil.which("chromium") or "/usr/bin/chromium"
+    import os
+
+    require_system_package("Debian's chromium (the labeler's browser tests)", os.path.exists(path), "chromium")
+    return path
+
+
+def require_osmesa() -> None:
+    """MuJoCo's software renderer (OSMesa) for tests that draw MetaWorld frames without a display."""
+    import ctypes.util
+
+    require_system_package("OSMesa, MuJoCo's software renderer (MetaWorld frames without a display)",
+                           ctypes.util.find_library("OSMesa") is not None, "libosmesa6")

@@ -92,6 +92,8 @@ def test_training_config_errors_name_the_key(over, message):
     ({"num_candidates": 1}, "num_candidates=1 is not allowed: must be >= 2 (M)"),
     ({"update_every": 0}, "update_every=0 is not allowed: must be >= 1"),
     ({"update_at": [0, 5]}, "update_at=[0, 5] is not allowed: a list of query counts >= 1"),
+    # issue 20, case 11: it was silently ignored while update_at is a list (the default)
+    ({"update_every": 5}, "update_every=5 is not allowed: it has no effect while update_at is a list ([2, 4, 6, "),
     ({"reward_model": {"num_cells": 64}}, "reward_model.num_cells=64 is not allowed"),
     ({"method": {"name": "rlhf"}}, "method.name='rlhf' is not allowed: one of ['hybrid'"),
     ({"method": {"num_members": 1}}, "method.num_members=1 is not allowed"),

@@ -30,6 +30,13 @@ def test_cli_runs_a_tiny_job_and_writes_its_outputs(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["method"] == "seqrank_root" and summary["teacher"] == "mistake" and summary["queries"] == 4
     assert (tmp_path / "run" / ".hydra" / "config.yaml").exists()
+    # the summary it prints is strict JSON, as summary.json (issue 20, case 11: it printed "success": NaN)
+    printed = json.loads(out.stdout[out.stdout.index("\n{\n") + 1:], parse_constant=_not_json)
+    assert printed["success"] is None and printed == {k: v for k, v in summary.items() if k != "config"}
+
+
+def _not_json(name: str):
+    raise AssertionError(f"the CLI printed {name}, which is not JSON")
 
 
 def test_cli_help_names_the_app_and_its_main_groups(tmp_path):

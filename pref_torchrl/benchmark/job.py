@@ -152,13 +152,15 @@ def run_job(cfg: DictConfig) -> float:
     collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
                                     min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration,
                                     reask_contradictions=checked["graph"]["reask_contradictions"])
-    logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
-                               num_candidates=cfg.num_candidates, update_every=cfg.update_every,
-                               update_at=None if cfg.update_at is None else list(cfg.update_at),
-                               eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
-                               collector=collector)
-    if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
-        answerer.close()
+    try:
+        logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
+                                   num_candidates=cfg.num_candidates, update_every=cfg.update_every,
+                                   update_at=None if cfg.update_at is None else list(cfg.update_at),
+                                   eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
+                                   collector=collector)
+    finally:
+        if hasattr(answerer, "close"):  # teacher=human: the labeler's web server (and its log lock)
+            answerer.close()
     if cfg.save_model:  # for the report's decision-boundary and graph figures
         save_checkpoint(Path("model.pt"), {"ensemble": ensemble.state_dict(), "ensemble_args": ensemble_args,
                                            "graph": collector.graph.state_dict(), "pool": source})
@@ -177,6 +179,7 @@ def run_job(cfg: DictConfig) -> float:
                "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
                ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
                 "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
+               "reward_saturation": rows[-1]["saturation"],  # > 0.5: a warning in the log (learning rate)
                "replayed": teacher.num_replayed, "replay_mismatches": teacher.replay_mismatches,
                "set_aside_logs": [p.name for p in teacher.set_aside_logs],
                "config": settings}

@@ -61,17 +61,33 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(err))
 
     from ..envs.pools import load_pool
-    from ..teachers import HumanTeacher, PreferenceLog
-    from . import CHOICES, SegmentRenderer
+    from ..teachers import LogLocked, PreferenceLog
 
     try:
         pool = load_pool(args.pool, env="cartpole")
     except ValueError as err:
         p.error(f"--pool {args.pool}: {err}; only CartPole pools can be labelled here (a MetaWorld pool does not "
                 f"record the scenes its segments are drawn from; teacher=human in a run does)")
+    obs_shape = tuple(pool.get("observation").shape)
+    if len(obs_shape) != 3 or obs_shape[-1] != 4:  # frames are drawn from each step's CartPole state
+        p.error(f"--pool {args.pool}: its observations are {list(obs_shape)}, but the labeler draws each frame from "
+                "a CartPole state of 4 numbers (x, x_dot, theta, theta_dot): a CartPole pool's observation is "
+                "[N, H, 4] (docs/pools.md)")
     pairs = pairs_for(pool.batch_size[0], args.budget, args.seed)
     seg_id = pool.get("segment_id")[:, 0].tolist()
-    done = PreferenceLog(args.log).read()
+    log = PreferenceLog(args.log)
+    try:  # held until the end: a second labeler on this log stops here, naming this one
+        with log.lock():
+            return _label(p, args, pool, pairs, seg_id, log)
+    except LogLocked as err:
+        p.error(str(err))
+
+
+def _label(p, args, pool, pairs, seg_id, log) -> int:
+    from ..teachers import HumanTeacher
+    from . import CHOICES, SegmentRenderer
+
+    done = log.read()
     for rec, (a, b) in zip(done, pairs, strict=False):  # the log may hold fewer answers than pairs
         if (rec["seg_0"], rec["seg_1"]) != (seg_id[a], seg_id[b]):
             p.error(f"{args.log} answers other pairs than --pool/--seed draw (query {rec['q']}: "
@@ -80,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.log}: all {args.budget} pairs are answered")
         return 0
     renderer = SegmentRenderer("cartpole", args.media or args.log.resolve().parent / "media")
-    teacher = HumanTeacher(args.log, renderer, host=args.host, port=args.port, budget=args.budget)
+    teacher = HumanTeacher(log, renderer, host=args.host, port=args.port, budget=args.budget, lock_log=False)
     # shown beside each query: the answers so far, by kind (counted here, not re-read from the log at every poll)
     tally = Counter({k: 0 for k in CHOICES})
     tally.update(r["choice"] for r in done)

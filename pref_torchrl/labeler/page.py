@@ -21,7 +21,8 @@ PAGE = """<!doctype html>
  .seg { border: 2px solid #ccc; border-radius: 8px; padding: 8px; text-align: center; }
  .seg img { width: 300px; display: block; }
  .buttons { margin: 16px 0; display: flex; gap: 12px; }
- button { font-size: 16px; padding: 8px 18px; border-radius: 6px; border: 1px solid #888; background: #f4f4f4; cursor: pointer; }
+ button { font-size: 16px; padding: 8px 18px; border-radius: 6px; border: 1px solid #888; background: #f4f4f4;
+          cursor: pointer; }
  button:disabled { opacity: 0.4; cursor: default; }
  #status { min-height: 1.4em; color: #0a6; }
  #status.error { color: #b00; }
@@ -55,7 +56,8 @@ async function poll() {
     const r = await fetch("/api/query", {cache: "no-store", headers: AUTH});
     const s = await r.json();
     const budget = s.budget ? " / " + s.budget : "";
-    $("progress").textContent = "answered " + s.answered + budget + (s.query ? " \u00b7 query " + s.query.query : " \u00b7 waiting for the next query...");
+    $("progress").textContent = "answered " + s.answered + budget
+      + (s.query ? " \u00b7 query " + s.query.query : " \u00b7 waiting for the next query...");
     $("counters").innerHTML = Object.entries(s.counters).map(([k, v]) =>
       "<tr><td>" + k + "</td><td>" + (Number.isInteger(v) ? v : v.toFixed(2)) + "</td></tr>").join("");
     if (s.query && (!current || current.query !== s.query.query)) {
@@ -67,15 +69,28 @@ async function poll() {
     } else if (!s.query) { current = null; delete document.body.dataset.query; setButtons(false); }
   } catch (e) { $("status").textContent = "labeler not reachable: " + e; $("status").className = "error"; }
 }
+function showError(text) { $("status").textContent = text; $("status").className = "error"; }
 async function answer(choice) {
   if (!current) return;
   const q = current.query;
   setButtons(false);
-  const r = await fetch("/api/answer", {method: "POST", headers: {"Content-Type": "application/json", ...AUTH},
-                                        body: JSON.stringify({query: q, choice: choice})});
-  const body = await r.json();
-  if (r.ok) { $("status").textContent = "saved query " + q + ": " + choice; $("status").className = ""; current = null; }
-  else { $("status").textContent = body.error; $("status").className = "error"; }
+  let r, body;
+  try {
+    r = await fetch("/api/answer", {method: "POST", headers: {"Content-Type": "application/json", ...AUTH},
+                                    body: JSON.stringify({query: q, choice: choice})});
+    body = await r.json().catch(() => ({error: "the labeler answered " + r.status + " without a reason"}));
+  } catch (e) {  // the labeler is down: nothing was saved, the query is still open here
+    showError("query " + q + " was not sent, the labeler is not reachable (" + e + "); answer again when it is");
+    setButtons(true);
+    return;
+  }
+  if (r.ok) {
+    $("status").textContent = "saved query " + q + ": " + choice; $("status").className = ""; current = null;
+  } else {
+    // not saved (a full disk: 500, a page of an earlier start: 403): say why; the query stays open
+    showError(body.error);
+    if (current && current.query === q) setButtons(true);
+  }
   poll();
 }
 for (const b of document.querySelectorAll("button")) b.addEventListener("click", () => answer(b.dataset.choice));

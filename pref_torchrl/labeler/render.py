@@ -33,6 +33,10 @@ def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 30
         stride: draw every ``stride``-th step (a 50-step segment at stride 2 is 25 frames).
         width: frame width in pixels (gymnasium draws 600x400; frames are scaled down).
 
+    Raises:
+        ValueError: the observation is not ``[H, 4]``: any other shape is not a CartPole state, and
+            reshaping it would draw frames of nothing.
+
     Examples:
         >>> import torch
         >>> from pref_torchrl.labeler.render import render_cartpole_frames
@@ -40,6 +44,10 @@ def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 30
         >>> len(frames), frames[0].shape
         (2, (100, 150, 3))
     """
+    states = torch.as_tensor(observation)
+    if states.ndim != 2 or states.shape[-1] != 4:
+        raise ValueError(f"a CartPole segment's observation must be [H, 4] (x, x_dot, theta, theta_dot: the state each "
+                         f"frame is drawn from), got shape {tuple(states.shape)}")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # pygame draws off screen
     try:
         import pygame  # noqa: F401  (gymnasium's CartPole renderer needs it)
@@ -50,7 +58,7 @@ def render_cartpole_frames(observation: Any, *, stride: int = 2, width: int = 30
 
     env = CartPoleEnv(render_mode="rgb_array")
     env.reset(seed=0)
-    states = torch.as_tensor(observation).reshape(-1, 4).double().numpy()
+    states = states.double().numpy()
     frames = []
     for state in states[::stride]:
         env.state = state.copy()

@@ -22,7 +22,16 @@ Routes:
     too deeply included), 403 for a request not from the labeler's page (Host, Origin, token),
     408 for a body that does not arrive within ``request_timeout``, 409 for an answer to a query
     that is not the pending one (a replayed or stale request), 413 for a body over ``max_body``
-    (refused unread), 415 for one that is not JSON, 404 elsewhere. None of them records anything.
+    (refused unread), 415 for one that is not JSON, 404 elsewhere, and 500 with the reason when
+    the answer cannot be saved (a full disk): the query stays pending, the reason is logged as an
+    error (the run's log) and shown on the page, whose buttons come back so the person can answer
+    again once the cause is fixed. None of them records anything. A page left open across a
+    restart of the labeler carries the old run's token: its answers get 403 telling the person to
+    reload the page.
+
+The token keeps other pages of the browser from answering; it is not a secret from this
+machine's other users: any local process can ``GET /`` (on a loopback labeler) and read it from
+the page. The threat model is other web pages, not other local accounts (docs/human_teacher.md).
 """
 from __future__ import annotations
 
@@ -53,6 +62,7 @@ logger = logging.getLogger(__name__)
 CHOICES = {"left": (0.0, False), "right": (1.0, False), "equal": (0.5, False), "skip": (None, True)}
 
 _WILDCARD_HOSTS = ("", "0.0.0.0", "::")
+_URL_SAFE_TOKEN = set("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_")
 _LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 
 
@@ -279,7 +289,12 @@ class LabelServer:
         if ctype != "application/json":
             return (HTTPStatus.UNSUPPORTED_MEDIA_TYPE, f"Content-Type {ctype!r} is not allowed: answers are "
                                                        f"application/json; nothing recorded")
-        if not self._token_ok(h.headers.get("X-Labeler-Token")):
+        token = h.headers.get("X-Labeler-Token")
+        if token and not self._token_ok(token) and len(token) == len(self.token) and set(token) <= _URL_SAFE_TOKEN:
+            # a token of the labeler's own form, but not this start's: a tab left open across a restart
+            return (HTTPStatus.FORBIDDEN, "this page was opened before the labeler (re)started: its token is not "
+                                          "this run's. Reload the page to answer; nothing recorded")
+        if not self._token_ok(token):
             return (HTTPStatus.FORBIDDEN, "missing or wrong X-Labeler-Token: answers are taken only from the "
                                           "labeler's own page (it carries this run's token); nothing recorded")
         return None
@@ -358,7 +373,14 @@ class LabelServer:
             label, skipped = CHOICES[choice]
             record = {"q": query, "seg_0": pending["seg_0"], "seg_1": pending["seg_1"], "label": label,
                       "skipped": skipped, "time": round(time.time(), 3), "choice": choice, "source": "human"}
-            self.log.append([record])  # on disk (fsynced) before the page hears "saved"
+            try:
+                self.log.append([record])  # on disk (fsynced) before the page hears "saved"
+            except Exception as err:  # a full disk, a read-only or removed directory: say so, keep the query
+                why = err.strerror if isinstance(err, OSError) and err.strerror else f"{type(err).__name__}: {err}"
+                message = (f"the answer to query {query} could not be saved to {self.log.path} ({why}); nothing "
+                           "recorded, the query is still open: answer again once the cause is fixed")
+                logger.error("labeler: %s", message, exc_info=True)
+                return self._json(h, HTTPStatus.INTERNAL_SERVER_ERROR, {"error": message})
             self.answered = query  # queries come in order: the number answered so far
             self._answer = record
             # Cleared here, not when the teacher's thread wakes: a poll in between must not show the

@@ -26,6 +26,12 @@ class RewardModelDiverged(ValueError):
     """
 
 
+#: a per-step reward this close to the tanh output's bound (1) counts as saturated
+SATURATED = 0.999
+#: the share of saturated per-step rewards above which an update is reported as saturated
+SATURATION_WARNING = 0.5
+
+
 @dataclass
 class TrainResult:
     steps: int
@@ -33,6 +39,7 @@ class TrainResult:
     loss: float
     accuracy: float  # mean over members of the last epoch's train accuracy
     stopped_early: bool
+    saturation: float = 0.0  # share of the trained-on steps whose per-member reward sits at the tanh bound
 
 
 class EnsembleTrainer:
@@ -118,6 +125,7 @@ class EnsembleTrainer:
         self.generator.manual_seed(0 if seed is None else int(seed))
         self.total_steps = 0
         self.rows_forwarded = 0  # step rows forwarded by all members, over all calls (cost accounting)
+        self.saturated_updates = 0  # updates after which most per-step rewards sat at the tanh bound
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
@@ -251,8 +259,32 @@ class EnsembleTrainer:
             self._restore(before)
             raise RewardModelDiverged(f"reward ensemble parameters became NaN or inf after {steps} steps; the "
                                       "ensemble was restored to its state before the update. Lower reward_model.lr")
-        logger.debug("ensemble trained: %d steps, %d epochs, acc %.3f", steps, epochs, accuracy)
-        return TrainResult(steps=steps, epochs=epochs, loss=loss_value, accuracy=accuracy, stopped_early=stopped_early)
+        saturation = self._saturation(rows)
+        logger.debug("ensemble trained: %d steps, %d epochs, acc %.3f, saturation %.2f", steps, epochs, accuracy,
+                     saturation)
+        return TrainResult(steps=steps, epochs=epochs, loss=loss_value, accuracy=accuracy, stopped_early=stopped_early,
+                           saturation=saturation)
+
+    def _saturation(self, rows: torch.Tensor) -> float:
+        """The share of per-member, per-step rewards of the trained-on steps at the tanh bound; warns when most are.
+
+        A member whose outputs all sit at +-1 scores every segment of a length alike: its rankings are
+        ties, and rho against the true returns says nothing (a too large learning rate does this), which
+        would otherwise pass unnoticed.
+        """
+        with torch.no_grad():
+            rewards = self.ensemble.member_rewards_from_features(rows)  # [K, R], one pass
+        saturation = float((rewards.abs() > SATURATED).float().mean())
+        if saturation > SATURATION_WARNING:
+            self.saturated_updates += 1
+            if self.saturated_updates == 1:  # once per trainer: every later update says the same
+                lr = self.optimizer.param_groups[0]["lr"]
+                logger.warning("the reward ensemble is saturated: %.0f%% of its per-step rewards sit at the tanh "
+                               "output's bound (|r| > %g) after this update, so segments score alike and its "
+                               "rankings (rho) say little. Its learning rate %g is likely too large "
+                               "(reward_model.lr; defaults: 0.0003 for training, 0.001 for the benchmark)",
+                               100 * saturation, SATURATED, lr)
+        return saturation
 
     def _restore(self, before) -> None:
         weights, optimizer, generator, total_steps = before

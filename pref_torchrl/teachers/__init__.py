@@ -4,14 +4,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from .human import HumanTeacher
-from .log import LoggedTeacher, PreferenceLog
+from .log import LoggedTeacher, LogLocked, PreferenceLog
 from .replay import ReplayTeacher
 from .scripted import TEACHER_PRESETS, ScriptedTeacher, Teacher, TeacherConfig
 
 __all__ = ["Teacher", "ScriptedTeacher", "TeacherConfig", "TEACHER_PRESETS", "HUMAN_TEACHERS", "LoggedTeacher",
-           "PreferenceLog", "HumanTeacher", "ReplayTeacher", "make_teacher"]
+           "PreferenceLog", "LogLocked", "HumanTeacher", "ReplayTeacher", "make_teacher"]
 
-#: teachers that are not B-Pref presets, with their keys and defaults (``trainers.config.check_teacher``
+#: teachers that are not B-Pref presets, with their keys and defaults (``pref_torchrl.config.check_teacher``
 #: checks them); render_stride / render_width None: 2 and 300 px for CartPole, 5 and 128 px for MetaWorld
 HUMAN_TEACHERS: dict[str, dict] = {
     "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": None, "render_width": None},

@@ -35,6 +35,8 @@ class HumanTeacher:
         port (int): its port (0: any free one; see :attr:`url`).
         budget (int | None): shown as progress.
         timeout (float | None): seconds to wait for each answer (None: for ever).
+        lock_log (bool): hold the log's lock (:meth:`~pref_torchrl.teachers.PreferenceLog.lock`) while the
+            labeler runs, so a second labeler on the same log stops at once (False: the caller holds it).
 
     Examples:
         >>> import tempfile, pathlib
@@ -49,7 +51,7 @@ class HumanTeacher:
     logs_itself = True
 
     def __init__(self, log: PreferenceLog | str | Path, renderer: Any, *, host: str = "127.0.0.1", port: int = 8765,
-                 budget: int | None = None, timeout: float | None = None) -> None:
+                 budget: int | None = None, timeout: float | None = None, lock_log: bool = True) -> None:
         from ..labeler import LabelServer
 
         self.server = LabelServer(log, host=host, port=port, budget=budget)
@@ -57,6 +59,7 @@ class HumanTeacher:
         self.timeout = timeout
         self.first_query = 1  # LoggedTeacher sets it before each call (replayed answers count too)
         self._running = False
+        self._lock = self.server.log.lock() if lock_log else None
 
     @property
     def url(self) -> str:
@@ -71,14 +74,23 @@ class HumanTeacher:
 
     def start(self) -> HumanTeacher:
         if not self._running:
+            if self._lock is not None:
+                self._lock.__enter__()  # LogLocked: another labeler writes this log
             self.server.answered = self.first_query - 1  # a resumed run's replayed answers count as answered
-            self.server.start()
+            try:
+                self.server.start()
+            except BaseException:
+                if self._lock is not None:
+                    self._lock.__exit__(None, None, None)
+                raise
             self._running = True
         return self
 
     def close(self) -> None:
         if self._running:
             self.server.stop()
+            if self._lock is not None:
+                self._lock.__exit__(None, None, None)
             self._running = False
 
     def __call__(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:

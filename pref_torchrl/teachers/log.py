@@ -33,8 +33,9 @@ from tensordict import TensorDict, TensorDictBase
 
 from ..dictdiff import differences
 from ..graph.segment_store import segment_ids_of
+from ..locks import FileLock, Locked
 
-__all__ = ["PreferenceLog", "LoggedTeacher", "check_record"]
+__all__ = ["PreferenceLog", "LoggedTeacher", "LogLocked", "check_record"]
 
 logger = logging.getLogger(__name__)
 
@@ -77,6 +78,10 @@ def check_record(rec: Any, where: str) -> dict:
     return rec
 
 
+class LogLocked(Locked):
+    """Another live labeler writes the preference log."""
+
+
 def _record_after_fragment(line: str) -> dict | None:
     """The whole record at the end of a line that starts with a cut fragment, if there is one."""
     start = line.rfind('{"q"')
@@ -105,6 +110,20 @@ class PreferenceLog:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+
+    def lock(self) -> FileLock:
+        """An exclusive lock on the log (``<log>.lock``) for a labeler's lifetime: a second labeler on the
+        same log stops at once, naming the first, instead of recording other answers to the same queries.
+
+        Raises:
+            LogLocked: on entry, when another live process holds the log.
+        """
+        def busy(holder: dict) -> str:
+            return (f"preference log {self.path} is being written by another labeler (pid {holder.get('pid', '?')} "
+                    f"on {holder.get('host', '?')}, since {holder.get('started', '?')}); two labelers on one log "
+                    "would record different answers to the same queries: use another --log, or close that one")
+
+        return FileLock(self.path.with_name(self.path.name + ".lock"), busy, LogLocked)
 
     @property
     def settings_path(self) -> Path:

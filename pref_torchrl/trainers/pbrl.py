@@ -17,6 +17,7 @@ relabels the whole buffer after each session, ``relabel=lazy`` labels each sampl
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -120,11 +121,12 @@ def train(cfg: Any) -> dict:
     """
     c: TrainConfig = parse_config(cfg)  # every setting checked before anything is built
     device = resolve_device(c.device)
-    with RunDirLock(c.run_dir):
-        return _train(c, device)
+    # cleanup: what must end with the run however it ends (the labeler's web server and its log lock)
+    with RunDirLock(c.run_dir), contextlib.ExitStack() as cleanup:
+        return _train(c, device, cleanup)
 
 
-def _train(c: TrainConfig, device: torch.device) -> dict:
+def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) -> dict:
     run_dir = Path(c.run_dir)
     if c.resume and not (run_dir / "checkpoint.pt").exists():
         logged = len(PreferenceLog(run_dir / "preferences.jsonl").read())
@@ -158,6 +160,8 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
     log_path = run_dir / "preferences.jsonl"
     answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
                             budget=c.feedback["budget"], task=c.env.get("task"))
+    if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
+        cleanup.callback(answerer.close)
     # a log written under other settings is set aside, not replayed (the same check as the checkpoint's)
     teacher = LoggedTeacher(answerer, log_path, resume=c.resume, settings=c.fingerprint())
     prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
@@ -304,8 +308,6 @@ def _train(c: TrainConfig, device: torch.device) -> dict:
                 break
     bar.close()
     collector.shutdown()
-    if hasattr(answerer, "close"):  # the labeler's web server
-        answerer.close()
     return _finish(c, run_dir, prefs, truth, history, state, start_time)
 
 

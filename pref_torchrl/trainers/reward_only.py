@@ -57,6 +57,7 @@ class RoundLog:
     wrong_transitive: int = 0
     wrong_transitive_mass: float = 0.0  # sum of weight x |label - truth|: soft labels count for less
     spread: float = float("nan")  # wrong transitive labels per wrong direct label
+    saturation: float = 0.0  # share of the ensemble's per-step rewards at the tanh bound (EnsembleTrainer)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -215,7 +216,7 @@ def run_reward_learning(
                 std_scale=c["std_scale"], ece=c["ece"], reasked=c["reasked"],
                 wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
                 wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
-                spread=errors["spread"],
+                spread=errors["spread"], saturation=result.saturation,
             )
             logs.append(log)
             logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",

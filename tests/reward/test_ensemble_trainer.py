@@ -174,3 +174,28 @@ def test_checkpoint1_uncertainty_tracks_prediction_error():
     results = [calibration_check(seed) for seed in (0, 1)]
     assert all(r["pair_r"] > 0.5 for r in results), results
     assert all(math.isfinite(r["segment_r"]) for r in results)
+
+
+def test_a_saturated_ensemble_is_named_with_its_learning_rate(caplog):
+    """Issue 20, case 11: reward_model.lr=1e3 gave a constant held-out rho and no word."""
+    import logging
+
+    segs = make_segments(30, horizon=5, obs_dim=3, act_dim=2, seed=1)
+    true = segs.get(("next", "reward")).sum((1, 2))
+    i, j = torch.randint(0, 30, (2, 200), generator=torch.Generator().manual_seed(0))
+    keep = i != j
+    prefs = _prefs(i[keep], j[keep], (true[j[keep]] > true[i[keep]]).float())
+    results = {}
+    for lr in (1e-2, 1e3):
+        ens = RewardEnsemble(3, 2, num_members=3, num_cells=[32, 32], seed=0)
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="pref_torchrl.reward.trainer"):
+            trainer = EnsembleTrainer(ens, lr=lr, max_steps=40, seed=0)
+            results[lr] = [trainer.train(prefs, segs) for _ in range(2)]
+        warnings = [r.getMessage() for r in caplog.records if "saturated" in r.getMessage()]
+        if lr == 1e3:
+            assert len(warnings) == 1 and "learning rate 1000 is likely too large (reward_model.lr" in warnings[0]
+            assert trainer.saturated_updates == 2  # counted every time, said once
+        else:
+            assert warnings == [] and trainer.saturated_updates == 0
+    assert all(r.saturation > 0.9 for r in results[1e3]) and all(r.saturation < 0.1 for r in results[1e-2])

@@ -274,7 +274,7 @@ def test_resume_ignores_the_labelers_address_and_names_each_changed_setting(tmp_
 def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path):
     sweep = tmp_path / "sweep"
     cmd = [sys.executable, str(ROOT / "launch" / "reward_benchmark.py"), "-m", "pool=navigation", "budget=10",
-           "update_every=5", "eval_size=20", "num_candidates=10,500,12", f"hydra.sweep.dir={sweep}"]
+           "update_every=5", "update_at=null", "eval_size=20", "num_candidates=10,500,12", f"hydra.sweep.dir={sweep}"]
     out = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode != 0  # the sweep reports its failure ...
     assert "num_candidates=500 exceeds the 380 training segments" in out.stderr

@@ -292,3 +292,32 @@ def test_a_users_own_rule_plugs_in_by_its_import_path(tmp_path, monkeypatch):
     assert labels.batch_size[0] == 6 and GroundTruthEvaluator(collector.graph).label_errors(labels)["wrong_human"] == 0
     assert collector.state_dict()["acquisition"] == {"rounds": 3}
     sys.modules.pop("my_rules", None)
+
+
+def test_a_target_that_is_not_a_class_is_refused_before_anything_runs(tmp_path):
+    """Issue 20, case 10: '+method.acquisition={_target_:shutil.copyfile,_args_:[...]}' copied the file, then
+    failed the check. A target must be a class with its part's methods, checked before it is called."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    src, dst = tmp_path / "secret.txt", tmp_path / "copied.txt"
+    src.write_text("data")
+    conf = str(Path(__file__).resolve().parents[2] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base=None):
+        cfg = compose("config", overrides=[f"+method.acquisition={{_target_:shutil.copyfile,_args_:[{src},{dst}]}}"])
+    bad = {"name": "mine", "acquisition": {"_target_": "shutil.copyfile", "_args_": [str(src), str(dst)]}}
+    for check in (lambda: parse_config(cfg), lambda: parse_config({"method": bad}),
+                  lambda: check_benchmark_config({"method": bad}), lambda: build_method(bad, seed=0)):
+        with pytest.raises(ValueError, match=r"acquisition._target_='shutil.copyfile' is not allowed: must name a "
+                                             r"class .* it names the function shutil.copyfile"):
+            check()
+        assert not dst.exists()
+    # a nested part, and a class without its part's methods: refused unbuilt as well
+    nested = {"name": "hybrid", "acquisition": {"confidence_filter": {"_target_": "os.remove", "_args_": [str(src)]}}}
+    with pytest.raises(ValueError, match=r"confidence_filter._target_='os.remove' is not allowed: must name a class"):
+        build_method(nested)
+    assert src.exists()
+    wrong = {"name": "hybrid", "acquisition": {"selector": {"_target_": "pref_torchrl.acquisition.UCBLCBFilter"}}}
+    with pytest.raises(ValueError, match=r"a challenger selector needs select"):
+        build_method(wrong)

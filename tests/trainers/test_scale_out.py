@@ -77,7 +77,7 @@ def test_fingerprint_holds_num_envs():
 
 def _sweep(sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "launch" / "reward_benchmark.py"), "-m", "pool=navigation", "budget=10",
-           "update_every=5", "eval_size=20", f"hydra.sweep.dir={sweep_dir}", *overrides]
+           "update_every=5", "update_at=null", "eval_size=20", f"hydra.sweep.dir={sweep_dir}", *overrides]
     return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
                           timeout=600)
 
@@ -117,7 +117,8 @@ def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines
     runs = (tables / "runs.csv").read_text().splitlines()
     assert len(runs) == 1 + 3  # header + seeds 0, 1, 2 (seed 1 once)
     table = (tables / "results.md").read_text()
-    assert "3 runs" in table and "| hybrid[budget=10,eval_size=20,num_candidates=10,update_every=5] | 3 |" in table
+    assert "3 runs" in table
+    assert "| hybrid[budget=10,eval_size=20,num_candidates=10,update_at=null,update_every=5] | 3 |" in table
     skipped = (tables / "skipped.txt").read_text()
     assert "failed (ValueError: num_candidates=500 exceeds the 380 training segments)" in skipped
     assert "seed3: incomplete (curve.csv without summary.json)" in skipped
