@@ -1,4 +1,4 @@
-"""docs/configuration.md's settings tables are what pref_torchrl.schema renders; docs/pools.md's example runs.
+"""docs/configuration.md's settings tables are what pref_torchrl.config.schema renders; docs/pools.md's example runs.
 
 The tables are generated from the schema's dataclasses (defaults from the fields, meanings from
 each class's ``Attributes:`` docstring section, default options from the conf/ defaults lists).
@@ -65,7 +65,7 @@ def _attributes(cls: type) -> dict[str, str]:
     for name, text in list(out.items()):
         ref = re.fullmatch(r"as in :class:`~?([\w.]+)`\.?", text)
         if ref:
-            import pref_torchrl.schema as schema
+            import pref_torchrl.config.schema as schema
 
             out[name] = _attributes(getattr(schema, ref.group(1).split(".")[-1]))[name]
     for name in names - set(out):  # a setting named only inside another's meaning (eval_bins in eval_size's)
@@ -106,7 +106,7 @@ def _options(group: str) -> str:
 
 def render_settings(cls: type, config_name: str) -> str:
     """The markdown table of every setting of schema class ``cls`` (``conf/<config_name>.yaml`` composes it)."""
-    from pref_torchrl.schema import defaults_of
+    from pref_torchrl.config.schema import defaults_of
 
     meaning = _attributes(cls)
     defaults = defaults_of(cls)
@@ -146,13 +146,14 @@ def render_settings(cls: type, config_name: str) -> str:
 
 
 def _tables():
-    from pref_torchrl.schema import BenchmarkConfig, TrainConfig
+    from pref_torchrl.config.schema import BenchmarkConfig, TrainConfig
 
     return {"TrainConfig": render_settings(TrainConfig, "config"),
             "BenchmarkConfig": render_settings(BenchmarkConfig, "reward_benchmark")}
 
 
-_BLOCK = re.compile(r"(<!-- generated from pref_torchrl\.schema\.(\w+) .*?-->\n)(.*?)(\n<!-- end generated -->)", re.S)
+_BLOCK = re.compile(r"(<!-- generated from pref_torchrl\.config\.schema\.(\w+) .*?-->\n)(.*?)"
+                    r"(\n<!-- end generated -->)", re.S)
 
 
 def _doc_tables(text: str) -> dict[str, str]:
@@ -177,7 +178,7 @@ def test_configuration_doc_tables_are_the_schema():
 
 
 def test_configuration_doc_table_names_every_setting():
-    from pref_torchrl.schema import BenchmarkConfig, TrainConfig, defaults_of
+    from pref_torchrl.config.schema import BenchmarkConfig, TrainConfig, defaults_of
 
     for cls, name in ((TrainConfig, "TrainConfig"), (BenchmarkConfig, "BenchmarkConfig")):
         table = _doc_tables(CONFIG_DOC.read_text())[name]
@@ -191,7 +192,7 @@ def test_configuration_doc_table_names_every_setting():
 
 
 def test_configuration_doc_attribute_parsing():
-    from pref_torchrl.schema import AgentConfig, BenchmarkConfig
+    from pref_torchrl.config.schema import AgentConfig, BenchmarkConfig
 
     agent = _attributes(AgentConfig)
     assert agent["gamma"] == "discount." and agent["tau"].startswith("target-network soft update rate")

@@ -43,7 +43,8 @@ def test_training_summary_json_holds_null_for_nan(tmp_path):
     """A run with no evaluation yet: final_rho, final_true_return and success are NaN."""
     from pref_torchrl.trainers.pbrl import _finish
 
-    c = SimpleNamespace(env={"name": "cartpole"}, method={"name": "hybrid"}, teacher={"preset": "oracle"}, seed=0)
+    c = SimpleNamespace(env={"name": "cartpole"}, method={"name": "hybrid"}, teacher={"preset": "oracle"}, seed=0,
+                        fingerprint=lambda: {"seed": 0})
     prefs = SimpleNamespace(counters=SimpleNamespace(queries=0), counts=lambda: {"human": 0, "r_aug": float("nan")},
                             teacher=object())
     truth = SimpleNamespace(auto_precision=float("nan"))  # no pseudo-label checked yet
@@ -52,6 +53,7 @@ def test_training_summary_json_holds_null_for_nan(tmp_path):
     written = _strict_load((tmp_path / "summary.json").read_text())
     assert written["final_rho"] is None and written["final_true_return"] is None and written["success"] is None
     assert written["r_aug"] is None and written["auto_precision"] is None and written["human"] == 0
+    assert written["config"] == {"seed": 0}  # the settings, for the tables that compare runs
 
 
 def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monkeypatch, caplog):
