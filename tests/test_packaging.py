@@ -168,7 +168,9 @@ def test_installed_benchmark_runs_a_job_outside_the_checkout(wheel_venv, tmp_pat
     assert row["method"] == "hybrid" and row["seeds"] == "1"
     assert (tmp_path / "tables" / "feedback_job" / "rho_vs_queries.png").is_file()
     compact = _check([bin_ / "pref-torchrl-tables", tmp_path / "tables"], tmp_path).stdout
-    assert compact.startswith("#### feedback_job\n\n| method | seeds | 0.5 by 50 |") and "| hybrid | 1 |" in compact
+    # the columns name the job's budget (4 queries), not a fixed 50 / 100
+    assert compact.startswith("#### feedback_job\n\n| method | seeds | 0.5 by 2 | 0.5 by 4 |")
+    assert "| hybrid | 1 |" in compact
     assert "usage: pref-torchrl-report" in _check([bin_ / "pref-torchrl-report", "--help"], tmp_path).stdout
 
 
