@@ -164,7 +164,7 @@ class AgentConfig(_Group):
         utd_ratio: SAC updates per collected frame.
 
     Examples:
-        >>> from pref_torchrl.schema import AgentConfig
+        >>> from pref_torchrl.config import AgentConfig
         >>> AgentConfig(hidden=[64, 64]).hidden
         (64, 64)
         >>> AgentConfig(gamma=1.0)
@@ -399,7 +399,7 @@ class TrainConfig(_FromDict):
         agent, reward_model, feedback, entropy, eval, graph: the groups of their own classes.
 
     Examples:
-        >>> from pref_torchrl.schema import TrainConfig
+        >>> from pref_torchrl.config import TrainConfig
         >>> c = TrainConfig.from_dict({"feedback": {"budget": 20}, "num_envs": 2})
         >>> c.feedback["budget"], c.frames_per_batch, c.episode_length
         (20, 400, 200)
@@ -541,7 +541,7 @@ class BenchmarkConfig(_FromDict):
         method, teacher: as in :class:`TrainConfig`. pool: the segment pool (``conf/pool/``).
 
     Examples:
-        >>> from pref_torchrl.schema import BenchmarkConfig
+        >>> from pref_torchrl.config import BenchmarkConfig
         >>> c = BenchmarkConfig.from_dict({"budget": 20})
         >>> c.reward_model["num_cells"], c.reward_model["max_steps"], c.pool["name"]
         ([64, 64, 64], 100, 'navigation')
@@ -686,7 +686,7 @@ def defaults_of(cls: type, **overrides: Any) -> dict[str, Any]:
     """Every setting of schema class ``cls`` with its default, as plain values, without checking anything.
 
     Examples:
-        >>> from pref_torchrl.schema import BenchmarkConfig, defaults_of
+        >>> from pref_torchrl.config import BenchmarkConfig, defaults_of
         >>> defaults_of(BenchmarkConfig)["reward_model"]["lr"]
         0.001
     """
