@@ -54,6 +54,13 @@ class FileLock:
         self._fd: int | None = None
 
     def __enter__(self) -> FileLock:
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def acquire(self) -> FileLock:
+        """Takes the lock (for a holder whose lifetime is not one ``with`` block); raises ``error`` if held."""
         import fcntl  # POSIX only; imported here so the module imports everywhere
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -74,7 +81,8 @@ class FileLock:
         self._fd = fd
         return self
 
-    def __exit__(self, *exc) -> None:
+    def release(self) -> None:
+        """Lets go of the lock (nothing when it is not held)."""
         if self._fd is None:
             return
         os.ftruncate(self._fd, 0)  # an empty file: nobody holds it (the file itself may stay)

@@ -123,3 +123,47 @@ def require_osmesa() -> None:
 
     require_system_package("OSMesa, MuJoCo's software renderer (MetaWorld frames without a display)",
                            ctypes.util.find_library("OSMesa") is not None, "libosmesa6")
+
+
+# ---------------------------------------------------------------------------- a labeler with a query pending
+class PendingLabeler:
+    """A loopback :class:`~pref_torchrl.labeler.LabelServer` with query 1 (segments 10 vs 11) pending, asked
+    from a thread (``answers`` gets what ``ask`` returns); ``post`` answers as the labeler's page does."""
+
+    def __init__(self, tmp_path, timeout: float = 60, **server_kw):
+        import threading
+        import time
+
+        from pref_torchrl.labeler import LabelServer
+        from pref_torchrl.teachers import PreferenceLog
+
+        self.log = PreferenceLog(tmp_path / "prefs.jsonl")
+        gifs = []
+        for name in ("10-a.gif", "11-b.gif"):
+            (tmp_path / name).write_bytes(b"GIF89a" + name.encode())
+            gifs.append(tmp_path / name)
+        self.server = LabelServer(self.log, port=0, **server_kw).start()
+        self.url = f"http://127.0.0.1:{self.server.port}/"
+        self.answers: list = []
+        self.asker = threading.Thread(target=lambda: self.answers.append(
+            self.server.ask(1, 10, 11, *gifs, timeout=timeout)), daemon=True)
+        self.asker.start()
+        deadline = time.monotonic() + 10
+        while self.server._pending is None and time.monotonic() < deadline:  # noqa: SLF001
+            time.sleep(0.01)
+
+    def post(self, body: dict, token: str | None = None) -> tuple[int, dict]:
+        """POSTs an answer with the page's headers (JSON, this run's token or ``token``): (status, reply)."""
+        import urllib.error
+        import urllib.request
+
+        req = urllib.request.Request(self.url + "api/answer", data=json.dumps(body).encode(), headers={
+            "Content-Type": "application/json", "X-Labeler-Token": token or self.server.token})
+        try:
+            with urllib.request.urlopen(req, timeout=10) as r:
+                return r.status, json.loads(r.read())
+        except urllib.error.HTTPError as err:
+            return err.code, json.loads(err.read())
+
+    def close(self) -> None:
+        self.server.stop()

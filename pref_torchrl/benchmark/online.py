@@ -76,12 +76,16 @@ def load_online_runs(runs: Path) -> dict[str, dict[int, dict]]:
             evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
             if not evals:
                 raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
-            row = f"{run['method']} ({group})" if group else run["method"]
-            out.setdefault(row, {})[int(run["seed"])] = {**run, "group": group,
+            out.setdefault(_row_name(run["method"], group), {})[int(run["seed"])] = {**run, "group": group,
                                                         "last_mean": float(np.mean(evals[-LAST:]))}
     if not out:
         raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {runs}")
     return out
+
+
+def _row_name(method: str, group: str) -> str:
+    """A row's name: the method, and the settings of its group where the runs have several groups."""
+    return f"{method} ({group})" if group else method
 
 
 def _p(a: list[float], b: list[float]) -> str:
@@ -104,21 +108,21 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
     """
     found = load_online_runs(runs)
     method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     missing = [m for m in [*methods, reference] if m not in method_of.values()]
     if missing:
         raise ValueError(f"no runs under {runs} for method(s) {missing}; found {sorted(set(method_of.values()))}")
-    groups = list(dict.fromkeys(next(iter(seeds.values()))["group"] for seeds in found.values()))
-    rows_of = [row for group in groups for m in methods for row in found
-               if method_of[row] == m and next(iter(found[row].values()))["group"] == group]
+    # group by group, in the order given within each
+    rows_of = [row for group in dict.fromkeys(group_of.values()) for m in methods
+               if (row := _row_name(m, group)) in found]
     lines = [f"| method | seeds | final true return per seed | mean | last {LAST} evaluations "
              "(mean over seeds) | final reward rho | strict / \"equal\" answers | pseudo + transitive labels | "
              f"wall time per run | p final vs {reference} | p last {LAST} vs {reference} |",
              "|" + " --- |" * 11]
     for row in rows_of:
-        rows = found[row]
-        method, group = method_of[row], next(iter(rows.values()))["group"]
-        ref = found.get(f"{reference} ({group})" if group else reference, {})
+        rows, method = found[row], method_of[row]
+        ref = found.get(_row_name(reference, group_of[row]), {})
         seeds = sorted(rows)
         paired = [s for s in seeds if s in ref]
         finals = [rows[s]["final_true_return"] for s in seeds]

@@ -75,13 +75,13 @@ class HumanTeacher:
     def start(self) -> HumanTeacher:
         if not self._running:
             if self._lock is not None:
-                self._lock.__enter__()  # LogLocked: another labeler writes this log
+                self._lock.acquire()  # LogLocked: another labeler writes this log
             self.server.answered = self.first_query - 1  # a resumed run's replayed answers count as answered
             try:
                 self.server.start()
             except BaseException:
                 if self._lock is not None:
-                    self._lock.__exit__(None, None, None)
+                    self._lock.release()
                 raise
             self._running = True
         return self
@@ -90,7 +90,7 @@ class HumanTeacher:
         if self._running:
             self.server.stop()
             if self._lock is not None:
-                self._lock.__exit__(None, None, None)
+                self._lock.release()
             self._running = False
 
     def __call__(self, seg_0: TensorDictBase, seg_1: TensorDictBase) -> TensorDict:

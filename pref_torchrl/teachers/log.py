@@ -307,7 +307,8 @@ class LoggedTeacher:
     Attributes:
         num_replayed (int): answers taken from the log instead of the teacher.
         replay_mismatches (int): replayed answers the wrapped teacher would now give differently.
-        set_aside_logs (list[Path]): logs of other settings moved aside when this one started.
+        set_aside_logs (list[Path]): the stale files this teacher moved logged answers to (a log of other
+            settings, or the rest of one after the resumed run asked another query).
 
     Examples:
         >>> import tempfile, pathlib, torch

@@ -4,13 +4,8 @@ whose buttons come back), a page of an earlier start told to reload, and one lab
 from __future__ import annotations
 
 import errno
-import json
 import logging
 import socket
-import threading
-import time
-import urllib.error
-import urllib.request
 
 import pytest
 import torch
@@ -19,7 +14,7 @@ from tensordict import TensorDict
 from pref_torchrl.labeler import LabelServer, render_cartpole_frames
 from pref_torchrl.teachers import PreferenceLog
 
-from conftest import chromium, lock_holder
+from conftest import PendingLabeler, chromium, lock_holder
 
 
 def _free_port() -> int:
@@ -55,35 +50,6 @@ def test_a_pool_that_is_not_cartpoles_state_is_refused_with_the_size_it_needs(tm
 
 
 # ------------------------------------------------------------------ case 6: a save that fails
-class _Asked:
-    """A loopback labeler with query 1 pending, asked from a thread."""
-
-    def __init__(self, tmp_path):
-        gifs = []
-        for name in ("10-a.gif", "11-b.gif"):
-            (tmp_path / name).write_bytes(b"GIF89a" + name.encode())
-            gifs.append(tmp_path / name)
-        self.log = PreferenceLog(tmp_path / "prefs.jsonl")
-        self.server = LabelServer(self.log, port=0).start()
-        self.url = f"http://127.0.0.1:{self.server.port}/"
-        self.answers: list = []
-        self.asker = threading.Thread(target=lambda: self.answers.append(
-            self.server.ask(1, 10, 11, *gifs, timeout=60)), daemon=True)
-        self.asker.start()
-        deadline = time.monotonic() + 10
-        while self.server._pending is None and time.monotonic() < deadline:  # noqa: SLF001
-            time.sleep(0.01)
-
-    def post(self, body: dict, token: str | None = None) -> tuple[int, dict]:
-        req = urllib.request.Request(self.url + "api/answer", data=json.dumps(body).encode(), headers={
-            "Content-Type": "application/json", "X-Labeler-Token": token or self.server.token})
-        try:
-            with urllib.request.urlopen(req, timeout=10) as r:
-                return r.status, json.loads(r.read())
-        except urllib.error.HTTPError as err:
-            return err.code, json.loads(err.read())
-
-
 def _disk_full_once(monkeypatch):
     """The log's next append fails as on a full disk; the one after succeeds (the disk was freed)."""
     real = PreferenceLog.append
@@ -99,7 +65,7 @@ def _disk_full_once(monkeypatch):
 
 
 def test_a_save_that_fails_is_answered_500_with_its_reason_and_the_query_stays_open(tmp_path, monkeypatch, caplog):
-    asked = _Asked(tmp_path)
+    asked = PendingLabeler(tmp_path)
     try:
         _disk_full_once(monkeypatch)
         with caplog.at_level(logging.ERROR, logger="pref_torchrl.labeler.server"):
@@ -113,11 +79,11 @@ def test_a_save_that_fails_is_answered_500_with_its_reason_and_the_query_stays_o
         asked.asker.join(10)
         assert asked.answers[0]["choice"] == "right" and [r["choice"] for r in asked.log.read()] == ["right"]
     finally:
-        asked.server.stop()
+        asked.close()
 
 
 def test_a_page_of_an_earlier_start_is_told_to_reload(tmp_path):
-    asked = _Asked(tmp_path)
+    asked = PendingLabeler(tmp_path)
     try:
         earlier = LabelServer(tmp_path / "other.jsonl", port=0).token  # what a tab opened before a restart holds
         code, body = asked.post({"query": 1, "choice": "left"}, token=earlier)
@@ -125,14 +91,14 @@ def test_a_page_of_an_earlier_start_is_told_to_reload(tmp_path):
         assert not asked.log.read()
         assert asked.post({"query": 1, "choice": "left"})[0] == 200
     finally:
-        asked.server.stop()
+        asked.close()
 
 
 def test_the_page_shows_why_a_save_failed_and_gives_its_buttons_back(tmp_path, monkeypatch):
     browser_path = chromium()
     from playwright.sync_api import sync_playwright
 
-    asked = _Asked(tmp_path)
+    asked = PendingLabeler(tmp_path)
     try:
         _disk_full_once(monkeypatch)
         with sync_playwright() as pw:
@@ -151,7 +117,7 @@ def test_the_page_shows_why_a_save_failed_and_gives_its_buttons_back(tmp_path, m
         asked.asker.join(10)
         assert [r["choice"] for r in asked.log.read()] == ["right"]
     finally:
-        asked.server.stop()
+        asked.close()
 
 
 # ------------------------------------------------------------------ case 7: one labeler per log

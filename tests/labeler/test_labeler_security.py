@@ -17,8 +17,9 @@ import torch
 from tensordict import TensorDict
 
 from pref_torchrl.labeler import LabelServer, SegmentRenderer
-from pref_torchrl.teachers import PreferenceLog
 from pref_torchrl.trainers.config import parse_config
+
+from conftest import PendingLabeler
 
 
 def _segment(seg_id: int, swing: float = 0.2, horizon: int = 6) -> TensorDict:
@@ -43,31 +44,9 @@ def _answer_headers(server: LabelServer, **over) -> dict:
     return {"Content-Type": "application/json", "X-Labeler-Token": server.token, **over}
 
 
-class _Pending:
-    """A loopback server with query 1 (segments 10 vs 11) pending, asked from a thread."""
-
-    def __init__(self, tmp_path, **server_kw):
-        self.log = PreferenceLog(tmp_path / "prefs.jsonl")
-        gifs = []
-        for name in ("10-a.gif", "11-b.gif"):
-            (tmp_path / name).write_bytes(b"GIF89a" + name.encode())
-            gifs.append(tmp_path / name)
-        self.server = LabelServer(self.log, port=0, **server_kw).start()
-        self.answers: list = []
-        self.asker = threading.Thread(target=lambda: self.answers.append(
-            self.server.ask(1, 10, 11, *gifs, timeout=30)), daemon=True)
-        self.asker.start()
-        deadline = time.monotonic() + 10
-        while self.server._pending is None and time.monotonic() < deadline:  # noqa: SLF001
-            time.sleep(0.01)
-
-    def close(self):
-        self.server.stop()
-
-
 @pytest.fixture
 def pending(tmp_path):
-    p = _Pending(tmp_path)
+    p = PendingLabeler(tmp_path)
     yield p
     p.close()
 
@@ -210,7 +189,7 @@ def _head(server: LabelServer, length: int) -> bytes:
 
 
 def test_a_body_that_never_comes_times_out_and_frees_the_thread(tmp_path):
-    p = _Pending(tmp_path, request_timeout=0.2)
+    p = PendingLabeler(tmp_path, request_timeout=0.2)
     try:
         reply = _raw(p.server.port, _head(p.server, 1000), b'{"query": 1')  # promises 1000 bytes, sends 11
         assert reply.startswith(b"HTTP/1.0 408") and b"did not arrive within 0.2 s" in reply, reply
@@ -222,7 +201,7 @@ def test_a_body_that_never_comes_times_out_and_frees_the_thread(tmp_path):
 
 
 def test_a_deeply_nested_body_gets_400_and_an_over_large_one_413_unread(tmp_path):
-    p = _Pending(tmp_path, request_timeout=30)
+    p = PendingLabeler(tmp_path, request_timeout=30)
     try:
         status, body, _ = _request(p.server.port, "POST", "/api/answer", b"[" * 9000, _answer_headers(p.server))
         assert status == 400 and "nested too deeply" in json.loads(body)["error"]
