@@ -19,7 +19,7 @@ hydra:
     chdir: true
     config:
       override_dirname:
-        exclude_keys: [pool, teacher, method, seed, save_model, skip_done, pool.cache_dir, pool.path, pool.label]
+        exclude_keys: [pool, teacher, method, seed, save_model, skip_done, pool.cache_dir, pool.path, pool.label, eval_split]
   sweep:
     dir: multirun/reward_benchmark/${now:%Y-%m-%d_%H-%M-%S}
     # one directory per (pool, teacher, method, other overrides, seed): sweeps sharing a dir share

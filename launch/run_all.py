@@ -31,7 +31,7 @@ from dataclasses import replace
 from pathlib import Path
 
 # the scales and their experiments are the package's, which the report tables from the same list
-from pref_torchrl.benchmark.experiments import FULL_OVERRIDES, PENDULUM, SCALES, Experiment
+from pref_torchrl.benchmark.experiments import PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown experiment(s) {unknown} for --scale {args.scale}; allowed: {sorted(experiments)}")
     names = args.only or [n for n, e in experiments.items() if not (args.skip_online and e.online)]
     base = args.out / args.scale
-    extra = [*(FULL_OVERRIDES if args.scale == "full" else []), *args.override]
+    extra = [*SCALE_OVERRIDES.get(args.scale, []), *args.override]
     failed = []
     pendulum = base / "pools" / "pendulum"
     if not args.skip_runs and not args.dry_run and any(PENDULUM[0] in experiments[n].overrides for n in names) \

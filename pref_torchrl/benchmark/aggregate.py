@@ -57,7 +57,7 @@ import numpy as np
 from scipy import stats
 
 from ..config import flatten, result_settings
-from ..metrics import bootstrap_ci, iqm, mean_ci, queries_to_threshold
+from ..metrics import bootstrap_ci, iqm, mean_ci, normalized_auc, queries_to_threshold
 
 __all__ = ["RUN_FIELDS", "base_method", "comparison_settings", "differing_settings", "group_by_settings", "load_runs",
            "main", "queries_to", "rho_at", "select_runs", "summarize", "write_runs", "write_table"]
@@ -283,6 +283,13 @@ def queries_to(curve: list[dict], threshold: float) -> float:
     return queries_to_threshold([row["queries"] for row in curve], [row["rho"] for row in curve], threshold)
 
 
+def run_auc(run: dict, budget: int) -> float:
+    """A run's normalized AUC of rho vs queries: its summary's, else computed from its curve."""
+    if _is_number(run.get("auc")) and run["auc"] == run["auc"]:
+        return float(run["auc"])
+    return normalized_auc([r["queries"] for r in run["curve"]], [r["rho"] for r in run["curve"]], budget)
+
+
 def summarize(runs: list[dict], threshold: float, reference: str, order: list[str] | None = None) -> list[dict]:
     """One row per method (see the module docstring)."""
     by_method: dict[str, dict[int, dict]] = defaultdict(dict)
@@ -327,6 +334,12 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
                "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s.get("contradictions", np.nan) for s in seeds.values()])}
+        if any("auc" in s for s in seeds.values()):  # runs since issue 21: the metrics that do not saturate
+            auc = np.array([run_auc(s, budget) for s in seeds.values()])
+            alo, ahi = bootstrap_ci(auc, "iqm")
+            row.update({"auc_iqm": iqm(auc), "auc_iqm_ci95": f"[{alo:.3f}, {ahi:.3f}]",
+                        "rho_top_final_mean": float(np.nanmean([s.get("final_rho_top", np.nan)
+                                                                for s in seeds.values()]))})
         # every training label (human, pseudo, transitive) judged by the true reward; exact ties are never wrong
         lp = [1 - (s["wrong_human"] + s["wrong_auto"] + s["wrong_transitive"]) / max(1, s["human"] + s["auto"]
                                                                                      + s["transitive"])

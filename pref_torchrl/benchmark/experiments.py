@@ -18,7 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALES", "TIES", "Experiment"]
+__all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALE_OVERRIDES", "SCALES",
+           "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
@@ -99,6 +100,15 @@ def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=Fals
                       label, tuple(also_at))
 
 
+# issue 21: the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
+SUITE_METHODS = ["pebble_uniform", "pebble_disagreement", "hybrid", "ranked_insertion"]
+#: the candidate pools of the suite (conf/pool/graded_*.yaml); pref-torchrl-screen decides which enter it
+#: (results/suite/screen.json), the others are tabled apart as "easy"
+SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded_drawer_open", "graded_button_press",
+               "graded_sweep_into", "graded_push", "graded_plate_slide", "graded_faucet_open", "graded_hammer",
+               "graded_coffee_push", "graded_pick_place", "graded_peg_insert_side"]
+
+
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
 PENDULUM = ("pool.path={pools}/pendulum", "pool.label=pendulum")
 
@@ -153,6 +163,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
                               "SAC from preferences, CartPole (preset cartpole_online)", ("preset=cartpole_online",),
                               online=True, reference="pebble_uniform"),
     },
+    "suite": {  # issue 21: episode-split held-out, graded-skill pools, 10 seeds; pref-torchrl-suite tables them
+        f"suite_{pool.removeprefix('graded_')}": _e(pool, "oracle", SUITE_METHODS, 10, 0.9,
+                                                   f"the suite, {pool} (episode split)",
+                                                   reference="pebble_disagreement", also_at=(0.95,))
+        for pool in SUITE_POOLS},
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
         "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),
@@ -179,3 +194,6 @@ SCALES: dict[str, dict[str, Experiment]] = {
     },
 }
 FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
+#: the scales measured before issue 21 held out windows of the candidates' episodes: they keep that protocol
+SCALE_OVERRIDES = {"smoke": ["eval_split=window"], "quick": ["eval_split=window"], "feedback": ["eval_split=window"],
+                   "full": [*FULL_OVERRIDES, "eval_split=window"], "suite": []}

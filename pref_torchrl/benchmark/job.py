@@ -34,6 +34,7 @@ from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository
     settings_diff,
 )
 from ..envs import make_navigation_pool
+from ..envs.graded import make_graded_pool
 from ..envs.metaworld import normalize_task_name
 from ..envs.pools import (
     balance_pool,
@@ -43,7 +44,7 @@ from ..envs.pools import (
     save_pool,
     true_returns,
 )
-from ..metrics import queries_to_threshold, strict_json
+from ..metrics import normalized_auc, queries_to_threshold, strict_json
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import LoggedTeacher, make_teacher
 from ..trainers import run_reward_learning
@@ -63,17 +64,31 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
         return balance_pool(load_pool(p.path), max_per_bin=p.max_per_bin), str(p.path)
     if p.name == "navigation":
         return make_navigation_pool(num_segments=400, horizon=p.segment_length, seed=0), "navigation"
-    if p.name not in ("cartpole", "metaworld"):
-        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'metaworld', 'navigation', 'path']")
-    env = "cartpole" if p.name == "cartpole" else normalize_task_name(p.task)
+    if p.name not in ("cartpole", "metaworld", "pendulum"):
+        raise ValueError(f"pool.name={p.name!r} is not allowed: one of ['cartpole', 'metaworld', 'navigation', "
+                         "'path', 'pendulum']")
+    env = normalize_task_name(p.task) if p.name == "metaworld" else p.name
+    behaviour = p.get("behaviour", "noise_ladder")
+    if p.name == "pendulum" and behaviour != "graded":
+        raise ValueError("pool.name=pendulum is made with pool.behaviour=graded (the noise-ladder Pendulum pool is "
+                         "python -m pref_torchrl.benchmark.pendulum, read with pool=path)")
     # every setting that changes the pool names its cache directory
-    random_part = f"-r{p.random_episodes}" if p.name == "metaworld" else ""
-    # "-p2": pools built since random episodes draw from the pool's seed (before, from the global RNG)
-    cache = Path(p.cache_dir) / (f"{env}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}-s{p.stride}"
-                                 f"-b{p.max_per_bin}-p2")
+    random_part = f"-r{p.random_episodes}" if p.name == "metaworld" and behaviour == "noise_ladder" else ""
+    level = p.get("max_level", 1.0)
+    kind = ("-graded" + ("" if level == 1.0 else f"{level:g}")) if behaviour == "graded" else ""
+    # "-p3": pools that record each segment's episode (the episode split); the data of "-p2" pools, which
+    # drew random episodes from the pool's seed, are unchanged
+    cache = Path(p.cache_dir) / (f"{env}{kind}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}"
+                                 f"-s{p.stride}-b{p.max_per_bin}-p3")
     if (cache / "pool.json").exists():
         return load_pool(cache, env=env), str(cache)
-    if p.name == "cartpole":
+    if behaviour == "graded":
+        pool = make_graded_pool(p.name, env if p.name == "metaworld" else None, episodes=p.episodes,
+                                horizon=p.horizon, segment_length=p.segment_length, stride=p.stride,
+                                max_level=level, seed=0)
+        how = ("graded skill (pref_torchrl.envs.graded): the scripted expert under gaussian / epsilon / stop / lag "
+               f"degradation, each over levels 0..{level:g}")
+    elif p.name == "cartpole":
         pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,
                                   stride=p.stride, seed=0)
         how = "push toward theta + 0.5 theta_dot, random action with probability e/(episodes-1)"
@@ -85,7 +100,7 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     pool = balance_pool(pool, max_per_bin=p.max_per_bin)
     try:
         save_pool(pool, cache, env=env, episodes=p.episodes, horizon=p.horizon, stride=p.stride,
-                  max_per_bin=p.max_per_bin, controller=how)
+                  max_per_bin=p.max_per_bin, controller=how, behaviour=behaviour)
     except FileExistsError:  # a parallel job of the sweep saved it first: the same seed, the same pool
         pass
     return pool, str(cache)
@@ -105,7 +120,8 @@ def job_settings(config: dict) -> dict:
     summary.json records them, completed for runs of earlier versions: before the graph group
     existed a run used what is now its default, and before methods named their parts, a method
     had the parts its packaged yaml gives it."""
-    out = {"graph": dict(GRAPH_DEFAULTS), **result_settings(config)}
+    # before issue 21 every run held out windows of the candidates' episodes
+    out = {"graph": dict(GRAPH_DEFAULTS), "eval_split": "window", **result_settings(config)}
     if isinstance(out.get("method"), dict) and "acquisition" not in out["method"]:
         try:
             out["method"] = method_config(out["method"])
@@ -131,8 +147,9 @@ def run_job(cfg: DictConfig) -> float:
     pool, source = get_pool(cfg)
     # a pool too small or with constant true returns fails here, before the model and the teacher
     # (teacher=human opens the labeler) are built, not after
-    check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates, eval_bins=cfg.eval_bins,
-                         seed=cfg.seed, name=source)
+    split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
+                                 eval_bins=cfg.eval_bins, seed=cfg.seed, name=source, eval_split=cfg.eval_split)
+    log.info("held-out split %s", split.summary())
     obs_dim = pool.get("observation").shape[-1]
     act = pool.get("action")
     discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
@@ -156,8 +173,8 @@ def run_job(cfg: DictConfig) -> float:
         logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=cfg.budget,
                                    num_candidates=cfg.num_candidates, update_every=cfg.update_every,
                                    update_at=None if cfg.update_at is None else list(cfg.update_at),
-                                   eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, seed=cfg.seed,
-                                   collector=collector)
+                                   eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, eval_split=cfg.eval_split,
+                                   seed=cfg.seed, collector=collector)
     finally:
         if hasattr(answerer, "close"):  # teacher=human: the labeler's web server (and its log lock)
             answerer.close()
@@ -174,9 +191,12 @@ def run_job(cfg: DictConfig) -> float:
     summary = {"method": m.name, "teacher": cfg.teacher.preset, "pool_label": cfg.pool.label, "seed": cfg.seed,
                "pool": source,
                "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(),
-               "final_rho": rho[-1], "queries": q[-1],
+               "final_rho": rho[-1], "queries": q[-1], "final_rho_top": rows[-1]["rho_top"],
+               # the area under rho-vs-queries over the budget, / budget: it keeps separating after 0.9
+               "auc": normalized_auc(q, rho, cfg.budget),
                "queries_to_0.9": queries_to_threshold(q, rho, 0.9),
-               "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **{k: rows[-1][k] for k in
+               "queries_to_0.95": queries_to_threshold(q, rho, 0.95),
+               "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **split.summary(), **{k: rows[-1][k] for k in
                ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
                 "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
                "reward_saturation": rows[-1]["saturation"],  # > 0.5: a warning in the log (learning rate)

@@ -30,6 +30,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 
+from ..envs.pendulum import swing_up_torque
 from ..envs.pools import balance_pool, rollout_segments, save_pool, true_returns
 
 __all__ = ["main", "make_pendulum_pool", "swing_up_controller"]
@@ -39,13 +40,7 @@ def swing_up_controller(noise: float, generator: torch.Generator):
     """Energy pumping far from the top, PD balancing near it; a random torque with probability ``noise``."""
 
     def policy(td: TensorDictBase) -> TensorDictBase:
-        cos, sin, speed = td.get("observation").unbind(-1)
-        angle = torch.atan2(sin, cos)  # 0 is upright
-        energy = 0.5 * speed**2 + 10.0 * cos  # m = l = 1, g = 10: 10 at rest upright
-        if cos > 0.85:
-            torque = -(12.0 * angle + 2.5 * speed)
-        else:
-            torque = 2.0 * (10.0 - energy) * torch.sign(speed + 1e-6)
+        torque = swing_up_torque(td.get("observation"))
         if torch.rand((), generator=generator) < noise:
             torque = torch.rand((), generator=generator) * 4 - 2
         td.set("action", torque.clamp(-2, 2).reshape(1))

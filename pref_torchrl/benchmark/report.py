@@ -154,17 +154,21 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
     cal = calibration_check(seed=0, return_data=True)
     save(viz.plot_calibration(cal["uncertainty"], cal["pair_error"],
                               title=f"checkpoint 1: calibration (r = {cal['pair_r']:.3f})"), "fig6_calibration")
-    from ..envs.pools import load_pool, stratified_split, true_returns
+    from ..envs.pools import load_pool, true_returns
+    from ..trainers.reward_only import split_pool
 
     for label in sorted({r.get("pool_label") for r in runs}):
         first = next(r for r in runs if r.get("pool_label") == label)
         if not Path(first["pool"]).exists():
             missing.append(f"fig0 ({label}): pool {first['pool']} not on this machine")
             continue
-        returns = true_returns(load_pool(first["pool"]))
+        pool = load_pool(first["pool"])
         cfg = first.get("config") or {}
-        _, eval_idx = stratified_split(returns, cfg.get("eval_size", 100), cfg.get("eval_bins", 10), seed=0)
-        save(viz.plot_return_histograms(returns, eval_idx, title=f"{label}: segment returns (split of seed 0)"),
+        split = cfg.get("eval_split", "window")  # runs before issue 21 held out windows
+        eval_idx = split_pool(pool, eval_size=cfg.get("eval_size", 100), eval_bins=cfg.get("eval_bins", 10), seed=0,
+                              split=split).eval
+        save(viz.plot_return_histograms(true_returns(pool), eval_idx,
+                                        title=f"{label}: segment returns ({split} split of seed 0)"),
              f"fig0_returns_{label}")
     return made, missing
 
@@ -195,6 +199,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"no run_all scale named {scale!r} (pass --scale): no table regenerated", file=sys.stderr)
         chosen = {n: e for n, e in experiments.items() if args.only is None or n in args.only}
         failed = write_tables(args.results, chosen, args.seeds)
+        if scale == "suite":  # the table across the screened pools and the performance profiles
+            from . import suite
+            from .experiments import SUITE_METHODS
+
+            screens = sorted(str(f) for f in args.results.glob("screen*.json")) or [str(args.results / "screen.json")]
+            if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
+                           ",".join(SUITE_METHODS), "--out", str(args.results / "suite"),
+                           *(["--seeds", str(args.seeds)] if args.seeds is not None else [])]):
+                failed.append("suite")
     if not args.tables_only:
         made, missing = draw_figures(args.results, args.out or args.results / "figures", scale)
         for m in missing:

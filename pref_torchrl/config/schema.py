@@ -72,7 +72,13 @@ _LOGGERS = ("", "csv", "tensorboard", "wandb", "mlflow")
 #: the package each torchrl logger needs, and the extra of ours that installs it
 _LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
 
-_POOL_NAMES = ("cartpole", "metaworld", "navigation", "path")
+_POOL_NAMES = ("cartpole", "metaworld", "navigation", "path", "pendulum")
+#: how a made pool's episodes act: the scripted expert under a random-action ladder (the first pools),
+#: or graded skill (pref_torchrl.envs.graded: four kinds of degradation, each over its ladder)
+_POOL_BEHAVIOURS = ("noise_ladder", "graded")
+#: how the benchmark holds segments out: whole episodes (no held-out step is a candidate) or windows
+#: of the candidates' episodes (the first protocol, kept for comparison)
+EVAL_SPLITS = ("episode", "window")
 
 
 # ------------------------------------------------------------------------------------ checks
@@ -537,6 +543,11 @@ class BenchmarkConfig(_FromDict):
             curve decides "queries to rho 0.9"), every 5 up to 50, every 10 after; a round never runs
             past the next one. None: every ``update_every``.
         num_candidates: M. eval_size: held-out segments, stratified by true return, in ``eval_bins`` bins.
+        eval_split: ``"episode"``: the held-out segments come from whole episodes none of whose
+            windows is ever a candidate (``pref_torchrl.envs.pools.episode_split``; a pool that
+            records no episodes falls back to ``"window"``, named in the log and summary.json);
+            ``"window"``: any windows, so held-out segments share steps with candidates of the
+            same episode (the protocol before issue 21, kept for comparison).
         min_labels_for_auto, calibration: as in :class:`FeedbackConfig`.
         method, teacher: as in :class:`TrainConfig`. pool: the segment pool (``conf/pool/``).
 
@@ -557,6 +568,7 @@ class BenchmarkConfig(_FromDict):
     num_candidates: int = 50
     eval_size: int = 100
     eval_bins: int = 10
+    eval_split: str = "episode"
     min_labels_for_auto: int = 10
     calibration: str = "none"
     method: dict = _open({})  # completed from conf/method/<name>.yaml by check_method
@@ -589,6 +601,7 @@ class BenchmarkConfig(_FromDict):
         self.num_candidates = int_at_least(g, "num_candidates", "", 2, " (M)")
         self.eval_size = int_at_least(g, "eval_size", "", 10)
         self.eval_bins = int_at_least(g, "eval_bins", "", 1)
+        require(self.eval_split in EVAL_SPLITS, "eval_split", self.eval_split, f"one of {list(EVAL_SPLITS)}")
         self.min_labels_for_auto = int_at_least(g, "min_labels_for_auto", "", 0)
         for key in ("skip_done", "save_model"):
             is_bool(g, key, "")
@@ -618,6 +631,9 @@ class BenchmarkConfig(_FromDict):
             for key in ("episodes", "stride"):
                 if key in p:
                     int_at_least(p, key, "pool.", 1)
+            if "behaviour" in p:
+                require(p["behaviour"] in _POOL_BEHAVIOURS, "pool.behaviour", p["behaviour"],
+                        f"one of {list(_POOL_BEHAVIOURS)}")
         if p["name"] == "metaworld":
             from ..envs.metaworld import normalize_task_name
 

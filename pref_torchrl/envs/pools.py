@@ -11,13 +11,17 @@ __all__ = [
     "balance_pool",
     "cartpole_controller",
     "check_pool",
+    "episode_split",
     "load_pool",
     "make_cartpole_pool",
     "make_metaworld_pool",
+    "pool_episodes",
     "metaworld_expert_controller",
     "random_controller",
     "rollout_segments",
     "save_pool",
+    "scripted_expert",
+    "shared_steps",
     "stratified_split",
     "true_returns",
 ]
@@ -90,6 +94,116 @@ def stratified_split(returns: torch.Tensor, eval_size: int, num_bins: int = 10, 
     mask = torch.ones(n, dtype=torch.bool)
     mask[eval_idx] = False
     return mask.nonzero().squeeze(-1), eval_idx
+
+
+def pool_episodes(pool: TensorDictBase) -> torch.Tensor | None:
+    """The episode of each segment ``[N]`` (the pool's ``episode`` entry), or ``None`` if it records none."""
+    if "episode" not in pool.keys():
+        return None
+    ep = pool.get("episode")
+    return ep[:, 0] if ep.ndim > 1 else ep
+
+
+def episode_split(returns: torch.Tensor, episodes: torch.Tensor, eval_size: int, num_bins: int = 10,
+                  seed: int = 0, eval_share: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Splits segment indices into (train, eval) by whole episodes: no held-out step is ever a candidate.
+
+    Windows cut from one episode share steps, so a held-out segment beside a candidate of the
+    same episode is partly a segment the teacher answered about. Here the episodes are sorted by
+    their mean segment return and cut into consecutive blocks of ``round(1 / eval_share)``; one
+    episode of each block, drawn at random, is held out, so the held-out episodes spread over
+    the range of skill like the rest. The eval set is ``eval_size`` segments of the held-out
+    episodes spread evenly over the return range (:func:`stratified_split` with
+    ``max_share=1``); the held-out episodes' other segments are neither evaluated nor ever
+    candidates. The train set is every segment of the other episodes.
+
+    Args:
+        returns: true segment returns ``[N]``.
+        episodes: the episode of each segment ``[N]`` (:func:`pool_episodes`).
+        eval_size / num_bins / seed: as in :func:`stratified_split`.
+        eval_share: the share of episodes held out; ``None``: a third, or half where a third of the
+            episodes holds fewer than ``eval_size`` segments (a pool of one segment per episode).
+
+    Raises:
+        ValueError: fewer than 2 episodes, or held-out episodes with fewer than ``eval_size`` segments.
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.envs.pools import episode_split
+        >>> episodes = torch.arange(30).repeat_interleave(10)        # 30 episodes of 10 segments
+        >>> returns = episodes.float() + torch.rand(300)
+        >>> train, ev = episode_split(returns, episodes, eval_size=50)
+        >>> len(ev), set(episodes[ev].tolist()) & set(episodes[train].tolist())
+        (50, set())
+    """
+    if returns.shape != episodes.shape:
+        raise ValueError(f"returns and episodes differ in shape: {tuple(returns.shape)} vs {tuple(episodes.shape)}")
+    if eval_share is not None and not 0.0 < eval_share < 1.0:
+        raise ValueError(f"eval_share must be in (0, 1), got {eval_share}")
+    names, of_segment = torch.unique(episodes, return_inverse=True)
+    if names.numel() < 2:
+        raise ValueError(f"an episode split needs at least 2 episodes; the pool's segments come from {names.numel()}")
+    mean = torch.zeros(names.numel()).index_add_(0, of_segment, returns.float()) / torch.bincount(of_segment)
+    order = torch.argsort(mean)
+    for share in ([eval_share] if eval_share is not None else [1 / 3, 1 / 2]):
+        gen = torch.Generator().manual_seed(seed)
+        block = max(2, round(1 / share))
+        held = [order[s:s + block][torch.randint(order[s:s + block].numel(), (1,), generator=gen)]
+                for s in range(0, order.numel(), block)]
+        held_out = torch.zeros(names.numel(), dtype=torch.bool)
+        held_out[torch.cat(held)] = True
+        in_held = held_out[of_segment]
+        held_idx = in_held.nonzero().squeeze(-1)
+        if held_idx.numel() >= eval_size:
+            break
+    if held_idx.numel() < eval_size:
+        raise ValueError(f"the {int(held_out.sum())} held-out episodes hold {held_idx.numel()} segments, fewer than "
+                         f"eval_size={eval_size}; use a smaller eval_size or a pool with more episodes")
+    if held_idx.numel() > eval_size:
+        _, pick = stratified_split(returns[held_idx], eval_size, num_bins, seed=seed, max_share=1.0)
+        held_idx = held_idx[pick]
+    return (~in_held).nonzero().squeeze(-1), torch.sort(held_idx).values
+
+
+def shared_steps(pool: TensorDictBase, train_idx: torch.Tensor, eval_idx: torch.Tensor) -> tuple[int, int]:
+    """(distinct held-out steps that are also a step of some training segment, distinct held-out steps).
+
+    A step is (episode, episode step) where the pool records ``episode`` and ``start_step`` (made
+    pools do): windows of one episode share those. Otherwise a step is its (observation, action)
+    row, which two windows of one episode share and two different steps of a continuous-state env
+    practically never do (except identical states, e.g. the same start of two MetaWorld episodes).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.envs.pools import shared_steps
+        >>> obs = torch.arange(12.0).view(1, 12, 1)
+        >>> windows = torch.stack([obs[0, s:s + 4] for s in (0, 2, 8)])   # windows 0 and 1 overlap
+        >>> pool = TensorDict({"observation": windows, "action": torch.zeros(3, 4, 1)}, [3, 4])
+        >>> first = torch.tensor([0])
+        >>> shared_steps(pool, first, torch.tensor([1])), shared_steps(pool, first, torch.tensor([2]))
+        ((2, 4), (0, 4))
+        >>> pool["episode"] = torch.zeros(3, 4, dtype=torch.long)
+        >>> pool["start_step"] = torch.tensor([0, 2, 8]).unsqueeze(1).expand(3, 4)
+        >>> shared_steps(pool, first, torch.tensor([1]))   # the same, from the steps' records
+        (2, 4)
+    """
+    keys = set(pool.keys())
+    by_record = "episode" in keys and "start_step" in keys
+
+    def rows(idx):
+        seg = pool[idx]
+        if by_record:
+            h = seg.batch_size[1]
+            step = seg.get("start_step")[:, :1] + torch.arange(h)
+            x = torch.stack([seg.get("episode").long(), step.long()], -1)
+        else:
+            x = torch.cat([seg.get("observation").float(), seg.get("action").float()], -1)
+        return torch.unique(x.reshape(-1, x.shape[-1]), dim=0)
+
+    held, train = rows(eval_idx), rows(train_idx)
+    _, inverse, counts = torch.unique(torch.cat([held, train]), dim=0, return_inverse=True, return_counts=True)
+    return int((counts[inverse[: held.shape[0]]] > 1).sum()), int(held.shape[0])
 
 
 def balance_pool(pool: TensorDictBase, num_bins: int = 10, max_per_bin: int | None = None,
@@ -296,22 +410,40 @@ def rollout_segments(env, policies, *, max_steps: int, segment_length: int, stri
     """One episode per entry of ``policies`` (a callable ``td -> td``, or ``None`` for random
     actions) in a TorchRL env, cut into windows of ``segment_length`` steps every ``stride``
     steps (default: non-overlapping). Overlapping windows add the segments that straddle an
-    event (a fall), whose returns lie between the extremes."""
+    event (a fall), whose returns lie between the extremes.
+
+    Each segment records the episode it was cut from (``episode`` ``[N, H]``, the index of its
+    policy) and the episode step it starts at (``start_step`` ``[N, H]``): windows of one episode
+    share steps, so a held-out set that must share none with the candidates is split by
+    episode (:func:`episode_split`).
+
+    Examples:
+        >>> from pref_torchrl.envs import make_env
+        >>> from pref_torchrl.envs.pools import rollout_segments
+        >>> env = make_env({"name": "cartpole", "horizon": 20})
+        >>> segs = rollout_segments(env, [None, None], max_steps=20, segment_length=10, stride=5)
+        >>> segs["episode"][:, 0].tolist(), segs["start_step"][:, 0].tolist()
+        ([0, 0, 0, 1, 1, 1], [0, 5, 10, 0, 5, 10])
+    """
     stride = segment_length if stride is None else int(stride)
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
-    pieces = []
-    for policy in policies:
+    pieces, episode, start_step = [], [], []
+    for e, policy in enumerate(policies):
         rollout = env.rollout(max_steps, policy, break_when_any_done=False)
         starts = torch.arange(0, rollout.batch_size[0] - segment_length + 1, stride)
         rollout.names = None  # rollouts name their dim "time"; windows make it 2-D
         if starts.numel():
             pieces.append(rollout[starts.unsqueeze(1) + torch.arange(segment_length)])
+            episode.append(torch.full((starts.numel(),), e))
+            start_step.append(starts)
     if not pieces:
         raise ValueError(f"no episode reached segment_length={segment_length} steps")
     segments = torch.cat(pieces).select("observation", "action", ("next", "reward"), ("next", "observation"))
     n = segments.batch_size[0]
     segments.set("segment_id", (first_id + torch.arange(n)).unsqueeze(1).expand(n, segment_length).clone())
+    segments.set("episode", torch.cat(episode).unsqueeze(1).expand(n, segment_length).clone())
+    segments.set("start_step", torch.cat(start_step).unsqueeze(1).expand(n, segment_length).clone())
     return segments
 
 
@@ -367,20 +499,28 @@ def random_controller(action_spec, generator: torch.Generator):
     return policy
 
 
-def metaworld_expert_controller(task: str, noise: float, generator: torch.Generator, action_std: float = 0.1):
-    """MetaWorld policy: the task's scripted expert (``metaworld.policies``) plus Gaussian
-    noise ``action_std``; with probability ``noise`` per step a uniform random action
-    instead (0: the expert solves the task, 1: random flailing). Actions are clipped to [-1, 1]."""
-    import numpy as np
+def scripted_expert(task: str):
+    """The scripted expert of a MetaWorld v3 task (``metaworld.policies``: ``get_action(obs)``)."""
     from metaworld import policies  # lazy: pulls in mujoco
 
     from .metaworld import normalize_task_name
 
     words = normalize_task_name(task).removesuffix("-v3").split("-")
     name = "Sawyer" + "".join(w.capitalize() for w in words) + "V3Policy"
+    if name == "SawyerPegInsertSideV3Policy":  # the one task whose policy is named apart
+        name = "SawyerPegInsertionSideV3Policy"
     if not hasattr(policies, name):
         raise ValueError(f"metaworld.policies has no scripted expert {name!r} for task {task!r}")
-    expert = getattr(policies, name)()
+    return getattr(policies, name)()
+
+
+def metaworld_expert_controller(task: str, noise: float, generator: torch.Generator, action_std: float = 0.1):
+    """MetaWorld policy: the task's scripted expert (``metaworld.policies``) plus Gaussian
+    noise ``action_std``; with probability ``noise`` per step a uniform random action
+    instead (0: the expert solves the task, 1: random flailing). Actions are clipped to [-1, 1]."""
+    import numpy as np
+
+    expert = scripted_expert(task)
 
     def policy(td: TensorDictBase) -> TensorDictBase:
         obs = td.get("observation").double().numpy()

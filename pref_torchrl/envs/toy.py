@@ -59,6 +59,7 @@ def make_navigation_pool(
             "action": torch.stack(act, 1),
             "next": {"observation": torch.stack(nxt, 1), "reward": torch.stack(rew, 1)},
             "segment_id": ids.clone(),
+            "episode": ids.clone(),  # every segment is a walk of its own: the episode split holds out whole walks
         },
         batch_size=[num_segments, horizon],
     )

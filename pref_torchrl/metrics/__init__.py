@@ -23,6 +23,7 @@ __all__ = [
     "expected_calibration_error",
     "GroundTruthEvaluator",
     "iqm",
+    "normalized_auc",
     "label_errors",
     "mean_ci",
     "pearson_r",
@@ -172,6 +173,35 @@ def queries_to_threshold(queries: Sequence[float], values: Sequence[float], thre
 
 
 # ---------------------------------------------------------------------------- across seeds
+def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: float) -> float:
+    """The area under a rho-vs-queries curve over ``[0, budget]`` queries, divided by ``budget``.
+
+    The curve is a step function: the model evaluated after ``queries[i]`` answers holds until the
+    next evaluation (the model a user would have had), and before the first evaluation it counts
+    as 0 (nothing learnt from the teacher yet). A method that reaches rho 1 at once scores 1; one
+    that gets there later scores less, so it goes on separating methods after both reach 0.9.
+
+    Examples:
+        >>> from pref_torchrl.metrics import normalized_auc
+        >>> normalized_auc([10, 50, 100], [0.5, 0.9, 1.0], budget=100)   # (40 x 0.5 + 50 x 0.9 + 0 x 1) / 100
+        0.65
+    """
+    if not budget > 0:
+        raise ValueError(f"budget must be > 0, got {budget}")
+    q = np.asarray(queries, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if q.shape != v.shape or q.ndim != 1:
+        raise ValueError(f"queries and values must be 1-D of one length, got {q.shape} and {v.shape}")
+    if np.any(np.diff(q) < 0):
+        raise ValueError("queries must not decrease along the curve")
+    keep = q <= budget
+    q, v = q[keep], v[keep]
+    if q.size == 0:
+        return 0.0
+    ends = np.append(q[1:], budget)
+    return float(np.sum((ends - q) * v) / budget)
+
+
 def iqm(values) -> float:
     """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean(x, 0.25)``).
 

@@ -17,13 +17,16 @@ from tensordict import TensorDictBase
 
 from ..collectors import CALIBRATIONS, PreferenceCollector, query_and_update
 from ..config.methods import Method
-from ..envs.pools import stratified_split, true_returns
+from ..envs.pools import episode_split, pool_episodes, shared_steps, stratified_split, true_returns
 from ..metrics import pearson_r, spearman_rho
 from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
 
-__all__ = ["RoundLog", "check_benchmark_pool", "run_reward_learning", "CALIBRATIONS"]
+__all__ = ["EVAL_SPLITS", "HeldOutSplit", "RoundLog", "check_benchmark_pool", "run_reward_learning", "split_pool",
+           "top_half_rho", "CALIBRATIONS"]
+
+EVAL_SPLITS = ("episode", "window")
 
 logger = logging.getLogger(__name__)
 
@@ -58,14 +61,101 @@ class RoundLog:
     wrong_transitive_mass: float = 0.0  # sum of weight x |label - truth|: soft labels count for less
     spread: float = float("nan")  # wrong transitive labels per wrong direct label
     saturation: float = 0.0  # share of the ensemble's per-step rewards at the tanh bound (EnsembleTrainer)
+    rho_top: float = float("nan")  # rho among held-out segments in the upper half of the pool's return range
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
+@dataclass
+class HeldOutSplit:
+    """Which segments of a pool are candidates (``train``) and which are held out (``eval``), and how.
+
+    Attributes:
+        train / eval: segment indices into the pool.
+        split: the split made, ``"episode"`` or ``"window"``; ``requested``: the one asked for
+            (they differ when a pool records no episodes).
+        shared_steps: distinct held-out steps that are also steps of a candidate
+            (:func:`~pref_torchrl.envs.pools.shared_steps`; 0 under the episode split);
+            ``heldout_steps``: distinct held-out steps.
+    """
+
+    train: torch.Tensor
+    eval: torch.Tensor
+    split: str
+    requested: str
+    shared_steps: int
+    heldout_steps: int
+
+    def __iter__(self):  # ``train, ev = check_benchmark_pool(...)``, as before the split had a record
+        return iter((self.train, self.eval))
+
+    def summary(self) -> dict:
+        """The split as summary.json records it."""
+        return {"split": self.split, "split_requested": self.requested, "shared_steps": self.shared_steps,
+                "heldout_steps": self.heldout_steps, "candidates": int(self.train.numel())}
+
+
+def split_pool(pool: TensorDictBase, *, eval_size: int, eval_bins: int = 10, seed: int = 0,
+               split: str = "episode", name: str | None = None) -> HeldOutSplit:
+    """The held-out split of a benchmark pool, with the number of held-out steps it shares with candidates.
+
+    ``split="episode"`` holds out whole episodes (:func:`~pref_torchrl.envs.pools.episode_split`),
+    so no held-out step is ever a candidate; a pool that records no ``episode`` entry (one made
+    before pools recorded them, or a user's own) falls back to ``"window"``, with a warning.
+    ``"window"`` holds out any windows, stratified by return (:func:`~pref_torchrl.envs.pools.stratified_split`;
+    at most half of each return bin), the protocol before issue 21.
+
+    Examples:
+        >>> from pref_torchrl.envs import make_env
+        >>> from pref_torchrl.envs.graded import make_graded_pool
+        >>> from pref_torchrl.trainers.reward_only import split_pool
+        >>> pool = make_graded_pool("cartpole", episodes=12, horizon=60, segment_length=20, stride=5)
+        >>> s = split_pool(pool, eval_size=20, split="episode")
+        >>> s.split, s.shared_steps, s.heldout_steps > 0
+        ('episode', 0, True)
+        >>> split_pool(pool, eval_size=20, split="window").shared_steps > 0
+        True
+    """
+    if split not in EVAL_SPLITS:
+        raise ValueError(f"eval_split={split!r} is not allowed: one of {list(EVAL_SPLITS)}")
+    returns = true_returns(pool)
+    episodes = pool_episodes(pool)
+    made = split
+    if split == "episode" and episodes is None:
+        made = "window"
+        logger.warning("%s records no episodes (no 'episode' entry): the held-out set falls back to the window "
+                       "split, whose segments share steps with candidates of the same episodes (remake the pool "
+                       "to split by episode)", "the pool" if name is None else f"pool {name}")
+    if made == "episode":
+        train_idx, eval_idx = episode_split(returns, episodes, eval_size, eval_bins, seed=seed)
+    else:
+        train_idx, eval_idx = stratified_split(returns, eval_size, eval_bins, seed=seed)
+    shared, held = shared_steps(pool, train_idx, eval_idx)
+    return HeldOutSplit(train_idx, eval_idx, made, split, shared, held)
+
+
+def top_half_rho(predicted: torch.Tensor, true: torch.Tensor, midpoint: float) -> float:
+    """Spearman rho among the segments whose true return is above ``midpoint`` (the middle of the
+    pool's return range): how well the model ranks the better behaviour, where a policy improves.
+    NaN with fewer than 3 such segments.
+
+    Examples:
+        >>> import torch
+        >>> from pref_torchrl.trainers.reward_only import top_half_rho
+        >>> true = torch.arange(10.0)
+        >>> round(top_half_rho(true.flip(0) * (true < 5) + true * (true >= 5), true, 4.5), 6)  # top half right
+        1.0
+    """
+    top = true > midpoint
+    if int(top.sum()) < 3:
+        return float("nan")
+    return spearman_rho(predicted[top], true[top])
+
+
 def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates: int, eval_bins: int = 10,
-                         seed: int = 0, name: str | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Checks that a segment pool can be benchmarked; returns its (train, eval) split.
+                         seed: int = 0, name: str | None = None, eval_split: str = "episode") -> HeldOutSplit:
+    """Checks that a segment pool can be benchmarked; returns its held-out split (:func:`split_pool`).
 
     Cheap (no model, no teacher), so a launcher calls it before building anything. The
     held-out set takes at most half of each return bin (:func:`~pref_torchrl.envs.pools.stratified_split`),
@@ -75,7 +165,7 @@ def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates
 
     Args:
         pool: segments ``[N, H]`` with the true reward ``("next", "reward")``.
-        eval_size / eval_bins / seed: the held-out split, as in :func:`run_reward_learning`.
+        eval_size / eval_bins / seed / eval_split: the held-out split, as in :func:`run_reward_learning`.
         num_candidates: M, segments drawn per round from the rest.
         name: how the pool is named in the errors (its path, for a saved pool).
 
@@ -85,9 +175,9 @@ def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates
     Examples:
         >>> from pref_torchrl.envs import make_navigation_pool
         >>> from pref_torchrl.trainers.reward_only import check_benchmark_pool
-        >>> train, ev = check_benchmark_pool(make_navigation_pool(num_segments=60), eval_size=20, num_candidates=10)
-        >>> len(train), len(ev)
-        (40, 20)
+        >>> split = check_benchmark_pool(make_navigation_pool(num_segments=60), eval_size=20, num_candidates=10)
+        >>> len(split.train), len(split.eval), split.split
+        (40, 20, 'episode')
     """
     n = pool.batch_size[0]
     what = "the pool" if name is None else f"pool {name}"
@@ -98,15 +188,19 @@ def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates
                          f"num_candidates={num_candidates} (the held-out set takes at most half of the pool, the "
                          "candidates are drawn from the rest): use a larger pool or a smaller eval_size")
     returns_true = true_returns(pool)
-    train_idx, eval_idx = stratified_split(returns_true, eval_size, eval_bins, seed=seed)
-    if num_candidates > train_idx.numel():
-        raise ValueError(f"num_candidates={num_candidates} exceeds the {train_idx.numel()} training segments")
-    held_out = returns_true[eval_idx]
+    try:
+        split = split_pool(pool, eval_size=eval_size, eval_bins=eval_bins, seed=seed, split=eval_split, name=name)
+    except ValueError as err:
+        raise ValueError(f"{what}: {err}") from None
+    if num_candidates > split.train.numel():
+        raise ValueError(f"{what}: num_candidates={num_candidates} exceeds the {split.train.numel()} training "
+                         f"segments of its {split.split} split")
+    held_out = returns_true[split.eval]
     if bool((held_out == held_out[0]).all()):
-        raise ValueError(f"{what}: the true returns of the {eval_idx.numel()} held-out segments are all "
+        raise ValueError(f"{what}: the true returns of the {split.eval.numel()} held-out segments are all "
                          f"{held_out[0].item():g}, so the rank correlation rho with them is undefined; use a pool "
                          "whose true reward varies between segments")
-    return train_idx, eval_idx
+    return split
 
 
 def run_reward_learning(
@@ -122,6 +216,7 @@ def run_reward_learning(
     update_at: list[int] | None = None,
     eval_size: int = 100,
     eval_bins: int = 10,
+    eval_split: str = "episode",
     min_labels_for_auto: int = 10,
     calibration: str = "none",
     seed: int = 0,
@@ -171,8 +266,9 @@ def run_reward_learning(
         raise ValueError(f"update_at must hold query counts >= 1, got {update_at}")
     points = sorted({q for q in (update_at if update_at is not None else range(update_every, budget, update_every))
                      if q < budget} | {budget})
-    train_idx, eval_idx = check_benchmark_pool(pool, eval_size=eval_size, num_candidates=num_candidates,
-                                               eval_bins=eval_bins, seed=seed)
+    split = check_benchmark_pool(pool, eval_size=eval_size, num_candidates=num_candidates, eval_bins=eval_bins,
+                                 seed=seed, eval_split=eval_split)
+    train_idx, eval_idx = split.train, split.eval
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
@@ -184,6 +280,7 @@ def run_reward_learning(
         # expected return of a segment: on a fixed pool that is the pool's mean segment return
         teacher.set_return_scale(float(returns_true.mean()), 1, 1)
     eval_pool, eval_true = pool[eval_idx], returns_true[eval_idx]
+    midpoint = float(returns_true.min() + returns_true.max()) / 2  # top-half rho: the upper half of the range
     gen = torch.Generator().manual_seed(seed)
 
     def draw() -> TensorDictBase:
@@ -217,6 +314,7 @@ def run_reward_learning(
                 wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
                 wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
                 spread=errors["spread"], saturation=result.saturation,
+                rho_top=top_half_rho(mu, eval_true, midpoint),
             )
             logs.append(log)
             logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",

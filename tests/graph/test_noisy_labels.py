@@ -125,7 +125,7 @@ def _run(method: str, teacher: ScriptedTeacher, graph: str = "hard", budget: int
                                     reask_contradictions=g["reask_contradictions"])
     logs = run_reward_learning(pool, m, ens, EnsembleTrainer(ens, lr=1e-2, max_steps=30, seed=seed), teacher,
                                budget=budget, num_candidates=20, update_every=10, eval_size=eval_size, seed=seed,
-                               collector=collector)
+                               collector=collector, eval_split="window")  # the draws these cases were written for
     return collector, logs
 
 

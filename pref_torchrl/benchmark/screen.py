@@ -1,0 +1,244 @@
+"""The pool screen: which pools can tell methods apart, and the most any method could get from each.
+
+    pref-torchrl-screen graded_cartpole graded_door_open ... --out results/suite/screen.json
+    python -m pref_torchrl.benchmark.screen ...            # the same
+
+A pool enters the benchmark suite only if it is not learnt before the question is asked:
+
+- **untrained**: the median over ``--seeds`` seeds of ``|rho|`` of a freshly initialised reward
+  ensemble (the benchmark's, seeded by the run's seed) on the held-out set must be <= 0.5; a pool
+  whose state features already order its segments is ranked by any model;
+- **uniform@10**: the median over the seeds of PEBBLE uniform's rho after ``--queries`` (10)
+  queries, under the benchmark's protocol, must be <= 0.8; a pool learnt from 10 random pairs
+  leaves nothing for an acquisition rule to gain.
+
+Pools that fail are "easy": still runnable, reported apart. For each pool the screen also
+measures the **ceiling**, the rho of the same reward model trained to convergence on every pair
+of the training candidates (true labels; the most any acquisition rule could get from this model
+on this pool), over ``--ceiling-seeds`` seeds, and the held-out steps shared with candidates
+under the episode and the window split. Every pool is made (and cached) as the benchmark makes
+it; each figure is printed as it is measured, and the whole screen is written to ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import statistics
+import sys
+from pathlib import Path
+
+import torch
+
+from ..metrics import spearman_rho, strict_json
+
+__all__ = ["UNIFORM_MAX", "UNTRAINED_MAX", "ceiling_rho", "main", "screen_pool"]
+
+log = logging.getLogger(__name__)
+
+UNTRAINED_MAX = 0.5  # the untrained ensemble's median |rho| a suite pool may have
+UNIFORM_MAX = 0.8  # PEBBLE uniform's median rho after 10 queries a suite pool may have
+
+
+def _compose(pool: str, overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    from ..config import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose("reward_benchmark", overrides=[f"pool={pool}", *overrides])
+
+
+def _ensemble(cfg, pool, seed: int):
+    from omegaconf import OmegaConf
+
+    from ..reward import EnsembleTrainer, RewardEnsemble
+
+    act = pool.get("action")
+    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
+    reward_model = OmegaConf.to_container(cfg.reward_model)
+    ensemble = RewardEnsemble(pool.get("observation").shape[-1], act.shape[-1], num_members=cfg.method.num_members,
+                              num_actions=act.shape[-1] if discrete else None, num_cells=reward_model.pop("num_cells"),
+                              seed=seed)
+    return ensemble, EnsembleTrainer(ensemble, seed=seed, **reward_model)
+
+
+def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: int = 250,
+                tolerance: float = 0.005) -> tuple[float, int]:
+    """(rho, gradient steps): the benchmark's reward model trained on every pair of the training
+    candidates, labelled by the true returns (ties 0.5), until held-out rho improves by less than
+    ``tolerance`` over ``check_every`` steps (or ``steps`` are spent)."""
+    from tensordict import TensorDict
+
+    from ..envs.pools import true_returns
+
+    ensemble, trainer = _ensemble(cfg, pool, seed)
+    trainer.max_steps = check_every
+    train = pool[split.train]
+    ids = train.get("segment_id")[:, 0]
+    ret = true_returns(train)
+    i, j = torch.triu_indices(ids.numel(), ids.numel(), offset=1)
+    label = (ret[j] > ret[i]).float() + 0.5 * (ret[j] == ret[i]).float()
+    prefs = TensorDict({"seg_0": ids[i], "seg_1": ids[j], "label": label}, [i.numel()])
+    held, held_true = pool[split.eval], true_returns(pool[split.eval])
+    best, done = -2.0, 0
+    while done < steps:
+        trainer.train(prefs, train)
+        done += check_every
+        with torch.no_grad():
+            rho = spearman_rho(ensemble.segment_stats(held)[0], held_true)
+        if rho < best + tolerance:
+            return max(best, rho), done
+        best = rho
+    return best, done
+
+
+def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds: int = 3,
+                ceiling_steps: int = 2000, overrides: list[str] = ()) -> dict:
+    """The screen's figures for the pool config ``name`` (``conf/pool/<name>.yaml``)."""
+    from ..collectors import PreferenceCollector
+    from ..config import build_method, check_benchmark_config, make_graph
+    from ..envs.pools import pool_episodes, true_returns
+    from ..teachers import make_teacher
+    from ..trainers import run_reward_learning
+    from ..trainers.reward_only import check_benchmark_pool
+    from .job import get_pool
+
+    cfg = _compose(name, ["method=pebble_uniform", f"budget={queries}", *overrides])
+    checked = check_benchmark_config(cfg)
+    pool, source = get_pool(cfg)
+    episodes = pool_episodes(pool)
+    out = {"pool": name, "source": source, "segments": int(pool.batch_size[0]),
+           "episodes": None if episodes is None else int(episodes.unique().numel()), "eval_split": cfg.eval_split,
+           "untrained_abs_rho": [], "uniform_rho": [], "ceiling": [], "ceiling_steps": []}
+    for seed in range(seeds):
+        split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
+                                     eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
+        ensemble, trainer = _ensemble(cfg, pool, seed)
+        with torch.no_grad():
+            untrained = spearman_rho(ensemble.segment_stats(pool[split.eval])[0], true_returns(pool[split.eval]))
+        out["untrained_abs_rho"].append(abs(untrained))
+        torch.manual_seed(seed)
+        method = build_method(checked["method"], seed)
+        teacher = make_teacher(checked["teacher"], seed=seed, env_name=cfg.pool.name, budget=queries)
+        collector = PreferenceCollector(method, ensemble, teacher, graph=make_graph(checked["graph"]),
+                                        min_labels_for_auto=cfg.min_labels_for_auto, calibration=cfg.calibration)
+        logs = run_reward_learning(pool, method, ensemble, trainer, teacher, budget=queries,
+                                   num_candidates=cfg.num_candidates, update_every=cfg.update_every,
+                                   update_at=None if cfg.update_at is None else list(cfg.update_at),
+                                   eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, eval_split=cfg.eval_split,
+                                   seed=seed, collector=collector)
+        out["uniform_rho"].append(logs[-1].rho)
+        if seed < ceiling_seeds:
+            rho, steps = ceiling_rho(cfg, pool, split, seed, steps=ceiling_steps,
+                                     check_every=min(250, ceiling_steps))
+            out["ceiling"].append(rho)
+            out["ceiling_steps"].append(steps)
+        log.info("%s seed %d: untrained |rho| %.3f, uniform@%d %.3f%s", name, seed, abs(untrained), queries,
+                 logs[-1].rho, f", ceiling {out['ceiling'][-1]:.3f}" if seed < ceiling_seeds else "")
+    out.update(split_figures(cfg, pool, source))
+    out.update({
+        "untrained_median": statistics.median(out["untrained_abs_rho"]),
+        "uniform_median": statistics.median(out["uniform_rho"]),
+        "ceiling_mean": statistics.fmean(out["ceiling"]) if out["ceiling"] else None,
+    })
+    out["passes"] = bool(out["untrained_median"] <= UNTRAINED_MAX and out["uniform_median"] <= UNIFORM_MAX)
+    return out
+
+
+def split_figures(cfg, pool, source: str) -> dict:
+    """The held-out steps shared with candidates under the configured split and under the window split (seed 0)."""
+    from ..trainers.reward_only import check_benchmark_pool
+
+    kw = {"eval_size": cfg.eval_size, "num_candidates": cfg.num_candidates, "eval_bins": cfg.eval_bins, "seed": 0,
+          "name": source}
+    split = check_benchmark_pool(pool, eval_split=cfg.eval_split, **kw)
+    window = check_benchmark_pool(pool, eval_split="window", **kw)
+    return {"split": split.split, "shared_steps": split.shared_steps, "heldout_steps": split.heldout_steps,
+            "window_shared_steps": window.shared_steps, "window_heldout_steps": window.heldout_steps}
+
+
+def format_row(r: dict) -> str:
+    """One pool's line of the screen table (Markdown)."""
+    ceiling = "n/a" if r.get("ceiling_mean") is None else f"{r['ceiling_mean']:.3f}"
+    return (f"| {r['pool']} | {r['segments']} | {r['episodes']} | {r['untrained_median']:.3f} | "
+            f"{r['uniform_median']:.3f} | {ceiling} | {r['shared_steps']}/{r['heldout_steps']} | "
+            f"{r['window_shared_steps']}/{r['window_heldout_steps']} | {'suite' if r['passes'] else 'easy'} |")
+
+
+HEADER = ("| pool | segments | episodes | untrained median abs rho (<= 0.5) | uniform median rho@10 (<= 0.8) | "
+          "ceiling | shared held-out steps, episode split | shared, window split | verdict |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pref-torchrl-screen``: prints each pool's figures as measured; 0 when every pool was screened."""
+    p = argparse.ArgumentParser(prog="pref-torchrl-screen", description=__doc__.splitlines()[0])
+    p.add_argument("pools", nargs="*", help="pool configs (conf/pool/<name>.yaml)")
+    p.add_argument("--show", type=Path, nargs="+", default=None, metavar="SCREEN_JSON",
+                   help="print the table of screens written earlier (no pool is screened)")
+    p.add_argument("--splits-only", type=Path, default=None, metavar="SCREEN_JSON",
+                   help="recount the shared held-out steps of a saved screen's pools in place (seconds per pool)")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--queries", type=int, default=10, help="PEBBLE uniform's queries before its rho is read")
+    p.add_argument("--ceiling-seeds", type=int, default=3, help="seeds (splits) the ceiling is measured on")
+    p.add_argument("--ceiling-steps", type=int, default=2000,
+                   help="at most this many gradient steps of the ceiling's training (checked every 250)")
+    p.add_argument("--out", type=Path, default=None, help="write the screen as JSON here (kept pools are merged)")
+    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="benchmark settings for every pool, e.g. eval_size=50")
+    args = p.parse_args(argv)
+    if args.show:
+        rows = {}
+        for path in args.show:
+            rows.update(json.loads(path.read_text()))
+        print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
+        return 0
+    if args.splits_only:
+        from .job import get_pool
+
+        rows = json.loads(args.splits_only.read_text())
+        for name, row in rows.items():
+            cfg = _compose(name, list(args.override))
+            pool, source = get_pool(cfg)
+            row.update(split_figures(cfg, pool, source))
+        tmp = args.splits_only.with_suffix(".tmp")
+        tmp.write_text(strict_json(rows, indent=2))
+        os.replace(tmp, args.splits_only)
+        print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
+        return 0
+    if not args.pools:
+        p.error("name the pool configs to screen (or --show SCREEN_JSON)")
+    for key in ("seeds", "queries"):
+        if getattr(args, key) < 1:
+            p.error(f"--{key} must be >= 1, got {getattr(args, key)}")
+    if args.ceiling_seeds < 0:
+        p.error(f"--ceiling-seeds must be >= 0, got {args.ceiling_seeds}")
+    if args.ceiling_steps < 1:
+        p.error(f"--ceiling-steps must be >= 1, got {args.ceiling_steps}")
+    from ..config import conf_file
+
+    unknown = [n for n in args.pools if not conf_file("pool", n).exists()]
+    if unknown:
+        allowed = sorted(f.stem for f in conf_file("pool", "x").parent.glob("*.yaml"))
+        p.error(f"unknown pool config(s) {unknown}; allowed: {allowed}")
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", torch.get_num_threads())))
+    done = json.loads(args.out.read_text()) if args.out is not None and args.out.exists() else {}
+    print(HEADER, flush=True)  # the command's own output: the table, a line per pool as it is screened
+    for name in args.pools:
+        row = screen_pool(name, seeds=args.seeds, queries=args.queries, ceiling_seeds=args.ceiling_seeds,
+                          ceiling_steps=args.ceiling_steps, overrides=list(args.override))
+        print(format_row(row), flush=True)
+        done[name] = row
+        if args.out is not None:  # after every pool: a killed screen keeps what it measured
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            tmp = args.out.with_suffix(".tmp")
+            tmp.write_text(strict_json(done, indent=2))
+            os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,355 @@
+"""Issue 21: a leak-free held-out set, graded pools, the screen, the metrics that do not saturate, and the
+statistics across pools (checked against worked examples)."""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+@pytest.fixture(scope="module")
+def graded_cartpole():
+    from pref_torchrl.envs.graded import make_graded_pool
+
+    return make_graded_pool("cartpole", episodes=24, horizon=80, segment_length=20, stride=5)
+
+
+# ------------------------------------------------------------------------------------------ the split
+def test_no_held_out_step_is_ever_a_candidate(graded_cartpole):
+    from pref_torchrl.envs.pools import pool_episodes
+    from pref_torchrl.trainers.reward_only import split_pool
+
+    pool = graded_cartpole
+    episodes = pool_episodes(pool)
+    for seed in range(5):
+        s = split_pool(pool, eval_size=40, eval_bins=5, seed=seed, split="episode")
+        assert s.split == "episode" and s.eval.numel() == 40
+        assert not set(episodes[s.eval].tolist()) & set(episodes[s.train].tolist())
+        assert s.shared_steps == 0 and s.heldout_steps > 0
+        # the held-out episodes' other windows are not candidates either
+        held_episodes = set(episodes[s.eval].tolist())
+        assert all(e not in held_episodes for e in episodes[s.train].tolist())
+    window = split_pool(pool, eval_size=40, eval_bins=5, seed=0, split="window")
+    assert window.split == "window" and window.shared_steps > window.heldout_steps // 2  # the old leak, measured
+
+
+def test_the_candidates_a_run_asks_about_never_come_from_held_out_episodes(graded_cartpole):
+    from pref_torchrl.envs.pools import pool_episodes
+    from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
+    from pref_torchrl.teachers import make_teacher
+    from pref_torchrl.trainers import run_reward_learning
+    from pref_torchrl.trainers.methods import make_method
+    from pref_torchrl.trainers.reward_only import split_pool
+
+    pool = graded_cartpole
+    asked = []
+
+    class Recording:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __call__(self, seg_0, seg_1, *args, **kwargs):
+            asked.extend(seg_0.get("segment_id")[:, 0].tolist() + seg_1.get("segment_id")[:, 0].tolist())
+            return self.inner(seg_0, seg_1, *args, **kwargs)
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    ensemble = RewardEnsemble(4, 2, num_members=3, num_actions=2, num_cells=[16], seed=0)
+    teacher = Recording(make_teacher({"preset": "oracle"}))
+    logs = run_reward_learning(pool, make_method("pebble_uniform"), ensemble,
+                               EnsembleTrainer(ensemble, max_steps=5, seed=0), teacher,
+                               budget=12, num_candidates=10, update_every=4, eval_size=40, eval_bins=5, seed=0,
+                               eval_split="episode")
+    assert logs and asked
+    held = split_pool(pool, eval_size=40, eval_bins=5, seed=0, split="episode")
+    episodes = pool_episodes(pool)
+    ids = pool.get("segment_id")[:, 0]
+    held_episodes = set(episodes[held.eval].tolist())
+    episode_of = dict(zip(ids.tolist(), episodes.tolist(), strict=True))
+    assert not {episode_of[i] for i in asked} & held_episodes
+    assert all(r.rho_top == r.rho_top for r in logs)  # top-half rho is measured at every update
+
+
+def test_a_pool_without_episodes_falls_back_to_the_window_split_and_says_so(caplog):
+    from pref_torchrl.envs import make_navigation_pool
+    from pref_torchrl.trainers.reward_only import split_pool
+
+    pool = make_navigation_pool(num_segments=60, horizon=5).exclude("episode")
+    with caplog.at_level(logging.WARNING):
+        s = split_pool(pool, eval_size=20, split="episode", name="mine")
+    assert (s.split, s.requested) == ("window", "episode")
+    assert "pool mine records no episodes" in caplog.text and "window split" in caplog.text
+    assert s.summary()["split"] == "window" and s.summary()["split_requested"] == "episode"
+
+
+def test_episode_split_spreads_the_held_out_episodes_over_skill():
+    from pref_torchrl.envs.pools import episode_split
+
+    episodes = torch.arange(30).repeat_interleave(10)
+    returns = episodes.float() * 10 + torch.rand(300, generator=torch.Generator().manual_seed(0))
+    train, ev = episode_split(returns, episodes, eval_size=60)
+    held = sorted(set(episodes[ev].tolist()))
+    # one episode from each block of three by mean return: the held-out episodes span the range
+    assert len(held) == 10 and all(3 * b <= e < 3 * b + 3 for b, e in enumerate(held))
+    with pytest.raises(ValueError, match="the 8 held-out episodes hold 80 segments, fewer than eval_size=120"):
+        episode_split(returns[:150], episodes[:150], eval_size=120)
+
+
+def test_the_job_records_the_split_and_the_metrics_that_do_not_saturate(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark import main
+    from pref_torchrl.metrics import normalized_auc
+
+    def job(where, *overrides):
+        where.mkdir()
+        monkeypatch.chdir(where)
+        with initialize_config_dir(config_dir=str(CONF), version_base=None):
+            cfg = compose("reward_benchmark", overrides=["pool=navigation", "budget=10", "method=pebble_uniform",
+                                                          "reward_model.max_steps=10", *overrides])
+        main(cfg)
+        return json.loads((where / "summary.json").read_text())
+
+    episode = job(tmp_path / "episode")
+    assert (episode["split"], episode["shared_steps"]) == ("episode", 0)
+    assert episode["config"]["eval_split"] == "episode"
+    import csv
+
+    curve = list(csv.DictReader(open(tmp_path / "episode" / "curve.csv")))
+    q, rho = [float(r["queries"]) for r in curve], [float(r["rho"]) for r in curve]
+    assert episode["auc"] == pytest.approx(normalized_auc(q, rho, 10))
+    assert "queries_to_0.95" in episode and "final_rho_top" in episode and "rho_top" in curve[0]
+    window = job(tmp_path / "window", "eval_split=window")
+    # navigation walks never share steps: the window split of this pool leaks nothing either, and says so
+    assert (window["split"], window["shared_steps"]) == ("window", 0)
+
+
+def test_bad_split_and_behaviour_settings_are_refused():
+    from pref_torchrl.config import BenchmarkConfig
+
+    with pytest.raises(ValueError, match=r"eval_split='pool' is not allowed: one of \['episode', 'window'\]"):
+        BenchmarkConfig.from_dict({"eval_split": "pool"})
+    with pytest.raises(ValueError, match=r"pool.behaviour='expert' is not allowed: one of \['noise_ladder', 'graded"):
+        BenchmarkConfig.from_dict({"pool": {"name": "cartpole", "behaviour": "expert"}})
+
+
+def test_runs_before_the_episode_split_are_not_resumed_under_it():
+    from pref_torchrl.benchmark.job import job_settings
+
+    old = job_settings({"budget": 10, "method": {"name": "hybrid"}, "teacher": {"preset": "oracle"}})
+    new = job_settings({"budget": 10, "method": {"name": "hybrid"}, "teacher": {"preset": "oracle"},
+                        "eval_split": "episode"})
+    assert old["eval_split"] == "window" and new["eval_split"] == "episode"
+
+
+# ------------------------------------------------------------------------------------------ graded pools
+def test_graded_behaviour_degrades_the_expert_as_its_kind_says():
+    from tensordict import TensorDict
+
+    from pref_torchrl.envs.graded import graded_controller, graded_ladder
+
+    def run(kind, level, steps=6):
+        obs = iter(torch.arange(1.0, steps + 1).view(-1, 1))
+        policy = graded_controller(lambda o: o / 10, kind, level, random_action=lambda: torch.full((1,), -1.0),
+                                   hold_action=torch.zeros_like, horizon=steps,
+                                   generator=torch.Generator().manual_seed(0))
+        return [round(float(policy(TensorDict({"observation": next(obs)}))["action"]), 3) for _ in range(steps)]
+
+    assert run("stop", 0.0) == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]      # never stops
+    assert run("stop", 1.0) == [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]      # stops after 10% of the episode
+    assert run("lag", 0.0) == [0.1, 0.1, 0.2, 0.3, 0.4, 0.5]       # one step late
+    assert run("lag", 1.0)[:6] == [0.1] * 6                        # 12 steps late: still the first observation
+    assert run("epsilon", 0.0) == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert run("epsilon", 1.0).count(-1.0) >= 3                    # random 90% of the time
+    assert run("gaussian", 1.0) != run("gaussian", 0.0)
+    assert [k for k, _ in graded_ladder(8)] == ["gaussian", "epsilon", "stop", "lag"] * 2
+    with pytest.raises(ValueError, match=r"kind='drift' is not allowed"):
+        graded_controller(lambda o: o, "drift", 0.5, random_action=None, hold_action=None, horizon=5,
+                          generator=torch.Generator())
+
+
+@pytest.mark.parametrize("env,task", [("pendulum", None), ("metaworld", "sweep-into-v3")])
+def test_graded_pools_record_episodes_and_spread_their_returns(env, task):
+    from pref_torchrl.envs.graded import make_graded_pool
+    from pref_torchrl.envs.pools import pool_episodes, true_returns
+
+    pool = make_graded_pool(env, task, episodes=8, horizon=30, segment_length=10, stride=10)
+    assert pool.batch_size == torch.Size([8 * 3, 10])
+    assert pool_episodes(pool).tolist() == [e for e in range(8) for _ in range(3)]
+    r = true_returns(pool)
+    assert float(r.std()) > 0
+
+
+def test_every_suite_pool_config_is_a_graded_pool_the_benchmark_accepts():
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark.experiments import SCALES, SUITE_POOLS
+    from pref_torchrl.config import check_benchmark_config
+
+    assert len(SUITE_POOLS) >= 8 and sum("cartpole" in p or "pendulum" in p for p in SUITE_POOLS) == 2
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        for name in SUITE_POOLS:
+            cfg = compose("reward_benchmark", overrides=[f"pool={name}"])
+            check_benchmark_config(cfg)
+            assert cfg.pool.behaviour == "graded" and cfg.pool.label == name and cfg.eval_split == "episode"
+    assert {e.pool for e in SCALES["suite"].values()} == set(SUITE_POOLS)
+
+
+# ------------------------------------------------------------------------------------------ the metrics
+def test_normalized_auc_against_a_worked_example():
+    from pref_torchrl.metrics import normalized_auc
+
+    # rho 0 before the first update; 0.5 over [10, 50), 0.9 over [50, 100), 1.0 at 100
+    assert normalized_auc([10, 50, 100], [0.5, 0.9, 1.0], 100) == pytest.approx(0.65)
+    assert normalized_auc([2, 4], [1.0, 1.0], 4) == pytest.approx(0.5)
+    assert normalized_auc([50, 200], [0.8, 0.9], 100) == pytest.approx(0.4)  # points past the budget do not count
+    with pytest.raises(ValueError, match="must not decrease"):
+        normalized_auc([10, 5], [0.1, 0.2], 10)
+
+
+def test_top_half_rho_ranks_only_the_better_half():
+    from pref_torchrl.trainers.reward_only import top_half_rho
+
+    true = torch.arange(20.0)
+    predicted = torch.where(true < 10, -true, true)  # the bottom half reversed, the top half right
+    assert top_half_rho(predicted, true, midpoint=9.5) == pytest.approx(1.0)
+    assert top_half_rho(-predicted, true, midpoint=9.5) == pytest.approx(-1.0)
+    assert np.isnan(top_half_rho(predicted, true, midpoint=18.5))  # one segment above: undefined
+
+
+def test_cross_pool_statistics_against_a_worked_example():
+    from pref_torchrl.metrics.across_tasks import iqm_with_ci, performance_profile, probability_of_improvement
+
+    scores = {"a": [0, 1, 2, 3], "b": [4, 5, 6, 7]}
+    point, lo, hi = iqm_with_ci(scores)
+    assert point == pytest.approx(3.5)  # the mean of 2, 3, 4, 5: the middle half of all eight runs
+    assert lo < 3.5 < hi
+    # a stratified bootstrap keeps four runs of each pool in every resample: the IQM can never reach
+    # the extremes a plain bootstrap of the eight pooled runs reaches
+    assert lo >= 2.0 and hi <= 5.0
+    x = {"a": [1, 2], "b": [5, 5]}
+    y = {"a": [0, 3], "b": [5, 4]}
+    # a: 1>0, 1<3, 2>0, 2<3 -> 1/2;  b: 5=5 (1/2), 5>4, 5=5 (1/2), 5>4 -> 3/4;  mean 5/8
+    assert probability_of_improvement(x, y)[0] == pytest.approx(0.625)
+    assert probability_of_improvement(y, x)[0] == pytest.approx(0.375)
+    share, low, high = performance_profile(scores, [2.5, 4.5, 10])
+    # tau 2.5: a 1/4, b 4/4 -> 5/8; tau 4.5: a 0, b 3/4 -> 3/8; tau 10: none
+    assert share.tolist() == pytest.approx([0.625, 0.375, 0.0])
+    assert np.all(low <= share) and np.all(share <= high)
+    same = {"a": [0.5, 0.5], "b": [0.5, 0.5]}
+    assert probability_of_improvement(same, same) == (0.5, 0.5, 0.5)
+    with pytest.raises(ValueError, match="score different tasks"):
+        probability_of_improvement({"a": [1]}, {"b": [1]})
+    with pytest.raises(ValueError, match="task 'a' holds NaN"):
+        iqm_with_ci({"a": [float("nan")]})
+
+
+def test_the_stratified_interval_is_scipys_bootstrap_with_one_sample_per_pool():
+    """The interval is scipy's own resampling (no hand-written loop): the same call gives the same interval."""
+    from scipy import stats
+
+    from pref_torchrl.metrics.across_tasks import iqm_with_ci
+
+    rng = np.random.default_rng(1)
+    scores = {f"p{i}": rng.random(10) for i in range(4)}
+    _, lo, hi = iqm_with_ci(scores, seed=3)
+    def pooled_iqm(*xs, axis):
+        return stats.trim_mean(np.concatenate(np.broadcast_arrays(*xs), -1), 0.25, axis=-1)
+
+    res = stats.bootstrap(list(scores.values()), pooled_iqm,
+                          n_resamples=2000, method="percentile", vectorized=True, axis=-1,
+                          random_state=np.random.default_rng(3))
+    assert (lo, hi) == pytest.approx((res.confidence_interval.low, res.confidence_interval.high))
+
+
+# ------------------------------------------------------------------------------------------ the commands
+def test_the_screen_prints_each_pools_figures(tmp_path, capsys):
+    from pref_torchrl.benchmark import screen
+
+    out = tmp_path / "screen.json"
+    assert screen.main(["navigation", "--seeds", "2", "--queries", "4", "--ceiling-seeds", "1",
+                        "--ceiling-steps", "20", "--out", str(out),
+                        "--override", "eval_size=20", "num_candidates=10", "reward_model.max_steps=5"]) == 0
+    printed = capsys.readouterr().out
+    assert "untrained median abs rho (<= 0.5)" in printed and "uniform median rho@10 (<= 0.8)" in printed
+    row = json.loads(out.read_text())["navigation"]
+    assert len(row["untrained_abs_rho"]) == 2 and len(row["uniform_rho"]) == 2 and len(row["ceiling"]) == 1
+    assert row["untrained_median"] == pytest.approx(float(np.median(row["untrained_abs_rho"])))
+    assert row["passes"] is (row["untrained_median"] <= 0.5 and row["uniform_median"] <= 0.8)
+    assert row["split"] == "episode" and row["shared_steps"] == 0
+    line = next(ln for ln in printed.splitlines() if ln.startswith("| navigation |"))
+    assert f"{row['untrained_median']:.3f}" in line and f"{row['uniform_median']:.3f}" in line
+    row["shared_steps"] = row["heldout_steps"] = -1  # counted by an earlier version: --splits-only recounts them
+    out.write_text(json.dumps({"navigation": row}))
+    assert screen.main(["--splits-only", str(out), "--override", "eval_size=20", "num_candidates=10"]) == 0
+    recounted = json.loads(out.read_text())["navigation"]
+    assert recounted["shared_steps"] == 0 and recounted["heldout_steps"] > 0
+    assert recounted["untrained_abs_rho"] == row["untrained_abs_rho"]  # nothing else is touched
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        screen.main(["no_such_pool"])
+    assert "unknown pool config(s) ['no_such_pool']" in capsys.readouterr().err
+
+
+def _fake_run(root, pool, method, seed, rhos, budget=20):
+    d = root / pool / "oracle" / method / f"seed{seed}"
+    d.mkdir(parents=True)
+    queries = [5, 10, 20]
+    with open(d / "curve.csv", "w") as f:
+        f.write("queries,rho\n" + "".join(f"{q},{r}\n" for q, r in zip(queries, rhos, strict=True)))
+    from pref_torchrl.metrics import normalized_auc
+
+    summary = {"method": method, "seed": seed, "teacher": "oracle", "pool_label": pool, "final_rho": rhos[-1],
+               "queries": 20, "human": 20, "auto": 0, "transitive": 0, "auc": normalized_auc(queries, rhos, budget),
+               "config": {"budget": budget, "teacher": {"preset": "oracle"}, "eval_split": "episode",
+                          "method": {"name": method}, "seed": seed}}
+    (d / "summary.json").write_text(json.dumps(summary))
+
+
+def test_the_suite_table_over_screened_pools(tmp_path, capsys):
+    from pref_torchrl.benchmark import suite
+    from pref_torchrl.metrics.across_tasks import iqm_with_ci, probability_of_improvement
+
+    runs = tmp_path / "runs"
+    for pool in ("p1", "p2", "easy1"):
+        for seed in range(3):
+            _fake_run(runs, pool, "good", seed, [0.5 + 0.1 * seed, 0.9, 0.95])
+            _fake_run(runs, pool, "bad", seed, [0.1 * seed, 0.3, 0.6])
+    screen = {p: {"pool": p, "passes": p != "easy1", "ceiling_mean": 0.95} for p in ("p1", "p2", "easy1")}
+    (tmp_path / "screen.json").write_text(json.dumps(screen))
+    out = tmp_path / "suite"
+    assert suite.main([str(runs), "--screen", str(tmp_path / "screen.json"), "--methods", "good,bad",
+                       "--baselines", "bad", "--out", str(out)]) == 0
+    table = (out / "suite.md").read_text()
+    assert "suite pools (p1, p2)" in table and "easy1" not in table
+    assert "easy pools (easy1)" in (out / "easy.md").read_text()
+    good = {p: [(5 * (0.5 + 0.1 * s) + 10 * 0.9 + 0 * 0.95) / 20 for s in range(3)] for p in ("p1", "p2")}
+    bad = {p: [(5 * 0.1 * s + 10 * 0.3) / 20 for s in range(3)] for p in ("p1", "p2")}
+    row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "good")
+    point, lo, hi = iqm_with_ci(good)
+    assert row["auc_iqm"] == f"{point:.3f} [{lo:.3f}, {hi:.3f}]"
+    assert row["p_improvement_vs_bad"].startswith(f"{probability_of_improvement(good, bad)[0]:.3f}")
+    assert row["p_improvement_vs_bad"].startswith("1.000")
+    assert row["share_of_ceiling_iqm"].startswith(f"{0.95 / 0.95:.3f}")
+    assert float(row["queries_to_0.9_median_over_pools"]) == 20  # rho 0.9 is not above 0.9: reached at 20
+    assert (out / "performance_profile_suite.png").exists() and (out / "performance_profile_suite.pdf").exists()
+    assert suite.main([str(runs), "--screen", str(tmp_path / "missing.json"), "--methods", "good",
+                       "--out", str(out)]) == 1
+
+
+def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
+    from pref_torchrl.benchmark import screen
+
+    row = {"pool": "p", "segments": 10, "episodes": 4, "untrained_median": 0.3, "uniform_median": 0.85,
+           "ceiling_mean": 0.97, "shared_steps": 0, "heldout_steps": 40, "window_shared_steps": 30,
+           "window_heldout_steps": 40, "passes": False}
+    (tmp_path / "s.json").write_text(json.dumps({"p": row}))
+    assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
+    assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 | 0/40 | 30/40 | easy |" in capsys.readouterr().out
