@@ -38,6 +38,7 @@ from ..envs.graded import make_graded_pool
 from ..envs.metaworld import normalize_task_name
 from ..envs.pools import (
     balance_pool,
+    keep_upper_returns,
     load_pool,
     make_cartpole_pool,
     make_metaworld_pool,
@@ -75,7 +76,9 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     # every setting that changes the pool names its cache directory
     random_part = f"-r{p.random_episodes}" if p.name == "metaworld" and behaviour == "noise_ladder" else ""
     level = p.get("max_level", 1.0)
+    quantile = p.get("min_return_quantile", 0.0)
     kind = ("-graded" + ("" if level == 1.0 else f"{level:g}")) if behaviour == "graded" else ""
+    kind += f"-q{quantile:g}" if quantile else ""
     # "-p3": pools that record each segment's episode (the episode split); the data of "-p2" pools, which
     # drew random episodes from the pool's seed, are unchanged
     cache = Path(p.cache_dir) / (f"{env}{kind}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}"
@@ -97,10 +100,10 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
                                    stride=p.stride, random_episodes=p.random_episodes, seed=0)
         how = (f"metaworld.policies expert + N(0, 0.1), random action with probability e/(episodes-1); "
                f"{p.random_episodes} random episodes")
-    pool = balance_pool(pool, max_per_bin=p.max_per_bin)
+    pool = balance_pool(keep_upper_returns(pool, quantile), max_per_bin=p.max_per_bin)
     try:
         save_pool(pool, cache, env=env, episodes=p.episodes, horizon=p.horizon, stride=p.stride,
-                  max_per_bin=p.max_per_bin, controller=how, behaviour=behaviour)
+                  max_per_bin=p.max_per_bin, controller=how, behaviour=behaviour, min_return_quantile=quantile)
     except FileExistsError:  # a parallel job of the sweep saved it first: the same seed, the same pool
         pass
     return pool, str(cache)

@@ -631,6 +631,10 @@ class BenchmarkConfig(_FromDict):
             for key in ("episodes", "stride"):
                 if key in p:
                     int_at_least(p, key, "pool.", 1)
+            if "min_return_quantile" in p:
+                q = p["min_return_quantile"]
+                require(isinstance(q, (int, float)) and not isinstance(q, bool) and 0 <= q < 1,
+                        "pool.min_return_quantile", q, "a number in [0, 1) (0 keeps every segment)")
             if "behaviour" in p:
                 require(p["behaviour"] in _POOL_BEHAVIOURS, "pool.behaviour", p["behaviour"],
                         f"one of {list(_POOL_BEHAVIOURS)}")

@@ -12,6 +12,7 @@ __all__ = [
     "cartpole_controller",
     "check_pool",
     "episode_split",
+    "keep_upper_returns",
     "load_pool",
     "make_cartpole_pool",
     "make_metaworld_pool",
@@ -204,6 +205,28 @@ def shared_steps(pool: TensorDictBase, train_idx: torch.Tensor, eval_idx: torch.
     held, train = rows(eval_idx), rows(train_idx)
     _, inverse, counts = torch.unique(torch.cat([held, train]), dim=0, return_inverse=True, return_counts=True)
     return int((counts[inverse[: held.shape[0]]] > 1).sum()), int(held.shape[0])
+
+
+def keep_upper_returns(pool: TensorDictBase, quantile: float) -> TensorDictBase:
+    """The segments whose true return is at least the ``quantile`` quantile of the pool's (0: all of them).
+
+    A pool of the better behaviour only: the ranking a policy's improvements depend on, without the
+    gap between flailing and skill that any model (even an untrained one) finds at once.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from pref_torchrl.envs.pools import keep_upper_returns
+        >>> pool = TensorDict({"next": {"reward": torch.arange(10.0).view(10, 1, 1)}}, [10, 1])
+        >>> keep_upper_returns(pool, 0.5)["next", "reward"].flatten().tolist()
+        [5.0, 6.0, 7.0, 8.0, 9.0]
+    """
+    if not 0.0 <= quantile < 1.0:
+        raise ValueError(f"quantile must be in [0, 1), got {quantile}")
+    if quantile == 0:
+        return pool
+    returns = true_returns(pool)
+    return pool[returns >= torch.quantile(returns, float(quantile))]
 
 
 def balance_pool(pool: TensorDictBase, num_bins: int = 10, max_per_bin: int | None = None,

@@ -138,6 +138,8 @@ def test_bad_split_and_behaviour_settings_are_refused():
         BenchmarkConfig.from_dict({"eval_split": "pool"})
     with pytest.raises(ValueError, match=r"pool.behaviour='expert' is not allowed: one of \['noise_ladder', 'graded"):
         BenchmarkConfig.from_dict({"pool": {"name": "cartpole", "behaviour": "expert"}})
+    with pytest.raises(ValueError, match=r"pool.min_return_quantile=1 is not allowed: a number in \[0, 1\)"):
+        BenchmarkConfig.from_dict({"pool": {"name": "cartpole", "min_return_quantile": 1}})
 
 
 def test_runs_before_the_episode_split_are_not_resumed_under_it():
