@@ -106,7 +106,10 @@ SUITE_METHODS = ["pebble_uniform", "pebble_disagreement", "hybrid", "ranked_inse
 #: (results/suite/screen.json), the others are tabled apart as "easy"
 SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded_drawer_open", "graded_button_press",
                "graded_sweep_into", "graded_push", "graded_plate_slide", "graded_faucet_open", "graded_hammer",
-               "graded_coffee_push", "graded_pick_place", "graded_peg_insert_side"]
+               "graded_coffee_push", "graded_pick_place", "graded_peg_insert_side",
+               # the upper half of the behaviour (pool.min_return_quantile=0.5) of the pools that failed the screen
+               "graded_push_upper", "graded_plate_slide_upper", "graded_peg_insert_side_upper",
+               "graded_faucet_open_upper", "graded_drawer_open_upper", "graded_pendulum_upper"]
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/

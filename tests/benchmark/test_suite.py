@@ -195,7 +195,7 @@ def test_every_suite_pool_config_is_a_graded_pool_the_benchmark_accepts():
     from pref_torchrl.benchmark.experiments import SCALES, SUITE_POOLS
     from pref_torchrl.config import check_benchmark_config
 
-    assert len(SUITE_POOLS) >= 8 and sum("cartpole" in p or "pendulum" in p for p in SUITE_POOLS) == 2
+    assert len(SUITE_POOLS) >= 8 and {"graded_cartpole", "graded_pendulum"} <= set(SUITE_POOLS)
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         for name in SUITE_POOLS:
             cfg = compose("reward_benchmark", overrides=[f"pool={name}"])
