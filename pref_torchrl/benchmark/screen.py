@@ -65,10 +65,11 @@ def _ensemble(cfg, pool, seed: int):
 
 
 def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: int = 250,
-                tolerance: float = 0.005) -> tuple[float, int]:
+                tolerance: float = 0.002) -> tuple[float, int]:
     """(rho, gradient steps): the benchmark's reward model trained on every pair of the training
-    candidates, labelled by the true returns (ties 0.5), until held-out rho improves by less than
-    ``tolerance`` over ``check_every`` steps (or ``steps`` are spent)."""
+    candidates, labelled by the true returns (ties 0.5), to convergence: until its train accuracy on
+    those pairs gains less than ``tolerance`` over ``check_every`` steps (or ``steps`` are spent).
+    The stop reads the training pairs only, never the held-out set, so rho is not selected on it."""
     from tensordict import TensorDict
 
     from ..envs.pools import true_returns
@@ -81,17 +82,16 @@ def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: 
     i, j = torch.triu_indices(ids.numel(), ids.numel(), offset=1)
     label = (ret[j] > ret[i]).float() + 0.5 * (ret[j] == ret[i]).float()
     prefs = TensorDict({"seg_0": ids[i], "seg_1": ids[j], "label": label}, [i.numel()])
-    held, held_true = pool[split.eval], true_returns(pool[split.eval])
-    best, done = -2.0, 0
+    accuracy, done = -1.0, 0
     while done < steps:
-        trainer.train(prefs, train)
+        result = trainer.train(prefs, train)
         done += check_every
-        with torch.no_grad():
-            rho = spearman_rho(ensemble.segment_stats(held)[0], held_true)
-        if rho < best + tolerance:
-            return max(best, rho), done
-        best = rho
-    return best, done
+        if result.accuracy < accuracy + tolerance:
+            break
+        accuracy = result.accuracy
+    held = pool[split.eval]
+    with torch.no_grad():
+        return spearman_rho(ensemble.segment_stats(held)[0], true_returns(held)), done
 
 
 def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds: int = 3,
@@ -180,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="print the table of screens written earlier (no pool is screened)")
     p.add_argument("--splits-only", type=Path, default=None, metavar="SCREEN_JSON",
                    help="recount the shared held-out steps of a saved screen's pools in place (seconds per pool)")
+    p.add_argument("--ceiling-only", type=Path, default=None, metavar="SCREEN_JSON",
+                   help="measure the ceiling of a saved screen's pools (those named, if any) again, in place")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--queries", type=int, default=10, help="PEBBLE uniform's queries before its rho is read")
     p.add_argument("--ceiling-seeds", type=int, default=3, help="seeds (splits) the ceiling is measured on")
@@ -189,10 +191,36 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
                    help="benchmark settings for every pool, e.g. eval_size=50")
     args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     if args.show:
         rows = {}
         for path in args.show:
             rows.update(json.loads(path.read_text()))
+        print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
+        return 0
+    if args.ceiling_only:
+        from ..trainers.reward_only import check_benchmark_pool
+        from .job import get_pool
+
+        rows = json.loads(args.ceiling_only.read_text())
+        for name, row in rows.items():
+            if args.pools and name not in args.pools:  # pools named: only those
+                continue
+            cfg = _compose(name, list(args.override))
+            pool, source = get_pool(cfg)
+            row["ceiling"], row["ceiling_steps"] = [], []
+            for seed in range(args.ceiling_seeds):
+                split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
+                                             eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
+                rho, steps = ceiling_rho(cfg, pool, split, seed, steps=args.ceiling_steps,
+                                         check_every=min(250, args.ceiling_steps))
+                row["ceiling"].append(rho)
+                row["ceiling_steps"].append(steps)
+                log.info("%s seed %d: ceiling %.3f after %d steps", name, seed, rho, steps)
+            row["ceiling_mean"] = statistics.fmean(row["ceiling"]) if row["ceiling"] else None
+            tmp = args.ceiling_only.with_suffix(".tmp")
+            tmp.write_text(strict_json(rows, indent=2))
+            os.replace(tmp, args.ceiling_only)
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.splits_only:
@@ -223,7 +251,6 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         allowed = sorted(f.stem for f in conf_file("pool", "x").parent.glob("*.yaml"))
         p.error(f"unknown pool config(s) {unknown}; allowed: {allowed}")
-    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", torch.get_num_threads())))
     done = json.loads(args.out.read_text()) if args.out is not None and args.out.exists() else {}
     print(HEADER, flush=True)  # the command's own output: the table, a line per pool as it is screened

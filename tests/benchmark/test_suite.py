@@ -294,6 +294,11 @@ def test_the_screen_prints_each_pools_figures(tmp_path, capsys):
     recounted = json.loads(out.read_text())["navigation"]
     assert recounted["shared_steps"] == 0 and recounted["heldout_steps"] > 0
     assert recounted["untrained_abs_rho"] == row["untrained_abs_rho"]  # nothing else is touched
+    assert screen.main(["navigation", "--ceiling-only", str(out), "--ceiling-seeds", "2", "--ceiling-steps", "10",
+                        "--override", "eval_size=20", "num_candidates=10"]) == 0
+    again = json.loads(out.read_text())["navigation"]
+    assert len(again["ceiling"]) == 2 and again["ceiling_mean"] == pytest.approx(np.mean(again["ceiling"]))
+    assert again["uniform_rho"] == row["uniform_rho"]
     capsys.readouterr()
     with pytest.raises(SystemExit):
         screen.main(["no_such_pool"])
