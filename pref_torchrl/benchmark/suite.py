@@ -26,6 +26,7 @@ import json
 import math
 import statistics
 import sys
+import textwrap
 from collections import defaultdict
 from pathlib import Path
 
@@ -106,7 +107,7 @@ def plot_performance_profile(auc: dict[str, dict[str, np.ndarray]], title: str =
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(textwrap.fill(title, 70), fontsize=9)  # a long list of pools wraps inside the figure
     fig.tight_layout()
     return fig
 
@@ -176,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
         from ..viz import save_figure
 
-        save_figure(plot_performance_profile(auc, f"{part} pools: {', '.join(pools)}"),
+        names = ", ".join(p.removeprefix("graded_") for p in pools)
+        save_figure(plot_performance_profile(auc, f"{part} pools ({len(pools)}): {names}"),
                     args.out / f"performance_profile_{part}")
         written.append(part)
     if not written:
