@@ -118,6 +118,19 @@ def main(cfg: DictConfig) -> float:
         return run_job(cfg)
 
 
+def make_reward_model(cfg, pool, seed: int) -> tuple[RewardEnsemble, EnsembleTrainer, dict]:
+    """The benchmark's reward ensemble for ``pool`` (one-hot actions: a discrete head), its trainer,
+    and the ensemble's constructor arguments (what ``model.pt`` records), seeded by ``seed``."""
+    act = pool.get("action")
+    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
+    reward_model = OmegaConf.to_container(cfg.reward_model)
+    ensemble_args = {"observation_dim": pool.get("observation").shape[-1], "action_dim": act.shape[-1],
+                     "num_members": cfg.method.num_members, "num_actions": act.shape[-1] if discrete else None,
+                     "num_cells": reward_model.pop("num_cells")}
+    ensemble = RewardEnsemble(**ensemble_args, seed=seed)
+    return ensemble, EnsembleTrainer(ensemble, seed=seed, **reward_model), ensemble_args
+
+
 def job_settings(config: dict) -> dict:
     """The settings that decide a job's result (:func:`~pref_torchrl.config.result_settings`), as a
     summary.json records them, completed for runs of earlier versions: before the graph group
@@ -153,14 +166,7 @@ def run_job(cfg: DictConfig) -> float:
     split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
                                  eval_bins=cfg.eval_bins, seed=cfg.seed, name=source, eval_split=cfg.eval_split)
     log.info("held-out split %s", split.summary())
-    obs_dim = pool.get("observation").shape[-1]
-    act = pool.get("action")
-    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
-    reward_model = OmegaConf.to_container(cfg.reward_model)
-    ensemble_args = {"observation_dim": obs_dim, "action_dim": act.shape[-1], "num_members": cfg.method.num_members,
-                     "num_actions": act.shape[-1] if discrete else None, "num_cells": reward_model.pop("num_cells")}
-    ensemble = RewardEnsemble(**ensemble_args, seed=cfg.seed)
-    trainer = EnsembleTrainer(ensemble, seed=cfg.seed, **reward_model)
+    ensemble, trainer, ensemble_args = make_reward_model(cfg, pool, cfg.seed)
     m = cfg.method
     method = build_method(checked["method"], cfg.seed)
     # answers go to preferences.jsonl as they come; a rerun of a killed job with the same settings replays

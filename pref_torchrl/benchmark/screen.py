@@ -33,7 +33,7 @@ import torch
 
 from ..metrics import spearman_rho, strict_json
 
-__all__ = ["UNIFORM_MAX", "UNTRAINED_MAX", "ceiling_rho", "main", "screen_pool"]
+__all__ = ["UNIFORM_MAX", "UNTRAINED_MAX", "ceiling_rho", "ceilings", "main", "screen_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -51,17 +51,10 @@ def _compose(pool: str, overrides: list[str]):
 
 
 def _ensemble(cfg, pool, seed: int):
-    from omegaconf import OmegaConf
+    """The benchmark job's own reward model and trainer (:func:`~pref_torchrl.benchmark.job.make_reward_model`)."""
+    from .job import make_reward_model
 
-    from ..reward import EnsembleTrainer, RewardEnsemble
-
-    act = pool.get("action")
-    discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
-    reward_model = OmegaConf.to_container(cfg.reward_model)
-    ensemble = RewardEnsemble(pool.get("observation").shape[-1], act.shape[-1], num_members=cfg.method.num_members,
-                              num_actions=act.shape[-1] if discrete else None, num_cells=reward_model.pop("num_cells"),
-                              seed=seed)
-    return ensemble, EnsembleTrainer(ensemble, seed=seed, **reward_model)
+    return make_reward_model(cfg, pool, seed)[:2]
 
 
 def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: int = 250,
@@ -111,7 +104,7 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
     episodes = pool_episodes(pool)
     out = {"pool": name, "source": source, "segments": int(pool.batch_size[0]),
            "episodes": None if episodes is None else int(episodes.unique().numel()), "eval_split": cfg.eval_split,
-           "untrained_abs_rho": [], "uniform_rho": [], "ceiling": [], "ceiling_steps": []}
+           "untrained_abs_rho": [], "uniform_rho": []}
     for seed in range(seeds):
         split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
                                      eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
@@ -130,18 +123,13 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
                                    eval_size=cfg.eval_size, eval_bins=cfg.eval_bins, eval_split=cfg.eval_split,
                                    seed=seed, collector=collector)
         out["uniform_rho"].append(logs[-1].rho)
-        if seed < ceiling_seeds:
-            rho, steps = ceiling_rho(cfg, pool, split, seed, steps=ceiling_steps,
-                                     check_every=min(250, ceiling_steps))
-            out["ceiling"].append(rho)
-            out["ceiling_steps"].append(steps)
-        log.info("%s seed %d: untrained |rho| %.3f, uniform@%d %.3f%s", name, seed, abs(untrained), queries,
-                 logs[-1].rho, f", ceiling {out['ceiling'][-1]:.3f}" if seed < ceiling_seeds else "")
+        log.info("%s seed %d: untrained |rho| %.3f, uniform@%d %.3f", name, seed, abs(untrained), queries,
+                 logs[-1].rho)
+    out.update(ceilings(cfg, pool, source, ceiling_seeds, ceiling_steps))
     out.update(split_figures(cfg, pool, source))
     out.update({
         "untrained_median": statistics.median(out["untrained_abs_rho"]),
         "uniform_median": statistics.median(out["uniform_rho"]),
-        "ceiling_mean": statistics.fmean(out["ceiling"]) if out["ceiling"] else None,
     })
     out["passes"] = bool(out["untrained_median"] <= UNTRAINED_MAX and out["uniform_median"] <= UNIFORM_MAX)
     return out
@@ -157,6 +145,22 @@ def split_figures(cfg, pool, source: str) -> dict:
     window = check_benchmark_pool(pool, eval_split="window", **kw)
     return {"split": split.split, "shared_steps": split.shared_steps, "heldout_steps": split.heldout_steps,
             "window_shared_steps": window.shared_steps, "window_heldout_steps": window.heldout_steps}
+
+
+def ceilings(cfg, pool, source: str, seeds: int, steps: int) -> dict:
+    """The ceiling on the splits of seeds ``0 .. seeds - 1``: ``ceiling``, ``ceiling_steps``, ``ceiling_mean``."""
+    from ..trainers.reward_only import check_benchmark_pool
+
+    out = {"ceiling": [], "ceiling_steps": []}
+    for seed in range(seeds):
+        split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
+                                     eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
+        rho, done = ceiling_rho(cfg, pool, split, seed, steps=steps, check_every=min(250, steps))
+        out["ceiling"].append(rho)
+        out["ceiling_steps"].append(done)
+        log.info("%s seed %d: ceiling %.3f after %d steps", source, seed, rho, done)
+    out["ceiling_mean"] = statistics.fmean(out["ceiling"]) if out["ceiling"] else None
+    return out
 
 
 def format_row(r: dict) -> str:
@@ -199,7 +203,6 @@ def main(argv: list[str] | None = None) -> int:
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.ceiling_only:
-        from ..trainers.reward_only import check_benchmark_pool
         from .job import get_pool
 
         rows = json.loads(args.ceiling_only.read_text())
@@ -208,16 +211,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             cfg = _compose(name, list(args.override))
             pool, source = get_pool(cfg)
-            row["ceiling"], row["ceiling_steps"] = [], []
-            for seed in range(args.ceiling_seeds):
-                split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
-                                             eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
-                rho, steps = ceiling_rho(cfg, pool, split, seed, steps=args.ceiling_steps,
-                                         check_every=min(250, args.ceiling_steps))
-                row["ceiling"].append(rho)
-                row["ceiling_steps"].append(steps)
-                log.info("%s seed %d: ceiling %.3f after %d steps", name, seed, rho, steps)
-            row["ceiling_mean"] = statistics.fmean(row["ceiling"]) if row["ceiling"] else None
+            row.update(ceilings(cfg, pool, source, args.ceiling_seeds, args.ceiling_steps))
             tmp = args.ceiling_only.with_suffix(".tmp")
             tmp.write_text(strict_json(rows, indent=2))
             os.replace(tmp, args.ceiling_only)
