@@ -109,7 +109,10 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
                "graded_coffee_push", "graded_pick_place", "graded_peg_insert_side",
                # the upper half of the behaviour (pool.min_return_quantile=0.5) of the pools that failed the screen
                "graded_push_upper", "graded_plate_slide_upper", "graded_peg_insert_side_upper",
-               "graded_faucet_open_upper", "graded_drawer_open_upper", "graded_pendulum_upper"]
+               "graded_faucet_open_upper", "graded_drawer_open_upper", "graded_pendulum_upper",
+               # higher quantiles of the three asked-for pools that still failed (more episodes where
+               # the kept segments would be too few), and the misperceived-goal ladder (pool.kinds)
+               "graded_door_open_q80", "graded_drawer_open_q75", "graded_pendulum_q65", "graded_door_open_offset"]
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/

@@ -34,7 +34,7 @@ from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository
     settings_diff,
 )
 from ..envs import make_navigation_pool
-from ..envs.graded import make_graded_pool
+from ..envs.graded import KINDS, check_kinds, make_graded_pool
 from ..envs.metaworld import normalize_task_name
 from ..envs.pools import (
     balance_pool,
@@ -79,6 +79,8 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     quantile = p.get("min_return_quantile", 0.0)
     kind = ("-graded" + ("" if level == 1.0 else f"{level:g}")) if behaviour == "graded" else ""
     kind += f"-q{quantile:g}" if quantile else ""
+    kinds = check_kinds(p.get("kinds") or KINDS)
+    kind += "-k" + "+".join(kinds) if kinds != KINDS else ""
     # "-p3": pools that record each segment's episode (the episode split); the data of "-p2" pools, which
     # drew random episodes from the pool's seed, are unchanged
     cache = Path(p.cache_dir) / (f"{env}{kind}-e{p.episodes}{random_part}-h{p.horizon}-l{p.segment_length}"
@@ -88,8 +90,8 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     if behaviour == "graded":
         pool = make_graded_pool(p.name, env if p.name == "metaworld" else None, episodes=p.episodes,
                                 horizon=p.horizon, segment_length=p.segment_length, stride=p.stride,
-                                max_level=level, seed=0)
-        how = ("graded skill (pref_torchrl.envs.graded): the scripted expert under gaussian / epsilon / stop / lag "
+                                max_level=level, kinds=kinds, seed=0)
+        how = (f"graded skill (pref_torchrl.envs.graded): the scripted expert under {' / '.join(kinds)} "
                f"degradation, each over levels 0..{level:g}")
     elif p.name == "cartpole":
         pool = make_cartpole_pool(episodes=p.episodes, horizon=p.horizon, segment_length=p.segment_length,

@@ -635,6 +635,11 @@ class BenchmarkConfig(_FromDict):
                 q = p["min_return_quantile"]
                 require(isinstance(q, (int, float)) and not isinstance(q, bool) and 0 <= q < 1,
                         "pool.min_return_quantile", q, "a number in [0, 1) (0 keeps every segment)")
+            if p.get("kinds") is not None:
+                from ..envs.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
+
+                require(isinstance(p["kinds"], (list, tuple)), "pool.kinds", p["kinds"], "a list, e.g. [offset, lag]")
+                check_kinds(p["kinds"])
             if "behaviour" in p:
                 require(p["behaviour"] in _POOL_BEHAVIOURS, "pool.behaviour", p["behaviour"],
                         f"one of {list(_POOL_BEHAVIOURS)}")

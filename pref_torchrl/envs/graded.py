@@ -11,10 +11,14 @@ orders them:
 - ``stop``: the expert for the first ``1 - 0.9 level`` of the episode, then the env's "hold"
   action (zero force or torque; the last push for CartPole): sub-goals reached, then missed;
 - ``lag``: the expert's action for the observation ``1 + 11 level`` steps ago (late reactions:
-  overshoot, oscillation).
+  overshoot, oscillation);
+- ``offset`` (not in the default ladder: ``pool.kinds``): the expert acting on a misperceived
+  world, its object and goal positions shifted by ``level`` times the env's largest offset in a
+  direction drawn per episode: purposeful motion to the wrong place, so that where the arm goes
+  (or the angle the pendulum is held at) no longer orders the episodes by return.
 
-Episode ``e`` of ``E`` takes kind ``KINDS[e % 4]`` at level ``(e // 4) / (E // 4 - 1)``, so each
-kind runs its whole ladder (:func:`graded_ladder`).
+Episode ``e`` of ``E`` takes kind ``kinds[e % K]`` at level ``(e // K) / (E // K - 1)``, so each
+of the ``K`` kinds runs its whole ladder (:func:`graded_ladder`).
 
 Examples:
     >>> from pref_torchrl.envs.graded import graded_ladder
@@ -29,25 +33,48 @@ from collections.abc import Callable
 import torch
 from tensordict import TensorDictBase
 
-__all__ = ["KINDS", "graded_controller", "graded_ladder", "make_graded_pool"]
+__all__ = ["ALL_KINDS", "KINDS", "check_kinds", "graded_controller", "graded_ladder", "make_graded_pool"]
 
+#: the default ladder's kinds (the pools of issue 21's first screen)
 KINDS = ("gaussian", "epsilon", "stop", "lag")
+#: every kind a ladder may use (``pool.kinds``)
+ALL_KINDS = (*KINDS, "offset")
+
+#: the largest misperception of the ``offset`` kind: CartPole's pole angle (rad; it falls past 0.21),
+#: Pendulum's angle (rad; gravity outweighs the 2 Nm motor past about 0.41), MetaWorld's object
+#: and goal positions (m; a task's success radius is 0.05-0.08)
+CARTPOLE_MAX_OFFSET, PENDULUM_MAX_OFFSET, METAWORLD_MAX_OFFSET = 0.15, 0.6, 0.12
 
 
-def graded_ladder(episodes: int, max_level: float = 1.0) -> list[tuple[str, float]]:
+def check_kinds(kinds) -> tuple[str, ...]:
+    """``kinds`` as a tuple, or a ValueError naming the unknown kind and the allowed ones."""
+    kinds = tuple(kinds)
+    if not kinds:
+        raise ValueError(f"pool.kinds is empty: a list of some of {list(ALL_KINDS)}")
+    for kind in kinds:
+        if kind not in ALL_KINDS:
+            raise ValueError(f"pool.kinds has {kind!r}, which is not allowed: some of {list(ALL_KINDS)}")
+    if len(set(kinds)) != len(kinds):
+        raise ValueError(f"pool.kinds={list(kinds)} names a kind twice")
+    return kinds
+
+
+def graded_ladder(episodes: int, max_level: float = 1.0, kinds=KINDS) -> list[tuple[str, float]]:
     """``(kind, level)`` of each of ``episodes`` episodes: the kinds in turn, each over levels 0 .. ``max_level``."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not 0.0 < max_level <= 1.0:
         raise ValueError(f"max_level must be in (0, 1], got {max_level}")
-    rungs = max(1, -(-episodes // len(KINDS)))  # ceil: episodes per kind
-    return [(KINDS[e % len(KINDS)], max_level * (e // len(KINDS)) / max(1, rungs - 1)) for e in range(episodes)]
+    kinds = check_kinds(kinds)
+    rungs = max(1, -(-episodes // len(kinds)))  # ceil: episodes per kind
+    return [(kinds[e % len(kinds)], max_level * (e // len(kinds)) / max(1, rungs - 1)) for e in range(episodes)]
 
 
 def graded_controller(expert: Callable[[torch.Tensor], torch.Tensor], kind: str, level: float, *,
                       random_action: Callable[[], torch.Tensor], hold_action: Callable[[torch.Tensor], torch.Tensor],
                       horizon: int, generator: torch.Generator,
-                      to_env: Callable[[torch.Tensor], torch.Tensor] = lambda a: a):
+                      to_env: Callable[[torch.Tensor], torch.Tensor] = lambda a: a,
+                      misperceive: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None):
     """A policy ``td -> td`` for one episode: ``expert`` degraded by ``kind`` at ``level`` in [0, 1].
 
     Args:
@@ -58,6 +85,8 @@ def graded_controller(expert: Callable[[torch.Tensor], torch.Tensor], kind: str,
         horizon: the episode's steps (``stop`` stops after ``(1 - 0.9 level) horizon`` of them).
         generator: the noise's random numbers.
         to_env: [-1, 1]^A -> the env's action (a one-hot for discrete CartPole, a torque scale).
+        misperceive: ``(observation, shift)`` -> the observation an ``offset`` expert sees, ``shift``
+            a 3-vector of norm ``level`` drawn once per episode (needed by the ``offset`` kind only).
 
     Examples:
         >>> import torch
@@ -69,10 +98,15 @@ def graded_controller(expert: Callable[[torch.Tensor], torch.Tensor], kind: str,
         >>> [float(policy(TensorDict({"observation": torch.ones(1)}))["action"]) for _ in range(3)]
         [-1.0, 0.0, 0.0]
     """
-    if kind not in KINDS:
-        raise ValueError(f"kind={kind!r} is not allowed: one of {list(KINDS)}")
+    if kind not in ALL_KINDS:
+        raise ValueError(f"kind={kind!r} is not allowed: one of {list(ALL_KINDS)}")
     if not 0.0 <= level <= 1.0:
         raise ValueError(f"level must be in [0, 1], got {level}")
+    if kind == "offset":
+        if misperceive is None:
+            raise ValueError("the offset kind needs misperceive (this env has no world positions to shift)")
+        direction = torch.randn(3, generator=generator)
+        shift = level * direction / direction.norm()
     std = 0.05 + 0.95 * level
     p_random = 0.9 * level
     stop_at = max(1, round((1 - 0.9 * level) * horizon))
@@ -89,6 +123,8 @@ def graded_controller(expert: Callable[[torch.Tensor], torch.Tensor], kind: str,
             action = expert(seen[0])  # the oldest kept: ``lag`` steps ago once the deque is full
         elif kind == "stop" and t >= stop_at:
             action = hold_action(state["last"])
+        elif kind == "offset":
+            action = expert(misperceive(obs, shift))
         else:
             action = expert(obs)
         if kind == "gaussian":
@@ -119,7 +155,17 @@ def _cartpole_parts(horizon: int, seed: int, generator: torch.Generator):
     def to_env(a: torch.Tensor) -> torch.Tensor:
         return torch.nn.functional.one_hot((a[..., 0] > 0).long(), 2)
 
-    return env, expert, _uniform((1,), generator), torch.sign, to_env
+    def misperceive(obs: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:  # the pole's angle, off by <= 0.15 rad
+        seen = obs.clone()
+        seen[..., 2] += CARTPOLE_MAX_OFFSET * _signed_norm(shift)
+        return seen
+
+    return env, expert, _uniform((1,), generator), torch.sign, to_env, misperceive
+
+
+def _signed_norm(shift: torch.Tensor) -> torch.Tensor:
+    """A one-dimensional offset of the shift's size (its level), with the sign of its first component."""
+    return torch.where(shift[0] < 0, -1.0, 1.0) * shift.norm()
 
 
 def _pendulum_parts(horizon: int, seed: int, generator: torch.Generator):
@@ -130,8 +176,13 @@ def _pendulum_parts(horizon: int, seed: int, generator: torch.Generator):
 
     env = TransformedEnv(GymEnv("Pendulum-v1"), DoubleToFloat())
     env.set_seed(seed)
+
+    def misperceive(obs: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:  # the angle, rotated by <= 0.6 rad
+        theta = torch.atan2(obs[..., 1], obs[..., 0]) + PENDULUM_MAX_OFFSET * _signed_norm(shift)
+        return torch.stack([theta.cos(), theta.sin(), obs[..., 2]], -1)
+
     return (env, lambda obs: (swing_up_torque(obs) / MAX_TORQUE).reshape(1), _uniform((1,), generator),
-            torch.zeros_like, lambda a: a * MAX_TORQUE)
+            torch.zeros_like, lambda a: a * MAX_TORQUE, misperceive)
 
 
 def _metaworld_parts(task: str, horizon: int, seed: int, generator: torch.Generator):
@@ -147,12 +198,20 @@ def _metaworld_parts(task: str, horizon: int, seed: int, generator: torch.Genera
     def expert(obs: torch.Tensor) -> torch.Tensor:
         return torch.as_tensor(np.asarray(policy.get_action(obs.double().numpy())), dtype=torch.float32)
 
-    return env, expert, _uniform(env.action_spec.shape, generator), torch.zeros_like, lambda a: a
+    def misperceive(obs: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:
+        # v3 observations: hand 0:3, gripper 3, first object 4:7 (+ quaternion), second object 11:14,
+        # the previous frame 18:36, goal 36:39; the world moves, the hand is where it is
+        seen = obs.clone()
+        for start in (4, 36):
+            seen[..., start:start + 3] += METAWORLD_MAX_OFFSET * shift
+        return seen
+
+    return env, expert, _uniform(env.action_spec.shape, generator), torch.zeros_like, lambda a: a, misperceive
 
 
 def make_graded_pool(env: str, task: str | None = None, *, episodes: int = 64, horizon: int = 150,
                      segment_length: int = 50, stride: int = 5, max_level: float = 1.0,
-                     seed: int = 0) -> TensorDictBase:
+                     kinds=KINDS, seed: int = 0) -> TensorDictBase:
     """Segments of ``episodes`` episodes of graded skill (:func:`graded_ladder`) in ``env``.
 
     Args:
@@ -163,6 +222,7 @@ def make_graded_pool(env: str, task: str | None = None, *, episodes: int = 64, h
         segment_length / stride: windows cut from each episode (:func:`~pref_torchrl.envs.pools.rollout_segments`,
             which records each segment's ``episode``).
         max_level: the most degraded level (1: the whole ladder; less: every episode nearer the expert).
+        kinds: the kinds of degradation, taken in turn (:data:`ALL_KINDS`; default :data:`KINDS`).
         seed: the env's and the noise's seed.
 
     Examples:
@@ -184,8 +244,8 @@ def make_graded_pool(env: str, task: str | None = None, *, episodes: int = 64, h
         parts = _metaworld_parts(task, horizon, seed, gen)
     else:
         raise ValueError(f"env={env!r} is not allowed: one of ['cartpole', 'metaworld', 'pendulum']")
-    rollout_env, expert, random_action, hold, to_env = parts
+    rollout_env, expert, random_action, hold, to_env, misperceive = parts
     controllers = [graded_controller(expert, kind, level, random_action=random_action, hold_action=hold,
-                                     horizon=horizon, generator=gen, to_env=to_env)
-                   for kind, level in graded_ladder(episodes, max_level)]
+                                     horizon=horizon, generator=gen, to_env=to_env, misperceive=misperceive)
+                   for kind, level in graded_ladder(episodes, max_level, kinds)]
     return rollout_segments(rollout_env, controllers, max_steps=horizon, segment_length=segment_length, stride=stride)

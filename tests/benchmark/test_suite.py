@@ -177,6 +177,63 @@ def test_graded_behaviour_degrades_the_expert_as_its_kind_says():
                           generator=torch.Generator())
 
 
+def test_offset_kind_acts_on_a_misperceived_world_and_kinds_choose_the_ladder():
+    from tensordict import TensorDict
+
+    from pref_torchrl.envs.graded import graded_controller, graded_ladder
+
+    def run(level, misperceive):
+        policy = graded_controller(lambda o: o[:1] / 10, "offset", level, random_action=None, hold_action=None,
+                                   horizon=3, generator=torch.Generator().manual_seed(0), misperceive=misperceive)
+        return [round(float(policy(TensorDict({"observation": torch.ones(3)}))["action"]), 3) for _ in range(3)]
+
+    def shifted(obs, shift):
+        return obs + shift
+
+    assert run(0.0, shifted) == [0.1] * 3                           # level 0: the world as it is
+    shift = torch.randn(3, generator=torch.Generator().manual_seed(0))
+    expected = round(float((1 + shift[0] / shift.norm()) / 10), 3)  # level 1: a unit shift, drawn once
+    assert run(1.0, shifted) == [expected] * 3 and expected != 0.1
+    with pytest.raises(ValueError, match="offset kind needs misperceive"):
+        run(0.5, None)
+    assert graded_ladder(6, kinds=("offset", "lag")) == [("offset", 0.0), ("lag", 0.0), ("offset", 0.5),
+                                                        ("lag", 0.5), ("offset", 1.0), ("lag", 1.0)]
+    with pytest.raises(ValueError, match=r"pool.kinds has 'drift'.*some of \['gaussian'"):
+        graded_ladder(4, kinds=("lag", "drift"))
+
+
+@pytest.mark.parametrize("env,task,horizon", [("cartpole", None, 200), ("pendulum", None, 100),
+                                              ("metaworld", "door-open-v3", 100)])
+def test_misperceived_experts_do_worse_the_larger_their_offset(env, task, horizon):
+    from pref_torchrl.envs.graded import make_graded_pool
+    from pref_torchrl.envs.pools import true_returns
+
+    # the offset ladder alone: 6 episodes at levels 0, 0.2, ... 1 (each from its own start state):
+    # the three most misperceived do worse than the three least, in every env
+    pool = make_graded_pool(env, task, episodes=6, horizon=horizon, segment_length=horizon, stride=horizon,
+                            kinds=("offset",))
+    r = true_returns(pool)
+    assert float(r[:3].mean()) > float(r[3:].mean()), r.tolist()
+
+
+def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark.job import get_pool
+    from pref_torchrl.config import check_benchmark_config
+
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        bad = compose("reward_benchmark", overrides=["pool=graded_door_open_offset", "pool.kinds=[offset,drift]"])
+        with pytest.raises(ValueError, match="pool.kinds has 'drift'"):
+            check_benchmark_config(bad)
+        cfg = compose("reward_benchmark", overrides=["pool=graded_cartpole", "+pool.kinds=[offset]",
+                                                     "pool.episodes=4", "pool.horizon=20", "pool.segment_length=10",
+                                                     "pool.stride=10", f"pool.cache_dir={tmp_path}"])
+    check_benchmark_config(cfg)
+    _, source = get_pool(cfg)
+    assert Path(source).name.startswith("cartpole-graded-koffset-e4-h20-l10-s10-")
+
+
 @pytest.mark.parametrize("env,task", [("pendulum", None), ("metaworld", "sweep-into-v3")])
 def test_graded_pools_record_episodes_and_spread_their_returns(env, task):
     from pref_torchrl.envs.graded import make_graded_pool
