@@ -97,14 +97,20 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
 
     save(viz.plot_architecture(), "fig1_architecture")
     experiments = SCALES.get(scale or results.name, {})
-    h1 = {n: e for n, e in experiments.items() if n.startswith("h1_")} or {
+    # figure 2: a scale's H1 experiments; the suite's per-pool experiments (their references), drawn
+    # where the pool has runs; else H1's methods on each pool that has runs
+    h1 = {n: e for n, e in experiments.items() if n.startswith("h1_")}
+    if not h1 and (scale or results.name) == "suite":
+        labelled = {r.get("pool_label") for r in runs}
+        h1 = {n: e for n, e in experiments.items() if e.pool in labelled}
+    h1 = h1 or {
         f"h1_{pool}": Experiment(pool, "oracle", ("hybrid", "pebble_uniform", "seqrank_root"), 0, 0.9, "H1")
         for pool in sorted({r.get("pool_label") for r in runs})}
     for name, exp in h1.items():
         sel = select_runs(load_runs([exp.runs_dir(results, name)])[0], exp.pool, exp.teacher, list(exp.methods))
         if sel:
             save(viz.plot_learning_curves(sel, exp.threshold, list(exp.methods), title=f"{exp.what}, {exp.teacher}"),
-                 f"fig2_learning_curves_{name.removeprefix('h1_')}")
+                 f"fig2_learning_curves_{exp.pool if name.startswith('suite_') else name.removeprefix('h1_')}")
         else:
             missing.append(f"fig2 ({name}): no runs")
     for pool in ("cartpole", "door_open"):

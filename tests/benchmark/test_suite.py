@@ -417,3 +417,24 @@ def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
     (tmp_path / "s.json").write_text(json.dumps({"p": row}))
     assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
     assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 | 0/40 | 30/40 | easy |" in capsys.readouterr().out
+
+
+def test_the_suite_report_draws_each_pools_curves_of_the_four_references(tmp_path, monkeypatch):
+    from pref_torchrl import viz
+    from pref_torchrl.benchmark.experiments import SUITE_METHODS
+    from pref_torchrl.benchmark.report import draw_figures
+
+    drawn = {}
+    original = viz.plot_learning_curves
+
+    def record(runs, threshold=0.9, order=None, **kw):
+        if kw.get("key", "rho") == "rho":
+            drawn[runs[0]["pool_label"]] = (list(order), sorted({r["method"] for r in runs}))
+        return original(runs, threshold, order, **kw)
+
+    monkeypatch.setattr(viz, "plot_learning_curves", record)
+    made, _ = draw_figures(Path(__file__).parents[2] / "results" / "suite", tmp_path)
+    # the tracked suite runs: every pool's figure 2 draws the references it was run with (not H1's methods)
+    assert "graded_cartpole" in drawn and (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made
+    for order, methods in drawn.values():
+        assert order == SUITE_METHODS and methods == sorted(SUITE_METHODS)
