@@ -39,6 +39,9 @@ log = logging.getLogger(__name__)
 
 UNTRAINED_MAX = 0.5  # the untrained ensemble's median |rho| a suite pool may have
 UNIFORM_MAX = 0.8  # PEBBLE uniform's median rho after 10 queries a suite pool may have
+#: how the ceiling's training stops (recorded with every ceiling; a screen without it used the first
+#: rule, which read held-out rho, and is marked in the table)
+CEILING_RULE = "train accuracy gain < 0.002 per 250 steps"
 
 
 def _compose(pool: str, overrides: list[str]):
@@ -160,12 +163,15 @@ def ceilings(cfg, pool, source: str, seeds: int, steps: int) -> dict:
         out["ceiling_steps"].append(done)
         log.info("%s seed %d: ceiling %.3f after %d steps", source, seed, rho, done)
     out["ceiling_mean"] = statistics.fmean(out["ceiling"]) if out["ceiling"] else None
+    out["ceiling_rule"] = CEILING_RULE
     return out
 
 
 def format_row(r: dict) -> str:
     """One pool's line of the screen table (Markdown)."""
     ceiling = "n/a" if r.get("ceiling_mean") is None else f"{r['ceiling_mean']:.3f}"
+    if r.get("ceiling_mean") is not None and r.get("ceiling_rule") != CEILING_RULE:
+        ceiling += " (first rule)"  # stopped on held-out rho: not comparable
     return (f"| {r['pool']} | {r['segments']} | {r['episodes']} | {r['untrained_median']:.3f} | "
             f"{r['uniform_median']:.3f} | {ceiling} | {r['shared_steps']}/{r['heldout_steps']} | "
             f"{r['window_shared_steps']}/{r['window_heldout_steps']} | {'suite' if r['passes'] else 'easy'} |")

@@ -355,6 +355,7 @@ def test_the_screen_prints_each_pools_figures(tmp_path, capsys):
                         "--override", "eval_size=20", "num_candidates=10"]) == 0
     again = json.loads(out.read_text())["navigation"]
     assert len(again["ceiling"]) == 2 and again["ceiling_mean"] == pytest.approx(np.mean(again["ceiling"]))
+    assert again["ceiling_rule"] == screen.CEILING_RULE
     assert again["uniform_rho"] == row["uniform_rho"]
     capsys.readouterr()
     with pytest.raises(SystemExit):
@@ -415,6 +416,10 @@ def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
            "ceiling_mean": 0.97, "shared_steps": 0, "heldout_steps": 40, "window_shared_steps": 30,
            "window_heldout_steps": 40, "passes": False}
     (tmp_path / "s.json").write_text(json.dumps({"p": row}))
+    assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
+    # a ceiling measured before its stopping rule was recorded is marked as the first rule's
+    assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 (first rule) | 0/40 | 30/40 | easy |" in capsys.readouterr().out
+    (tmp_path / "s.json").write_text(json.dumps({"p": {**row, "ceiling_rule": screen.CEILING_RULE}}))
     assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
     assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 | 0/40 | 30/40 | easy |" in capsys.readouterr().out
 
