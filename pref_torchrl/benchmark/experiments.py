@@ -173,7 +173,12 @@ SCALES: dict[str, dict[str, Experiment]] = {
         f"suite_{pool.removeprefix('graded_')}": _e(pool, "oracle", SUITE_METHODS, 10, 0.9,
                                                    f"the suite, {pool} (episode split)",
                                                    reference="pebble_disagreement", also_at=(0.95,))
-        for pool in SUITE_POOLS},
+        for pool in SUITE_POOLS} | {
+        # budget 200 where 100 does not separate the references while they still climb (docs/suite.md):
+        # its own runs directory, never mixed into the suite table's budget-100 runs
+        "suite_sweep_into_b200": _e("graded_sweep_into", "oracle", SUITE_METHODS, 10, 0.9,
+                                    "the suite, graded_sweep_into (episode split), budget 200", ("budget=200",),
+                                    reference="pebble_disagreement", also_at=(0.95,))},
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
         "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),

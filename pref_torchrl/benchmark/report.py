@@ -82,6 +82,14 @@ def write_tables(results: Path, experiments: dict[str, Experiment], seeds: int |
     return failed
 
 
+def _fig2_suffix(name: str, exp: Experiment) -> str:
+    """Figure 2's file suffix: an H1 experiment's pool (``h1_door_open``: ``door_open``), a suite
+    experiment's pool label, with the variant of an experiment with its own settings (``_b200``)."""
+    if not name.startswith("suite_"):
+        return name.removeprefix("h1_")
+    return exp.pool + (f"_{name.rsplit('_', 1)[-1]}" if exp.overrides else "")
+
+
 def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[list[Path], list[str]]:
     """Draws the report's figures into ``out``; the files written, and a line per figure skipped.
 
@@ -110,7 +118,7 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
         sel = select_runs(load_runs([exp.runs_dir(results, name)])[0], exp.pool, exp.teacher, list(exp.methods))
         if sel:
             save(viz.plot_learning_curves(sel, exp.threshold, list(exp.methods), title=f"{exp.what}, {exp.teacher}"),
-                 f"fig2_learning_curves_{exp.pool if name.startswith('suite_') else name.removeprefix('h1_')}")
+                 f"fig2_learning_curves_{_fig2_suffix(name, exp)}")
         else:
             missing.append(f"fig2 ({name}): no runs")
     for pool in ("cartpole", "door_open"):

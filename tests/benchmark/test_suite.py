@@ -441,5 +441,6 @@ def test_the_suite_report_draws_each_pools_curves_of_the_four_references(tmp_pat
     made, _ = draw_figures(Path(__file__).parents[2] / "results" / "suite", tmp_path)
     # the tracked suite runs: every pool's figure 2 draws the references it was run with (not H1's methods)
     assert "graded_cartpole" in drawn and (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made
+    assert drawn["graded_cartpole"][1] == sorted(SUITE_METHODS)
     for order, methods in drawn.values():
-        assert order == SUITE_METHODS and methods == sorted(SUITE_METHODS)
+        assert order == SUITE_METHODS and set(methods) <= set(SUITE_METHODS)
