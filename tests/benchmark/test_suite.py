@@ -386,7 +386,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     for pool in ("p1", "p2", "easy1"):
         for seed in range(3):
             _fake_run(runs, pool, "good", seed, [0.5 + 0.1 * seed, 0.9, 0.95])
-            _fake_run(runs, pool, "bad", seed, [0.1 * seed, 0.3, 0.6])
+            _fake_run(runs, pool, "bad", seed, [0.1 * seed, 0.3, 0.6] if seed else [0.4, 0.3, 0.6])
     screen = {p: {"pool": p, "passes": p != "easy1", "ceiling_mean": 0.95} for p in ("p1", "p2", "easy1")}
     (tmp_path / "screen.json").write_text(json.dumps(screen))
     out = tmp_path / "suite"
@@ -396,7 +396,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     assert "suite pools (p1, p2)" in table and "easy1" not in table
     assert "easy pools (easy1)" in (out / "easy.md").read_text()
     good = {p: [(5 * (0.5 + 0.1 * s) + 10 * 0.9 + 0 * 0.95) / 20 for s in range(3)] for p in ("p1", "p2")}
-    bad = {p: [(5 * 0.1 * s + 10 * 0.3) / 20 for s in range(3)] for p in ("p1", "p2")}
+    bad = {p: [(5 * (0.1 * s if s else 0.4) + 10 * 0.3) / 20 for s in range(3)] for p in ("p1", "p2")}
     row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "good")
     point, lo, hi = iqm_with_ci(good)
     assert row["auc_iqm"] == f"{point:.3f} [{lo:.3f}, {hi:.3f}]"
@@ -404,6 +404,12 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     assert row["p_improvement_vs_bad"].startswith("1.000")
     assert row["share_of_ceiling_iqm"].startswith(f"{0.95 / 0.95:.3f}")
     assert float(row["queries_to_0.9_median_over_pools"]) == 20  # rho 0.9 is not above 0.9: reached at 20
+    # issue 22's goal and stability: good reaches 0.9 at 20, bad never (budget + 2 = 22); bad's seed 0
+    # falls from 0.4 to 0.3 (0.1 > 0.05) on both suite pools
+    assert float(row["queries_ratio_to_0.9_vs_bad_median_over_pools"]) == round(20 / 22, 3)
+    assert row["falls_after_best_over_0.05"] == "0/6"
+    bad_row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "bad")
+    assert bad_row["falls_after_best_over_0.05"] == "2/6"
     assert (out / "performance_profile_suite.png").exists() and (out / "performance_profile_suite.pdf").exists()
     assert suite.main([str(runs), "--screen", str(tmp_path / "missing.json"), "--methods", "good",
                        "--out", str(out)]) == 1
@@ -429,18 +435,21 @@ def test_the_suite_report_draws_each_pools_curves_of_the_four_references(tmp_pat
     from pref_torchrl.benchmark.experiments import SUITE_METHODS
     from pref_torchrl.benchmark.report import draw_figures
 
-    drawn = {}
+    drawn = {}  # figure title -> (methods asked for, methods drawn)
     original = viz.plot_learning_curves
 
     def record(runs, threshold=0.9, order=None, **kw):
         if kw.get("key", "rho") == "rho":
-            drawn[runs[0]["pool_label"]] = (list(order), sorted({r["method"] for r in runs}))
+            drawn[kw.get("title", "")] = (list(order), sorted({r["method"] for r in runs}))
         return original(runs, threshold, order, **kw)
 
     monkeypatch.setattr(viz, "plot_learning_curves", record)
     made, _ = draw_figures(Path(__file__).parents[2] / "results" / "suite", tmp_path)
     # the tracked suite runs: every pool's figure 2 draws the references it was run with (not H1's methods)
-    assert "graded_cartpole" in drawn and (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made
-    assert drawn["graded_cartpole"][1] == sorted(SUITE_METHODS)
-    for order, methods in drawn.values():
-        assert order == SUITE_METHODS and set(methods) <= set(SUITE_METHODS)
+    assert drawn["the suite, graded_cartpole (episode split), oracle"] == (SUITE_METHODS, sorted(SUITE_METHODS))
+    assert (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made
+    suite = {t: v for t, v in drawn.items() if t.startswith("the suite, ")}
+    assert len(suite) >= 8
+    for order, methods in suite.values():
+        # a run with its own settings is named by them ("hybrid[budget=200]") and drawn under its method
+        assert order == SUITE_METHODS and {m.split("[")[0] for m in methods} == set(SUITE_METHODS)
