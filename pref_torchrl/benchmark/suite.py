@@ -32,11 +32,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..metrics import largest_fall_after_best
 from ..metrics.across_tasks import iqm_with_ci, performance_profile, probability_of_improvement
 from .aggregate import _budget, incomparable, load_runs, queries_to
 from .aggregate import run_auc as auc_of
 
 __all__ = ["auc_of", "main", "plot_performance_profile", "suite_rows"]
+
+
+#: how far below its best a run's rho may fall before it counts as unlearning (issue 22)
+FALL = 0.05
 
 
 def _queries(run: dict, threshold: float, budget: int) -> float:
@@ -87,6 +92,14 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         for b in baselines:
             if b != m:
                 row[f"p_improvement_vs_{b}"] = _fmt(*probability_of_improvement(auc[m], auc[b], seed=seed))
+        for b in baselines:
+            if b != m:  # issue 22's goal: at most half the queries to 0.9, the paired per-seed ratio
+                ratio = [statistics.median(_queries(by[m][p][s], 0.9, budget) / _queries(by[b][p][s], 0.9, budget)
+                                           for s in by[m][p]) for p in pools]
+                row[f"queries_ratio_to_0.9_vs_{b}_median_over_pools"] = round(statistics.median(ratio), 3)
+        # stability: runs whose rho falls by more than 0.05 below its best after reaching it
+        falls = [largest_fall_after_best([c["rho"] for c in by[m][p][s]["curve"]]) for p in pools for s in by[m][p]]
+        row["falls_after_best_over_0.05"] = f"{sum(f > FALL for f in falls)}/{len(falls)}"
         rows.append(row)
     return rows, auc
 

@@ -24,6 +24,7 @@ __all__ = [
     "GroundTruthEvaluator",
     "iqm",
     "normalized_auc",
+    "largest_fall_after_best",
     "label_errors",
     "mean_ci",
     "pearson_r",
@@ -200,6 +201,25 @@ def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: fl
         return 0.0
     ends = np.append(q[1:], budget)
     return float(np.sum((ends - q) * v) / budget)
+
+
+def largest_fall_after_best(values: Sequence[float]) -> float:
+    """How far a learning curve falls below its best so far: ``max_t (max_{s <= t} v_s - v_t)``.
+
+    0 for a curve that never falls; issue 22 counts the runs where rho falls by more than 0.05
+    after its best (an update that unlearns what earlier answers taught).
+
+    Examples:
+        >>> from pref_torchrl.metrics import largest_fall_after_best
+        >>> round(largest_fall_after_best([0.5, 0.9, 0.8, 0.95, 0.7]), 2)   # 0.95 -> 0.7
+        0.25
+        >>> largest_fall_after_best([0.1, 0.5, 0.9])
+        0.0
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.size == 0:
+        return 0.0
+    return float(np.max(np.maximum.accumulate(v) - v))
 
 
 def iqm(values) -> float:
