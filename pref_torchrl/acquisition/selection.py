@@ -151,6 +151,22 @@ class DefenderChallengerAcquisition:
         self.generator.set_state(state["generator"])
 
 
+def _best_disjoint(score: torch.Tensor, i: torch.Tensor, j: torch.Tensor, n: int) -> torch.Tensor:
+    """Indices of up to ``n`` pairs taken in order of ``score``, skipping a pair that shares a
+    segment with one already taken (greedy; the pairs are few, so a Python loop)."""
+    used: set[int] = set()
+    keep = []
+    for k in torch.argsort(score, descending=True).tolist():
+        a, b = int(i[k]), int(j[k])
+        if a in used or b in used:
+            continue
+        keep.append(k)
+        used.update((a, b))
+        if len(keep) == n:
+            break
+    return torch.tensor(keep, dtype=torch.long)
+
+
 class PairAcquisition:
     """PEBBLE's query selection over free pairs (B-Pref ``feed_type`` 0, 1, 2).
 
@@ -165,6 +181,13 @@ class PairAcquisition:
         num_queries (int): pairs per round (B-Pref's ``reward_batch``).
         oversample (int): candidate pairs per kept pair for the ranked modes (B-Pref: 10).
         uniform_first (bool): make the first round uniform.
+        skip_compared (bool): draw only pairs the graph has no answer for yet (neither ordered,
+            directly or by the closure, nor tied: ``context.compared``), and no pair twice in a
+            round; PEBBLE draws free pairs, some of which the closure already orders. Composed
+            with ``include_transitive``, this is PEBBLE disagreement plus the graph.
+        distinct_segments (bool): keep the best-scoring pairs greedily such that no segment is in two
+            of a round's pairs (diversity across a session's queries: each answer is about new
+            segments, and the closure links more of them).
         seed (int | None): seed.
 
     Examples:
@@ -179,7 +202,8 @@ class PairAcquisition:
     MODES = ("uniform", "disagreement", "entropy")
 
     def __init__(self, mode: str = "uniform", num_queries: int = 1, oversample: int = 10,
-                 uniform_first: bool = True, seed: int | None = None) -> None:
+                 uniform_first: bool = True, skip_compared: bool = False, distinct_segments: bool = False,
+                 seed: int | None = None) -> None:
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
         if num_queries < 1:
@@ -187,7 +211,8 @@ class PairAcquisition:
         if oversample < 1:
             raise ValueError(f"oversample must be >= 1, got {oversample}")
         self.mode, self.num_queries, self.oversample = mode, int(num_queries), int(oversample)
-        self.uniform_first = bool(uniform_first)
+        self.uniform_first, self.skip_compared = bool(uniform_first), bool(skip_compared)
+        self.distinct_segments = bool(distinct_segments)
         self.rounds = 0
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
@@ -196,6 +221,21 @@ class PairAcquisition:
         i = torch.randint(0, m, (n,), generator=self.generator)
         j = (i + torch.randint(1, m, (n,), generator=self.generator)) % m  # j != i
         return i, j
+
+    def _open_pairs(self, ids: torch.Tensor, n: int, compared) -> tuple[torch.Tensor, torch.Tensor]:
+        """Up to ``n`` distinct random pairs (as candidate indices) the graph has no answer for.
+
+        Drawn from all the candidates' open pairs without replacement (M is tens of segments, so
+        the M(M-1)/2 pairs are few); fewer than ``n`` when fewer are open."""
+        m = ids.shape[0]
+        i, j = torch.triu_indices(m, m, offset=1)
+        a, b = ids[i].tolist(), ids[j].tolist()
+        keep = torch.tensor([not compared(x, y) for x, y in zip(a, b, strict=True)], dtype=torch.bool)
+        i, j = i[keep], j[keep]
+        order = torch.randperm(i.numel(), generator=self.generator)[:n]
+        flip = torch.rand(order.numel(), generator=self.generator) < 0.5  # which segment is seg_0: random
+        i, j = i[order], j[order]
+        return torch.where(flip, j, i), torch.where(flip, i, j)
 
     @staticmethod
     def scores(mode: str, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
@@ -218,14 +258,21 @@ class PairAcquisition:
         uniform = self.mode == "uniform" or (self.uniform_first and self.rounds == 0)
         self.rounds += 1
         info = {"n_candidates": m, "mode": "uniform" if uniform else self.mode}
+        draw = self._random_pairs
+        if self.skip_compared and context.compared is not None:
+            def draw(m, n):
+                return self._open_pairs(ids, n, context.compared)
         if uniform:
-            i, j = self._random_pairs(m, self.num_queries)
+            i, j = draw(m, self.num_queries)
         else:
             if candidate_returns is None or candidate_returns.shape[-1] != m:
                 raise ValueError(f"mode {self.mode!r} needs candidate_returns [K, {m}]")
-            i, j = self._random_pairs(m, self.num_queries * self.oversample)
+            i, j = draw(m, self.num_queries * self.oversample)
             score = self.scores(self.mode, candidate_returns[:, i], candidate_returns[:, j])
-            top = torch.topk(score, k=min(self.num_queries, score.numel())).indices
+            if self.distinct_segments:
+                top = _best_disjoint(score, i, j, self.num_queries)
+            else:
+                top = torch.topk(score, k=min(self.num_queries, score.numel())).indices
             i, j = i[top], j[top]
         return Selection(_pairs(ids[i].tolist(), ids[j].tolist()), _pairs([], [], []), None, info)
 

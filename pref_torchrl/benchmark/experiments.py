@@ -115,6 +115,12 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
                "graded_door_open_q80", "graded_drawer_open_q75", "graded_pendulum_q65", "graded_door_open_offset"]
 
 
+# issue 22: each lead (a conf/method file) is screened with 5 seeds on 4 suite pools against PEBBLE
+# disagreement (whose seeds 0-4 the suite's runs already hold: the same runs directory, paired by seed)
+LEADS = ["disagreement_closure", "disagreement_diverse"]
+LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
+
+
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
 PENDULUM = ("pool.path={pools}/pendulum", "pool.label=pendulum")
 
@@ -178,7 +184,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
         # its own runs directory, never mixed into the suite table's budget-100 runs
         "suite_sweep_into_b200": _e("graded_sweep_into", "oracle", SUITE_METHODS, 10, 0.9,
                                     "the suite, graded_sweep_into (episode split), budget 200", ("budget=200",),
-                                    reference="pebble_disagreement", also_at=(0.95,))},
+                                    reference="pebble_disagreement", also_at=(0.95,))} | {
+        f"lead_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*LEADS, "pebble_disagreement"], 5, 0.9,
+                                                  f"issue 22's leads, {pool} (episode split)",
+                                                  reference="pebble_disagreement", also_at=(0.95,))
+        for pool in LEAD_POOLS},
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
         "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),

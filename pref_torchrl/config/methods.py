@@ -77,7 +77,8 @@ METHODS = (
     "hybrid", "hybrid_paired", "seqrank_root", "seqrank_sequential", "proximity", "threshold",
     "no_transitivity", "no_ucb_lcb", "no_dethroning",
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
-    "ranked_insertion", "lire_insertion", "closure_gain",
+    "ranked_insertion", "lire_insertion", "closure_gain", "disagreement_closure",
+    "disagreement_diverse",
 )
 
 #: the method a config that names none gets; a method of your own gets its hyperparameters where it leaves them out

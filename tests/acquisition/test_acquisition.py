@@ -196,3 +196,56 @@ def test_ucb_lcb_rejects_nan_returns():
         UCBLCBFilter().decide(torch.tensor([float("nan"), 0.0]), torch.zeros(2, 3))
     with pytest.raises(ValueError, match="K=2"):
         UCBLCBFilter().decide(torch.zeros(1), torch.zeros(1, 3))
+
+
+def test_disagreement_over_open_pairs_never_asks_what_the_closure_already_orders():
+    from pref_torchrl.graph import PreferenceGraph
+
+    # 0 > 1 > 2 > 3 answered: the closure orders all six pairs of {0, 1, 2, 3}; 4 is tied with 5
+    graph = PreferenceGraph()
+    for w, loser in ((0, 1), (1, 2), (2, 3)):
+        graph.add_edge(w, loser)
+    graph.add_equal(4, 5)
+    ids = torch.arange(8)
+    # the members disagree about segments 0-3 only: the pairs among them, which the closure orders,
+    # are the ones PEBBLE disagreement ranks first
+    returns = torch.zeros(5, 8)
+    returns[:, :4] = 2 * torch.randn(5, 4, generator=torch.Generator().manual_seed(0))
+    ordered = {frozenset(p) for p in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3), (4, 5))}
+    plain = PairAcquisition("disagreement", num_queries=5, oversample=10, uniform_first=False, seed=0)
+    asked = plain.select(QueryContext(ids, returns, graph=graph)).queries
+    pairs = {frozenset((int(a), int(b))) for a, b in zip(asked["seg_0"], asked["seg_1"], strict=True)}
+    assert pairs & ordered  # PEBBLE's free pairs: asks again what the closure already answers
+    for seed in range(5):
+        acq = PairAcquisition("disagreement", num_queries=5, oversample=10, uniform_first=False,
+                              skip_compared=True, seed=seed)
+        asked = acq.select(QueryContext(ids, returns, graph=graph)).queries
+        pairs = [frozenset((int(a), int(b))) for a, b in zip(asked["seg_0"], asked["seg_1"], strict=True)]
+        assert len(pairs) == 5 == len(set(pairs)) and not set(pairs) & ordered
+    # every pair answered: nothing open is left, and the round asks nothing rather than repeat a question
+    full = PreferenceGraph()
+    for w, loser in ((0, 1), (1, 2)):
+        full.add_edge(w, loser)
+    acq = PairAcquisition("uniform", num_queries=2, skip_compared=True, seed=0)
+    assert acq.select(QueryContext(torch.arange(3), None, graph=full)).queries.batch_size == torch.Size([0])
+
+
+def test_distinct_segments_keeps_the_best_pairs_that_share_no_segment():
+    # member returns disagree most about segment 0: plain disagreement asks about it in most pairs
+    returns = torch.zeros(5, 12)
+    returns[:, 0] = torch.tensor([-6.0, -3.0, 0.0, 3.0, 6.0])
+    returns[:, 1:6] = torch.randn(5, 5, generator=torch.Generator().manual_seed(1))
+    plain = PairAcquisition("disagreement", num_queries=4, oversample=10, uniform_first=False, seed=0)
+    asked = plain.select(QueryContext(torch.arange(12), returns)).queries
+    assert (torch.cat([asked["seg_0"], asked["seg_1"]]) == 0).sum() >= 2
+    for seed in range(5):
+        acq = PairAcquisition("disagreement", num_queries=4, oversample=10, uniform_first=False,
+                              distinct_segments=True, seed=seed)
+        asked = acq.select(QueryContext(torch.arange(12), returns)).queries
+        segs = torch.cat([asked["seg_0"], asked["seg_1"]]).tolist()
+        assert len(segs) == 8 == len(set(segs))  # 4 pairs, no segment twice
+        # the same seed draws the same 40 pairs: the first kept is plain disagreement's best
+        same = PairAcquisition("disagreement", num_queries=4, oversample=10, uniform_first=False, seed=seed)
+        best = same.select(QueryContext(torch.arange(12), returns)).queries
+        # (as unordered pairs: the score is symmetric, so (a, b) and (b, a) drawn both tie)
+        assert {int(asked["seg_0"][0]), int(asked["seg_1"][0])} == {int(best["seg_0"][0]), int(best["seg_1"][0])}

@@ -51,6 +51,10 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
         return Method(name, RankedInsertion(None, candidate_rule="random", epsilon=0.0, seed=seed), None, True)
     if name == "closure_gain":
         return Method(name, ClosureGainPairs(None, seed=seed), None, include_transitive=True)
+    if name in ("disagreement_closure", "disagreement_diverse"):
+        acq = PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample,
+                              skip_compared=True, distinct_segments=name == "disagreement_diverse", seed=seed)
+        return Method(name, acq, None, include_transitive=True)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round, oversample=oversample,
                               seed=seed)
@@ -159,6 +163,8 @@ RECORDED = {
     'ranked_insertion': (8, 8, 26, 'f948aa128d947111'),
     'lire_insertion': (8, 0, 2, '5fe586f1c7f3f09c'),
     'closure_gain': (8, 0, 10, '20cd62ce8338fd1d'),
+    'disagreement_closure': (24, 0, 7, 'faf0348517892965'),
+    'disagreement_diverse': (24, 0, 5, 'db714059e04df3f2'),
 }
 
 
