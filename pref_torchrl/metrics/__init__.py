@@ -204,22 +204,24 @@ def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: fl
 
 
 def largest_fall_after_best(values: Sequence[float]) -> float:
-    """How far a learning curve falls below its best so far: ``max_t (max_{s <= t} v_s - v_t)``.
+    """How far a learning curve falls after its best: ``max(v) - min(v[argmax(v):])``.
 
-    0 for a curve that never falls; issue 22 counts the runs where rho falls by more than 0.05
-    after its best (an update that unlearns what earlier answers taught).
+    0 for a curve whose best is its last point; issue 22 counts the runs where rho falls by more
+    than 0.05 after its best (a later update unlearns what earlier answers taught). Dips before
+    the best are not counted: early curves are noisy while few answers are in.
 
     Examples:
         >>> from pref_torchrl.metrics import largest_fall_after_best
-        >>> round(largest_fall_after_best([0.5, 0.9, 0.8, 0.95, 0.7]), 2)   # 0.95 -> 0.7
+        >>> round(largest_fall_after_best([0.5, 0.9, 0.8, 0.95, 0.7, 0.9]), 2)   # 0.95 -> 0.7
         0.25
-        >>> largest_fall_after_best([0.1, 0.5, 0.9])
+        >>> largest_fall_after_best([0.4, 0.3, 0.9])   # the dip comes before the best
         0.0
     """
     v = np.asarray(values, dtype=np.float64)
     if v.size == 0:
         return 0.0
-    return float(np.max(np.maximum.accumulate(v) - v))
+    best = int(np.argmax(v))
+    return float(v[best] - v[best:].min())
 
 
 def iqm(values) -> float:

@@ -386,7 +386,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     for pool in ("p1", "p2", "easy1"):
         for seed in range(3):
             _fake_run(runs, pool, "good", seed, [0.5 + 0.1 * seed, 0.9, 0.95])
-            _fake_run(runs, pool, "bad", seed, [0.1 * seed, 0.3, 0.6] if seed else [0.4, 0.3, 0.6])
+            _fake_run(runs, pool, "bad", seed, [0.1 * seed, 0.3, 0.6] if seed else [0.4, 0.7, 0.6])
     screen = {p: {"pool": p, "passes": p != "easy1", "ceiling_mean": 0.95} for p in ("p1", "p2", "easy1")}
     (tmp_path / "screen.json").write_text(json.dumps(screen))
     out = tmp_path / "suite"
@@ -396,7 +396,8 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     assert "suite pools (p1, p2)" in table and "easy1" not in table
     assert "easy pools (easy1)" in (out / "easy.md").read_text()
     good = {p: [(5 * (0.5 + 0.1 * s) + 10 * 0.9 + 0 * 0.95) / 20 for s in range(3)] for p in ("p1", "p2")}
-    bad = {p: [(5 * (0.1 * s if s else 0.4) + 10 * 0.3) / 20 for s in range(3)] for p in ("p1", "p2")}
+    bad = {p: [(5 * 0.1 * s + 10 * 0.3) / 20 if s else (5 * 0.4 + 10 * 0.7) / 20 for s in range(3)]
+           for p in ("p1", "p2")}
     row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "good")
     point, lo, hi = iqm_with_ci(good)
     assert row["auc_iqm"] == f"{point:.3f} [{lo:.3f}, {hi:.3f}]"
@@ -405,7 +406,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     assert row["share_of_ceiling_iqm"].startswith(f"{0.95 / 0.95:.3f}")
     assert float(row["queries_to_0.9_median_over_pools"]) == 20  # rho 0.9 is not above 0.9: reached at 20
     # issue 22's goal and stability: good reaches 0.9 at 20, bad never (budget + 2 = 22); bad's seed 0
-    # falls from 0.4 to 0.3 (0.1 > 0.05) on both suite pools
+    # falls from its best, 0.7, to 0.6 (0.1 > 0.05) on both suite pools
     assert float(row["queries_ratio_to_0.9_vs_bad_median_over_pools"]) == round(20 / 22, 3)
     assert row["falls_after_best_over_0.05"] == "0/6"
     bad_row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "bad")
