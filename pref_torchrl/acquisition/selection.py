@@ -258,16 +258,12 @@ class PairAcquisition:
         uniform = self.mode == "uniform" or (self.uniform_first and self.rounds == 0)
         self.rounds += 1
         info = {"n_candidates": m, "mode": "uniform" if uniform else self.mode}
-        draw = self._random_pairs
-        if self.skip_compared and context.compared is not None:
-            def draw(m, n):
-                return self._open_pairs(ids, n, context.compared)
-        if uniform:
-            i, j = draw(m, self.num_queries)
-        else:
-            if candidate_returns is None or candidate_returns.shape[-1] != m:
-                raise ValueError(f"mode {self.mode!r} needs candidate_returns [K, {m}]")
-            i, j = draw(m, self.num_queries * self.oversample)
+        open_only = self.skip_compared and context.compared is not None
+        if not uniform and (candidate_returns is None or candidate_returns.shape[-1] != m):
+            raise ValueError(f"mode {self.mode!r} needs candidate_returns [K, {m}]")
+        n = self.num_queries if uniform else self.num_queries * self.oversample
+        i, j = self._open_pairs(ids, n, context.compared) if open_only else self._random_pairs(m, n)
+        if not uniform:
             score = self.scores(self.mode, candidate_returns[:, i], candidate_returns[:, j])
             if self.distinct_segments:
                 top = _best_disjoint(score, i, j, self.num_queries)

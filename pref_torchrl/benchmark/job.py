@@ -79,7 +79,7 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     quantile = p.get("min_return_quantile", 0.0)
     kind = ("-graded" + ("" if level == 1.0 else f"{level:g}")) if behaviour == "graded" else ""
     kind += f"-q{quantile:g}" if quantile else ""
-    kinds = check_kinds(p.get("kinds") or KINDS)
+    kinds = check_kinds(p.get("kinds") or KINDS) if behaviour == "graded" else KINDS
     kind += "-k" + "+".join(kinds) if kinds != KINDS else ""
     # "-p3": pools that record each segment's episode (the episode split); the data of "-p2" pools, which
     # drew random episodes from the pool's seed, are unchanged

@@ -92,8 +92,7 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         for b in baselines:
             if b != m:
                 row[f"p_improvement_vs_{b}"] = _fmt(*probability_of_improvement(auc[m], auc[b], seed=seed))
-        for b in baselines:
-            if b != m:  # issue 22's goal: at most half the queries to 0.9, the paired per-seed ratio
+                # issue 22's goal: at most half the queries to 0.9, the paired per-seed ratio
                 ratio = [statistics.median(_queries(by[m][p][s], 0.9, budget) / _queries(by[b][p][s], 0.9, budget)
                                            for s in by[m][p]) for p in pools]
                 row[f"queries_ratio_to_0.9_vs_{b}_median_over_pools"] = round(statistics.median(ratio), 3)

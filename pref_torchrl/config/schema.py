@@ -639,6 +639,8 @@ class BenchmarkConfig(_FromDict):
                 from ..envs.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
 
                 require(isinstance(p["kinds"], (list, tuple)), "pool.kinds", p["kinds"], "a list, e.g. [offset, lag]")
+                require(p.get("behaviour") == "graded", "pool.kinds", p["kinds"],
+                        "the kinds of a graded pool's ladder: set with pool.behaviour=graded")
                 check_kinds(p["kinds"])
             if "behaviour" in p:
                 require(p["behaviour"] in _POOL_BEHAVIOURS, "pool.behaviour", p["behaviour"],

@@ -226,6 +226,9 @@ def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
         bad = compose("reward_benchmark", overrides=["pool=graded_door_open_offset", "pool.kinds=[offset,drift]"])
         with pytest.raises(ValueError, match="pool.kinds has 'drift'"):
             check_benchmark_config(bad)
+        ladderless = compose("reward_benchmark", overrides=["pool=cartpole", "+pool.kinds=[offset]"])
+        with pytest.raises(ValueError, match=r"pool.kinds=\['offset'\] is not allowed: .*pool.behaviour=graded"):
+            check_benchmark_config(ladderless)  # a noise-ladder pool has no kinds: refused, not ignored
         cfg = compose("reward_benchmark", overrides=["pool=graded_cartpole", "+pool.kinds=[offset]",
                                                      "pool.episodes=4", "pool.horizon=20", "pool.segment_length=10",
                                                      "pool.stride=10", f"pool.cache_dir={tmp_path}"])
