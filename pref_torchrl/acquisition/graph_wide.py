@@ -31,7 +31,7 @@ from .confidence import CHALLENGER_WINS, DEFENDER_WINS
 __all__ = ["RankedInsertion", "ClosureGainPairs", "pairwise_win_probability", "position_entropy"]
 
 CANDIDATE_RULES = ("uncertain", "disagreement", "random")
-PIVOT_RULES = ("middle", "model")
+PIVOT_RULES = ("middle", "model", "disagreement")
 
 
 def pairwise_win_probability(returns_a: torch.Tensor, returns_b: torch.Tensor) -> torch.Tensor:
@@ -128,7 +128,10 @@ class RankedInsertion:
             (binary search), or ``"model"``: the weighted median of the span under an even
             mixture of the ensemble's belief about the target's position and a uniform one
             (a good model places a target in one or two questions; the uniform half bounds
-            the cost of a wrong one).
+            the cost of a wrong one); or ``"disagreement"``: the group of the span whose
+            comparison with the target the members disagree most about (the std over members
+            of ``P_k = sigmoid(R_k(target) - R_k(group))``, PEBBLE's score), the question whose
+            answer the ensemble can least predict rather than the one that halves the span.
         max_queries_per_target (int | None): stop searching for a target after this many
             questions and move on to a new one, leaving it ordered against part of the list
             (it keeps those labels but does not join the list); trades the depth of the ranking
@@ -280,11 +283,14 @@ class RankedInsertion:
                 self.target = None
                 continue
             mid = (self.lo + self.hi) // 2
-            if self.pivot == "model" and allow_auto and self.hi - self.lo > 1:
+            if self.pivot != "middle" and allow_auto and self.hi - self.lo > 1:
                 span = [g[0] for g in self.groups[self.lo:self.hi]]
-                beats = pairwise_win_probability(target_returns[:, None] if target_returns is not None
-                                                 else returns([self.target]), returns(span))[0]
-                mid = self.lo + _weighted_median_split(beats)
+                t_ret = target_returns[:, None] if target_returns is not None else returns([self.target])
+                if self.pivot == "model":
+                    mid = self.lo + _weighted_median_split(pairwise_win_probability(t_ret, returns(span))[0])
+                else:  # disagreement: argmax over the span of std_k sigmoid(R_k(target) - R_k(group))
+                    spread = torch.sigmoid(t_ret - returns(span)).std(0, correction=1)
+                    mid = self.lo + int(torch.argmax(spread))
             pivot = self.groups[mid][0]
             if self.confidence_filter is not None and allow_auto:
                 decision = int(self.confidence_filter.decide(returns([pivot])[:, 0], target_returns[:, None])[0])

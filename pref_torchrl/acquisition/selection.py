@@ -151,6 +151,34 @@ class DefenderChallengerAcquisition:
         self.generator.set_state(state["generator"])
 
 
+def _binary_entropy(p: torch.Tensor) -> torch.Tensor:
+    """Entropy (nats) of a Bernoulli(p), elementwise."""
+    eps = 1e-12
+    return -(p * (p + eps).log() + (1 - p) * (1 - p + eps).log())
+
+
+def _expected_predictive_information_gain(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """EPIG of binary answers: ``mean_t I(y_n; y_t)``, ensemble members as posterior samples.
+
+    Args:
+        p: ``[K, N]`` each member's P(y_n = 1) for the candidate pairs.
+        q: ``[K, T]`` each member's P(y_t = 1) for the target pairs.
+
+    Returns:
+        ``[N]``: the mutual information (nats) between a candidate's answer and a target's, under
+        the joint predictive ``p(y_n, y_t) = mean_k p_k(y_n) q_k(y_t)``, averaged over the targets.
+    """
+    k = p.shape[0]
+    eps = 1e-12
+    p_marg, q_marg = p.mean(0), q.mean(0)  # [N], [T]
+    mi = torch.zeros(p.shape[1], q.shape[1], dtype=p.dtype)
+    for a_n, m_n in ((p, p_marg), (1 - p, 1 - p_marg)):
+        for b_t, m_t in ((q, q_marg), (1 - q, 1 - q_marg)):
+            joint = a_n.T @ b_t / k  # [N, T]
+            mi += joint * ((joint + eps).log() - (m_n[:, None] * m_t[None, :] + eps).log())
+    return mi.clamp_min(0.0).mean(1)
+
+
 def _best_disjoint(score: torch.Tensor, i: torch.Tensor, j: torch.Tensor, n: int) -> torch.Tensor:
     """Indices of up to ``n`` pairs taken in order of ``score``, skipping a pair that shares a
     segment with one already taken (greedy; the pairs are few, so a Python loop)."""
@@ -176,8 +204,18 @@ class PairAcquisition:
     largest mean over members of the entropy of ``P_k``. B-Pref's first query batch is
     uniform whatever the mode (``uniform_first``).
 
+    Two information-gain modes score the same oversampled pairs, with the K members as
+    samples of the reward's posterior (``P_k = sigmoid(R_k(seg_1) - R_k(seg_0))``):
+    ``bald`` (Houlsby et al., 2011) is the mutual information between the answer and the
+    reward, ``H(mean_k P_k) - mean_k H(P_k)``: what the members disagree about, not what
+    each finds a coin toss; ``epig`` (Bickford Smith et al., AISTATS 2023) is the expected
+    information the answer gives about the answers to ``num_targets`` random pairs of the
+    round's candidates (the pool's unlabelled segments): ``mean_t I(y; y_t)`` under the
+    members' joint predictive ``p(y, y_t) = mean_k P_k(y) P_k(y_t)``, so a pair is worth
+    asking when its answer predicts how the rest of the pool ranks.
+
     Args:
-        mode (str): ``"uniform"``, ``"disagreement"`` or ``"entropy"``.
+        mode (str): ``"uniform"``, ``"disagreement"``, ``"entropy"``, ``"bald"`` or ``"epig"``.
         num_queries (int): pairs per round (B-Pref's ``reward_batch``).
         oversample (int): candidate pairs per kept pair for the ranked modes (B-Pref: 10).
         uniform_first (bool): make the first round uniform.
@@ -188,6 +226,7 @@ class PairAcquisition:
         distinct_segments (bool): keep the best-scoring pairs greedily such that no segment is in two
             of a round's pairs (diversity across a session's queries: each answer is about new
             segments, and the closure links more of them).
+        num_targets (int): target pairs of ``epig`` (drawn afresh each round among the candidates).
         seed (int | None): seed.
 
     Examples:
@@ -199,18 +238,21 @@ class PairAcquisition:
         torch.Size([2])
     """
 
-    MODES = ("uniform", "disagreement", "entropy")
+    MODES = ("uniform", "disagreement", "entropy", "bald", "epig")
 
     def __init__(self, mode: str = "uniform", num_queries: int = 1, oversample: int = 10,
                  uniform_first: bool = True, skip_compared: bool = False, distinct_segments: bool = False,
-                 seed: int | None = None) -> None:
+                 num_targets: int = 200, seed: int | None = None) -> None:
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
         if num_queries < 1:
             raise ValueError(f"num_queries must be >= 1, got {num_queries}")
         if oversample < 1:
             raise ValueError(f"oversample must be >= 1, got {oversample}")
+        if num_targets < 1:
+            raise ValueError(f"num_targets must be >= 1, got {num_targets}")
         self.mode, self.num_queries, self.oversample = mode, int(num_queries), int(oversample)
+        self.num_targets = int(num_targets)
         self.uniform_first, self.skip_compared = bool(uniform_first), bool(skip_compared)
         self.distinct_segments = bool(distinct_segments)
         self.rounds = 0
@@ -238,15 +280,23 @@ class PairAcquisition:
         return torch.where(flip, j, i), torch.where(flip, i, j)
 
     @staticmethod
-    def scores(mode: str, returns_0: torch.Tensor, returns_1: torch.Tensor) -> torch.Tensor:
-        """Per-pair score from per-member returns ``[K, N]`` (higher = more informative)."""
+    def scores(mode: str, returns_0: torch.Tensor, returns_1: torch.Tensor,
+               target_0: torch.Tensor | None = None, target_1: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-pair score from per-member returns ``[K, N]`` (higher = more informative).
+
+        ``epig`` also needs the target pairs' per-member returns ``target_0``, ``target_1`` ``[K, T]``.
+        """
         p = torch.sigmoid(returns_1 - returns_0)  # [K, N]
         if mode == "disagreement":
             return p.std(0, correction=1)
         if mode == "entropy":
-            eps = 1e-12
-            ent = -(p * (p + eps).log() + (1 - p) * (1 - p + eps).log())
-            return ent.mean(0)
+            return _binary_entropy(p).mean(0)
+        if mode == "bald":
+            return (_binary_entropy(p.mean(0)) - _binary_entropy(p).mean(0)).clamp_min(0.0)
+        if mode == "epig":
+            if target_0 is None or target_1 is None:
+                raise ValueError("mode 'epig' needs the target pairs' returns (target_0, target_1)")
+            return _expected_predictive_information_gain(p, torch.sigmoid(target_1 - target_0))
         raise ValueError(f"no score for mode {mode!r}")
 
     def select(self, context: QueryContext) -> Selection:
@@ -264,7 +314,11 @@ class PairAcquisition:
         n = self.num_queries if uniform else self.num_queries * self.oversample
         i, j = self._open_pairs(ids, n, context.compared) if open_only else self._random_pairs(m, n)
         if not uniform:
-            score = self.scores(self.mode, candidate_returns[:, i], candidate_returns[:, j])
+            targets = {}
+            if self.mode == "epig":  # random pairs of the candidates: what the answer should predict
+                ti, tj = self._random_pairs(m, self.num_targets)
+                targets = {"target_0": candidate_returns[:, ti], "target_1": candidate_returns[:, tj]}
+            score = self.scores(self.mode, candidate_returns[:, i], candidate_returns[:, j], **targets)
             if self.distinct_segments:
                 top = _best_disjoint(score, i, j, self.num_queries)
             else:

@@ -117,7 +117,8 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
 
 # issue 22: each lead (a conf/method file) is screened with 5 seeds on 4 suite pools against PEBBLE
 # disagreement (whose seeds 0-4 the suite's runs already hold: the same runs directory, paired by seed)
-LEADS = ["disagreement_closure", "disagreement_diverse"]
+LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs",
+         "hybrid_balanced"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
 
 

@@ -209,7 +209,8 @@ def run_job(cfg: DictConfig) -> float:
                "queries_to_0.95": queries_to_threshold(q, rho, 0.95),
                "queries_to_0.85": queries_to_threshold(q, rho, 0.85), **split.summary(), **{k: rows[-1][k] for k in
                ("human", "auto", "transitive", "equal", "skipped", "contradictions", "r_aug", "auto_precision",
-                "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread")},
+                "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread",
+                "labelled_segments", "top_segment_share", "top5_segment_share")},
                "reward_saturation": rows[-1]["saturation"],  # > 0.5: a warning in the log (learning rate)
                "replayed": teacher.num_replayed, "replay_mismatches": teacher.replay_mismatches,
                "set_aside_logs": [p.name for p in teacher.set_aside_logs],

@@ -225,8 +225,11 @@ class PreferenceCollector:
 
     # ------------------------------------------------------------------ labels out
     def preferences(self) -> TensorDictBase:
-        """The training preference batch (closure included when the method uses it)."""
-        return self.graph.training_edges(include_transitive=self.method.include_transitive)
+        """The training preference batch (closure included when the method uses it), weighted
+        by the method's ``label_weights`` when it has them."""
+        edges = self.graph.training_edges(include_transitive=self.method.include_transitive)
+        weights = getattr(self.method, "label_weights", None)
+        return edges if weights is None else weights(edges)
 
     def counts(self) -> dict:
         """Label counts by source, queries, augmentation ratio and calibration."""

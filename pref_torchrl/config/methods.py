@@ -38,6 +38,10 @@ from .paths import conf_file
 from .validate import int_at_least, number, require
 
 if TYPE_CHECKING:  # for the annotations only: building a method imports its parts' modules, not these
+    from collections.abc import Callable
+
+    from tensordict import TensorDictBase
+
     from ..acquisition import Acquisition
     from ..graph import DefenderStrategy
 
@@ -54,6 +58,9 @@ class Method:
         acquisition: an :class:`~pref_torchrl.acquisition.Acquisition` (``select(context) -> Selection``).
         defender: the defender strategy (``None`` for methods without one).
         include_transitive: train on the closure's transitive labels too.
+        label_weights: a callable on the training preference batch (TensorDict in, TensorDict
+            out) that sets its ``weight``, e.g. :class:`~pref_torchrl.graph.SourceWeights`;
+            ``None``: the graph's weights as they are.
 
     Examples:
         >>> from pref_torchrl.config import make_method
@@ -66,6 +73,7 @@ class Method:
     acquisition: Acquisition
     defender: DefenderStrategy | None
     include_transitive: bool
+    label_weights: Callable[[TensorDictBase], TensorDictBase] | None = None
 
     @property
     def uses_defender(self) -> bool:
@@ -78,7 +86,7 @@ METHODS = (
     "no_transitivity", "no_ucb_lcb", "no_dethroning",
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
     "ranked_insertion", "lire_insertion", "closure_gain", "disagreement_closure",
-    "disagreement_diverse",
+    "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs", "hybrid_balanced",
 )
 
 #: the method a config that names none gets; a method of your own gets its hyperparameters where it leaves them out
@@ -333,9 +341,19 @@ def check_method(m: dict, where: str = "method.") -> dict:
     # the classes first, all of them, before any is built
     check_part_classes(m["acquisition"], f"{where}acquisition")
     check_part_classes(defender, f"{where}defender")
+    weights = m.get("label_weights")
+    require(weights is None or isinstance(weights, dict) and "_target_" in weights, f"{where}label_weights", weights,
+            "null, or a part with a _target_, e.g. pref_torchrl.graph.SourceWeights")
+    check_part_classes(weights, f"{where}label_weights")
+    if weights is not None:  # every class is callable (it builds instances): its instances must be
+        cls = locate(weights["_target_"])
+        require(any("__call__" in vars(k) for k in cls.__mro__ if k is not object), f"{where}label_weights._target_",
+                weights["_target_"], "a class whose instances are called on the training preference batch "
+                "(TensorDict in, TensorDict out), e.g. pref_torchrl.graph.SourceWeights")
     instantiate_part(m["acquisition"], 0, f"{where}acquisition")  # builds: its arguments fit
-    if defender is not None:
-        instantiate_part(defender, 0, f"{where}defender")
+    for key in ("defender", "label_weights"):
+        if m.get(key) is not None:
+            instantiate_part(m[key], 0, f"{where}{key}")
     return m
 
 
@@ -366,7 +384,8 @@ def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> M
     c = check_method(method_config(method_cfg, where=where), where)
     acquisition = instantiate_part(c["acquisition"], seed, f"{where}acquisition")
     defender = instantiate_part(c.get("defender"), seed, f"{where}defender")
-    return Method(str(c["name"]), acquisition, defender, bool(c["include_transitive"]))
+    weights = instantiate_part(c.get("label_weights"), seed, f"{where}label_weights")
+    return Method(str(c["name"]), acquisition, defender, bool(c["include_transitive"]), weights)
 
 
 def make_method(name: str, *, seed: int = 0, **overrides: Any) -> Method:

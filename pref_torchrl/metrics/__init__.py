@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from .labels import label_errors
+from .labels import label_coverage, label_errors
 
 __all__ = [
     "augmentation_ratio",
@@ -25,6 +25,7 @@ __all__ = [
     "iqm",
     "normalized_auc",
     "largest_fall_after_best",
+    "label_coverage",
     "label_errors",
     "mean_ci",
     "pearson_r",

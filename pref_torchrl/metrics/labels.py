@@ -5,7 +5,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["label_errors"]
+__all__ = ["label_coverage", "label_errors"]
 
 
 def label_errors(label, source, weight, return_0, return_1, source_codes: Mapping[str, int] | None = None) -> dict:
@@ -52,3 +52,40 @@ def label_errors(label, source, weight, return_0, return_1, source_codes: Mappin
     out["spread"] = out.get("wrong_transitive", 0) / direct_wrong if direct_wrong else float("nan")
     out["spread_mass"] = out.get("wrong_transitive_mass", 0.0) / direct_wrong if direct_wrong else float("nan")
     return out
+
+
+def label_coverage(seg_0, seg_1, weight=None) -> dict:
+    """How widely a training set's labels spread over the segments.
+
+    The closure of a star (one defender against many challengers) makes many labels that all
+    name the defender: the labels are right, yet the reward model learns about few segments.
+
+    Args:
+        seg_0, seg_1: the segment ids of each label.
+        weight: per-label weights (default 1): the shares below are of the total weight.
+
+    Returns:
+        ``labelled_segments``: distinct segments named by a label; ``top_segment_share``: the
+        share of the labels' weight that names the most-named segment; ``top5_segment_share``:
+        that names one of the five most-named.
+
+    Examples:
+        >>> from pref_torchrl.metrics import label_coverage
+        >>> c = label_coverage([1, 1, 1, 2], [2, 3, 4, 3])
+        >>> c["labelled_segments"], c["top_segment_share"]
+        (4, 0.75)
+    """
+    a = np.asarray(seg_0, dtype=np.int64).reshape(-1)
+    b = np.asarray(seg_1, dtype=np.int64).reshape(-1)
+    w = np.ones(a.size) if weight is None else np.asarray(weight, dtype=np.float64).reshape(-1)
+    if not a.size == b.size == w.size:
+        raise ValueError(f"seg_0, seg_1 and weight differ in length: {[a.size, b.size, w.size]}")
+    if not a.size:
+        return {"labelled_segments": 0, "top_segment_share": float("nan"), "top5_segment_share": float("nan")}
+    ids, inverse = np.unique(np.concatenate([a, b]), return_inverse=True)
+    mass = np.bincount(inverse, weights=np.concatenate([w, w]), minlength=ids.size)  # weight naming each segment
+    top5 = ids[np.argsort(-mass, kind="stable")[:5]]
+    total = w.sum()
+    names_top5 = np.isin(a, top5) | np.isin(b, top5)
+    return {"labelled_segments": int(ids.size), "top_segment_share": float(mass.max() / total),
+            "top5_segment_share": float(w[names_top5].sum() / total)}

@@ -18,7 +18,7 @@ from tensordict import TensorDictBase
 from ..collectors import CALIBRATIONS, PreferenceCollector, query_and_update
 from ..config.methods import Method
 from ..envs.pools import episode_split, pool_episodes, shared_steps, stratified_split, true_returns
-from ..metrics import pearson_r, spearman_rho
+from ..metrics import label_coverage, pearson_r, spearman_rho
 from ..metrics.ground_truth import GroundTruthEvaluator
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
@@ -62,6 +62,10 @@ class RoundLog:
     spread: float = float("nan")  # wrong transitive labels per wrong direct label
     saturation: float = 0.0  # share of the ensemble's per-step rewards at the tanh bound (EnsembleTrainer)
     rho_top: float = float("nan")  # rho among held-out segments in the upper half of the pool's return range
+    # how widely the training labels spread over segments (metrics.label_coverage)
+    labelled_segments: int = 0
+    top_segment_share: float = float("nan")
+    top5_segment_share: float = float("nan")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -304,6 +308,9 @@ def run_reward_learning(
                 mu, _ = ensemble.segment_stats(eval_pool)
             c = collector.counts()
             errors = truth.label_errors(session.preferences)
+            prefs = session.preferences
+            coverage = label_coverage(prefs["seg_0"], prefs["seg_1"],
+                                      prefs["weight"] if "weight" in prefs.keys() else None)
             log = RoundLog(
                 queries=c["queries"], rho=spearman_rho(mu, eval_true), pearson=pearson_r(mu, eval_true),
                 human=c["human"], auto=c["auto"], transitive=c["transitive"], equal=c["equal"], skipped=c["skipped"],
@@ -314,7 +321,7 @@ def run_reward_learning(
                 wrong_human=errors["wrong_human"], wrong_auto=errors["wrong_auto"],
                 wrong_transitive=errors["wrong_transitive"], wrong_transitive_mass=errors["wrong_transitive_mass"],
                 spread=errors["spread"], saturation=result.saturation,
-                rho_top=top_half_rho(mu, eval_true, midpoint),
+                rho_top=top_half_rho(mu, eval_true, midpoint), **coverage,
             )
             logs.append(log)
             logger.info("queries %d: rho %.3f, R_aug %.2f, auto %d (precision %.3f)",

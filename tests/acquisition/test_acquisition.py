@@ -249,3 +249,56 @@ def test_distinct_segments_keeps_the_best_pairs_that_share_no_segment():
         best = same.select(QueryContext(torch.arange(12), returns)).queries
         # (as unordered pairs: the score is symmetric, so (a, b) and (b, a) drawn both tie)
         assert {int(asked["seg_0"][0]), int(asked["seg_1"][0])} == {int(best["seg_0"][0]), int(best["seg_1"][0])}
+
+
+def test_bald_is_what_the_members_disagree_about_not_what_each_finds_a_coin_toss():
+    # pair 0: every member says 0.5 (a coin toss, nothing to learn about the reward); pair 1: the
+    # members are sure and disagree (half say 0.98, half 0.02); pair 2: they agree and are sure
+    r0 = torch.zeros(4, 3)
+    r1 = torch.tensor([[0.0, 4.0, 4.0], [0.0, 4.0, 4.0], [0.0, -4.0, 4.0], [0.0, -4.0, 4.0]])
+    bald = PairAcquisition.scores("bald", r0, r1)
+    entropy = PairAcquisition.scores("entropy", r0, r1)
+    assert bald[0] == pytest.approx(0.0, abs=1e-6) and entropy[0] == pytest.approx(math.log(2), abs=1e-6)
+    p = torch.sigmoid(torch.tensor(4.0)).item()
+    h = -(p * math.log(p) + (1 - p) * math.log(1 - p))
+    assert bald[1].item() == pytest.approx(math.log(2) - h, abs=1e-5)  # H(0.5) - H(0.98)
+    assert bald[2].item() == pytest.approx(0.0, abs=1e-6)
+    assert int(torch.argmax(bald)) == 1 and int(torch.argmax(entropy)) == 0
+
+
+def test_epig_scores_what_an_answer_tells_about_the_targets():
+    # members 0-1 think segment A (returns 4) beats B; members 2-3 the reverse. A candidate pair
+    # whose answer splits the members the same way as the target pair predicts it fully; one the
+    # members agree on, or that splits them otherwise (independent of the target), tells nothing
+    k_split = torch.tensor([4.0, 4.0, -4.0, -4.0])
+    other = torch.tensor([4.0, -4.0, 4.0, -4.0])
+    r0 = torch.zeros(4, 3)
+    r1 = torch.stack([k_split, torch.full((4,), 4.0), other], dim=1)
+    target_0, target_1 = torch.zeros(4, 1), k_split[:, None]
+    epig = PairAcquisition.scores("epig", r0, r1, target_0, target_1)
+    bald_target = PairAcquisition.scores("bald", target_0, target_1)[0]
+    # by hand: members give P = q or 1 - q; the answers are independent given the member, so
+    # p(y = y_t) = q^2 + (1 - q)^2 and I = sum_{a,b} p(a, b) log(p(a, b) / (1/2 * 1/2))
+    q = torch.sigmoid(torch.tensor(4.0)).item()
+    same, diff = (q * q + (1 - q) ** 2) / 2, q * (1 - q)
+    expected = 2 * same * math.log(same / 0.25) + 2 * diff * math.log(diff / 0.25)
+    assert epig[0].item() == pytest.approx(expected, rel=1e-4)
+    assert epig[0] <= bald_target + 1e-6  # what y tells about y_t is at most what it tells about the reward
+    assert epig[1].item() == pytest.approx(0.0, abs=1e-5) and epig[2].item() == pytest.approx(0.0, abs=1e-4)
+    with pytest.raises(ValueError, match="epig"):
+        PairAcquisition.scores("epig", r0, r1)
+
+
+def test_epig_mode_asks_the_pair_that_predicts_the_pool():
+    # 12 candidates; the members rank segments 1-11 alike and disagree only about where segment 0
+    # falls: a pair without segment 0 has a known answer (it tells nothing), a pair with it predicts
+    # the target pairs that name 0. The round's pairs share no segment (distinct_segments).
+    g = torch.Generator().manual_seed(0)
+    returns = torch.randn(1, 12, generator=g).repeat(5, 1)
+    returns[:, 0] += torch.tensor([-6.0, -3.0, 0.0, 3.0, 6.0])
+    acq = PairAcquisition("epig", num_queries=3, oversample=20, uniform_first=False, distinct_segments=True, seed=0)
+    sel = acq.select(QueryContext(torch.arange(12), returns))
+    segs = torch.cat([sel.queries["seg_0"], sel.queries["seg_1"]]).tolist()
+    assert 0 in segs and len(segs) == len(set(segs)) == 6
+    with pytest.raises(ValueError, match="num_targets"):
+        PairAcquisition("epig", num_targets=0)

@@ -193,3 +193,38 @@ def test_defender_family_does_not_ask_what_the_graph_knows_after_a_dethroning():
     assert sel.defender == 1 and sel.auto["seg_1"].tolist() == [1]
     assert sel.info["n_uncertain"] == 1
     assert (sel.queries["seg_0"].tolist(), sel.queries["seg_1"].tolist()) == ([1], [5])
+
+
+def test_disagreement_pivot_asks_the_group_the_members_disagree_about():
+    # the target (segment 10) is open against all four groups; the members agree about groups 1-3
+    # (far from the target) and split about group 0: the middle pivot asks group 2, the
+    # disagreement pivot group 0, the question whose answer the ensemble cannot predict
+    graph = PreferenceGraph(equal_closure=True)
+    returns = {0: torch.tensor([-9.0, -5.0, 5.0, 9.0]), 1: torch.full((4,), 20.0), 2: torch.full((4,), 30.0),
+               3: torch.full((4,), 40.0), 10: torch.zeros(4)}
+    for sid in returns:
+        graph.add_node(sid)
+
+    def returns_of(ids):
+        return torch.stack([returns[i] for i in ids], dim=1)
+
+    asked = {}
+    for pivot in ("middle", "disagreement"):
+        acq = RankedInsertion(None, candidate_rule="random", epsilon=0.0, pivot=pivot, seed=0)
+        acq.groups, acq.target, acq.lo, acq.hi = [[0], [1], [2], [3]], 10, 0, 4
+        sel = acq.select(QueryContext(torch.tensor([10]), returns_of([10]), graph=graph, returns_of=returns_of,
+                                      allow_auto=True))
+        asked[pivot] = (int(sel.queries["seg_0"][0]), int(sel.queries["seg_1"][0]))
+    assert asked == {"middle": (2, 10), "disagreement": (0, 10)}
+
+
+def test_disagreement_pivot_still_inserts_every_segment_in_order():
+    n = 30
+    returns = torch.randperm(n, generator=torch.Generator().manual_seed(3)).float().tolist()
+    method = make_method("insertion_disagreement", seed=0)
+    method.acquisition.max_queries_per_target = None  # insert completely: the closure then orders every pair
+    method.acquisition.confidence_filter = None  # every step asks (an untrained ensemble's pivots, oracle answers)
+    collector = _insert_all(_pool(returns), method, allow_auto=True)
+    g = collector.graph
+    assert all(g.prefers(a, b) == (returns[a] > returns[b]) for a in range(n) for b in range(n) if a != b)
+    assert collector.counters.queries <= n * (n - 1) // 2

@@ -29,7 +29,7 @@ from pref_torchrl.acquisition import (
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.pools import true_returns
-from pref_torchrl.graph import make_defender
+from pref_torchrl.graph import SourceWeights, make_defender
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import METHODS, Method, build_method, make_method
@@ -55,6 +55,15 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
         acq = PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample,
                               skip_compared=True, distinct_segments=name == "disagreement_diverse", seed=seed)
         return Method(name, acq, None, include_transitive=True)
+    if name == "insertion_disagreement":
+        acq = RankedInsertion(UCBLCBFilter(beta=beta), candidate_rule="disagreement", epsilon=epsilon,
+                              pivot="disagreement", max_queries_per_target=3, seed=seed)
+        return Method(name, acq, None, include_transitive=True)
+    if name in ("bald_pairs", "epig_pairs"):
+        extra = {"num_targets": 200, "distinct_segments": True} if name == "epig_pairs" else {}
+        acq = PairAcquisition(name.removesuffix("_pairs"), num_queries=queries_per_round, oversample=oversample,
+                              seed=seed, **extra)
+        return Method(name, acq, None, include_transitive=False)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round, oversample=oversample,
                               seed=seed)
@@ -65,9 +74,10 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
 
     ucb = UCBLCBFilter(beta=beta, rule="paired" if name == "hybrid_paired" else "thesis")
     selector = ActiveDethroning(rule="paired" if name == "hybrid_paired" else "thesis")
-    if name in ("hybrid", "hybrid_paired", "no_transitivity"):
+    if name in ("hybrid", "hybrid_paired", "no_transitivity", "hybrid_balanced"):
         acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
-        return Method(name, acq, root(), include_transitive=name != "no_transitivity")
+        weights = SourceWeights(auto=0.5, human_share=0.5) if name == "hybrid_balanced" else None
+        return Method(name, acq, root(), include_transitive=name != "no_transitivity", label_weights=weights)
     if name == "no_ucb_lcb":
         return Method(name, DefenderChallengerAcquisition(None, selector, epsilon=epsilon, seed=seed), root(), True)
     if name == "no_dethroning":
@@ -119,6 +129,7 @@ def test_composed_method_is_the_old_one_part_for_part(name):
         assert (got.name, got.include_transitive) == (ref.name, ref.include_transitive)
         assert _state(got.acquisition) == _state(ref.acquisition), (name, over)
         assert _state(got.defender) == _state(ref.defender), (name, over)
+        assert _state(got.label_weights) == _state(ref.label_weights), (name, over)
         assert isinstance(got.acquisition, Acquisition)
 
 
@@ -165,6 +176,12 @@ RECORDED = {
     'closure_gain': (8, 0, 10, '20cd62ce8338fd1d'),
     'disagreement_closure': (24, 0, 7, 'faf0348517892965'),
     'disagreement_diverse': (24, 0, 5, 'db714059e04df3f2'),
+    # issue 22's leads, recorded when they were added (hybrid_balanced asks what the hybrid asks:
+    # its label weights change only what the reward model trains on)
+    'insertion_disagreement': (8, 8, 12, 'afef3e75723dcfd4'),
+    'bald_pairs': (16, 0, 0, '056144ca35ebd1a0'),
+    'epig_pairs': (23, 0, 0, '625f148e072e5114'),
+    'hybrid_balanced': (7, 29, 9, '71b66bbe840dae25'),
 }
 
 
