@@ -13,7 +13,8 @@ each method gets (:mod:`pref_torchrl.metrics.across_tasks`, the rliable protocol
 - the IQM of the final rho, and of the final rho as a share of the pool's ceiling;
 - the median over pools of the median queries to rho 0.9 and 0.95 (a seed that never gets there
   counts as budget + 2);
-- the probability of improvement over each baseline (in normalized AUC) with its interval;
+- the probability of improvement over each baseline (in normalized AUC) with its interval, and the
+  difference of the IQMs with its paired (seed by seed) stratified-bootstrap interval;
 
 and ``performance_profile.pdf/.png`` draws the share of runs whose normalized AUC exceeds each
 tau, with bands. Only pools run by every method are used, and each method's seeds must match.
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..metrics import largest_fall_after_best
-from ..metrics.across_tasks import iqm_with_ci, performance_profile, probability_of_improvement
+from ..metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, performance_profile, probability_of_improvement
 from .aggregate import _budget, incomparable, load_runs, queries_to
 from .aggregate import run_auc as auc_of
 
@@ -92,6 +93,8 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         for b in baselines:
             if b != m:
                 row[f"p_improvement_vs_{b}"] = _fmt(*probability_of_improvement(auc[m], auc[b], seed=seed))
+                # issue 22's goal: the IQM AUC above the baseline's, the interval of the difference above 0
+                row[f"auc_iqm_diff_vs_{b}"] = _fmt(*iqm_difference_with_ci(auc[m], auc[b], seed=seed))
                 # issue 22's goal: at most half the queries to 0.9, the paired per-seed ratio
                 ratio = [statistics.median(_queries(by[m][p][s], 0.9, budget) / _queries(by[b][p][s], 0.9, budget)
                                            for s in by[m][p]) for p in pools]

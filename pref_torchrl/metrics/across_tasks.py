@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["iqm_with_ci", "performance_profile", "probability_of_improvement"]
+__all__ = ["iqm_difference_with_ci", "iqm_with_ci", "performance_profile", "probability_of_improvement"]
 
 
 def _tasks(scores: Mapping[str, Sequence[float]], what: str) -> list[np.ndarray]:
@@ -71,6 +71,43 @@ def iqm_with_ci(scores: Mapping[str, Sequence[float]], level: float = 0.95, num_
 
     point, lo, hi = _interval(samples, statistic, level, num_resamples, seed)
     return float(point), float(lo), float(hi)
+
+
+def iqm_difference_with_ci(x: Mapping[str, Sequence[float]], y: Mapping[str, Sequence[float]], level: float = 0.95,
+                           num_resamples: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """(IQM(x) - IQM(y), low, high), seeds paired: the interval resamples each task's seeds, the
+    same draw for both methods (run ``i`` of ``x`` and of ``y`` share seed ``i``: the same held-out
+    split and candidates), so what the pool and seed make easy or hard cancels.
+
+    Both must score the same tasks with the same number of seeds. Written by hand: scipy's
+    ``bootstrap(paired=True)`` draws one set of indices for every sample at once, not one per task.
+
+    Examples:
+        >>> import numpy as np
+        >>> from pref_torchrl.metrics.across_tasks import iqm_difference_with_ci
+        >>> y = {"a": np.array([0.1, 0.5, 0.9]), "b": np.array([0.2, 0.4, 0.6])}
+        >>> x = {t: v + 0.05 for t, v in y.items()}        # better by 0.05 on every seed
+        >>> [round(v, 3) for v in iqm_difference_with_ci(x, y)]
+        [0.05, 0.05, 0.05]
+    """
+    if set(x) != set(y):
+        raise ValueError(f"iqm_difference_with_ci: the methods score different tasks ({sorted(set(x) ^ set(y))})")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    tasks = sorted(x)
+    xs = _tasks({t: x[t] for t in tasks}, "iqm_difference_with_ci")
+    ys = _tasks({t: y[t] for t in tasks}, "iqm_difference_with_ci")
+    for t, a, b in zip(tasks, xs, ys, strict=True):
+        if a.size != b.size:
+            raise ValueError(f"iqm_difference_with_ci: task {t!r} has {a.size} and {b.size} seeds: pair them")
+    point = stats.trim_mean(np.concatenate(xs), 0.25) - stats.trim_mean(np.concatenate(ys), 0.25)
+    rng = np.random.default_rng(seed)
+    idx = [rng.integers(0, a.size, (num_resamples, a.size)) for a in xs]  # one draw per task, both methods
+    bx = np.concatenate([a[i] for a, i in zip(xs, idx, strict=True)], axis=1)
+    by = np.concatenate([b[i] for b, i in zip(ys, idx, strict=True)], axis=1)
+    diff = stats.trim_mean(bx, 0.25, axis=1) - stats.trim_mean(by, 0.25, axis=1)
+    alpha = (1 - level) / 2
+    return float(point), float(np.quantile(diff, alpha)), float(np.quantile(diff, 1 - alpha))
 
 
 def _batch(xs):

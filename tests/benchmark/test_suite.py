@@ -313,6 +313,30 @@ def test_cross_pool_statistics_against_a_worked_example():
         iqm_with_ci({"a": [float("nan")]})
 
 
+def test_the_paired_iqm_difference_against_a_brute_force_bootstrap():
+    """Seeds resampled within each pool, the same draw for both methods; checked against a plain loop."""
+    from scipy import stats
+
+    from pref_torchrl.metrics.across_tasks import iqm_difference_with_ci
+
+    rng = np.random.default_rng(4)
+    y = {f"p{i}": rng.random(6) for i in range(3)}
+    x = {p: v + rng.normal(0.05, 0.02, 6) for p, v in y.items()}  # better on most seeds by about 0.05
+    point, lo, hi = iqm_difference_with_ci(x, y, num_resamples=500, seed=7)
+    draw = np.random.default_rng(7)
+    idx = {p: draw.integers(0, 6, (500, 6)) for p in sorted(x)}
+    diffs = [stats.trim_mean(np.concatenate([x[p][idx[p][r]] for p in sorted(x)]), 0.25)
+             - stats.trim_mean(np.concatenate([y[p][idx[p][r]] for p in sorted(x)]), 0.25) for r in range(500)]
+    assert (lo, hi) == pytest.approx((np.quantile(diffs, 0.025), np.quantile(diffs, 0.975)))
+    assert 0 < lo < point < hi
+    # unpaired, the pools' spread would swamp a 0.05 gain; paired, the interval is narrow
+    assert hi - lo < 0.1
+    with pytest.raises(ValueError, match="pair them"):
+        iqm_difference_with_ci({"a": [1, 2]}, {"a": [1]})
+    with pytest.raises(ValueError, match="score different tasks"):
+        iqm_difference_with_ci({"a": [1]}, {"b": [1]})
+
+
 def test_the_stratified_interval_is_scipys_bootstrap_with_one_sample_per_pool():
     """The interval is scipy's own resampling (no hand-written loop): the same call gives the same interval."""
     from scipy import stats
@@ -383,7 +407,7 @@ def _fake_run(root, pool, method, seed, rhos, budget=20):
 
 def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     from pref_torchrl.benchmark import suite
-    from pref_torchrl.metrics.across_tasks import iqm_with_ci, probability_of_improvement
+    from pref_torchrl.metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, probability_of_improvement
 
     runs = tmp_path / "runs"
     for pool in ("p1", "p2", "easy1"):
@@ -412,6 +436,8 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     # falls from its best, 0.7, to 0.6 (0.1 > 0.05) on both suite pools
     assert float(row["queries_ratio_to_0.9_vs_bad_median_over_pools"]) == round(20 / 22, 3)
     assert row["falls_after_best_over_0.05"] == "0/6"
+    diff = iqm_difference_with_ci(good, bad)
+    assert row["auc_iqm_diff_vs_bad"] == f"{diff[0]:.3f} [{diff[1]:.3f}, {diff[2]:.3f}]" and diff[1] > 0
     bad_row = next(r for r in __import__("csv").DictReader(open(out / "suite.csv")) if r["method"] == "bad")
     assert bad_row["falls_after_best_over_0.05"] == "2/6"
     assert (out / "performance_profile_suite.png").exists() and (out / "performance_profile_suite.pdf").exists()
