@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALE_OVERRIDES", "SCALES",
-           "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
+           "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
@@ -102,6 +102,8 @@ def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=Fals
 
 # issue 21: the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
 SUITE_METHODS = ["pebble_uniform", "pebble_disagreement", "hybrid", "ranked_insertion"]
+# issue 22: the best two of the screened leads (docs/suite.md), run on every suite pool beside the references
+SUITE_LEADS = ["bald_pairs", "epig_pairs"]
 #: the candidate pools of the suite (conf/pool/graded_*.yaml); pref-torchrl-screen decides which enter it
 #: (results/suite/screen.json), the others are tabled apart as "easy"
 SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded_drawer_open", "graded_button_press",
@@ -177,7 +179,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
                               online=True, reference="pebble_uniform"),
     },
     "suite": {  # issue 21: episode-split held-out, graded-skill pools, 10 seeds; pref-torchrl-suite tables them
-        f"suite_{pool.removeprefix('graded_')}": _e(pool, "oracle", SUITE_METHODS, 10, 0.9,
+        f"suite_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*SUITE_METHODS, *SUITE_LEADS], 10, 0.9,
                                                    f"the suite, {pool} (episode split)",
                                                    reference="pebble_disagreement", also_at=(0.95,))
         for pool in SUITE_POOLS} | {
