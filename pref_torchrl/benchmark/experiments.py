@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALE_OVERRIDES", "SCALES",
-           "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
+           "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
@@ -122,6 +122,7 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
 LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs",
          "hybrid_balanced"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
+LEAD_SEEDS = 5
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -188,7 +189,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "suite_sweep_into_b200": _e("graded_sweep_into", "oracle", SUITE_METHODS, 10, 0.9,
                                     "the suite, graded_sweep_into (episode split), budget 200", ("budget=200",),
                                     reference="pebble_disagreement", also_at=(0.95,))} | {
-        f"lead_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*LEADS, "pebble_disagreement"], 5, 0.9,
+        f"lead_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*LEADS, "pebble_disagreement"], LEAD_SEEDS, 0.9,
                                                   f"issue 22's leads, {pool} (episode split)",
                                                   reference="pebble_disagreement", also_at=(0.95,))
         for pool in LEAD_POOLS},

@@ -215,13 +215,19 @@ def main(argv: list[str] | None = None) -> int:
         failed = write_tables(args.results, chosen, args.seeds)
         if scale == "suite":  # the table across the screened pools and the performance profiles
             from . import suite
-            from .experiments import SUITE_METHODS
+            from .experiments import LEAD_SEEDS, LEADS, SUITE_LEADS, SUITE_METHODS
 
             screens = sorted(str(f) for f in args.results.glob("screen*.json")) or [str(args.results / "screen.json")]
             if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
-                           ",".join(SUITE_METHODS), "--out", str(args.results / "suite"),
+                           ",".join([*SUITE_METHODS, *SUITE_LEADS]), "--out", str(args.results / "suite"),
                            *(["--seeds", str(args.seeds)] if args.seeds is not None else [])]):
                 failed.append("suite")
+            # issue 22's lead screen: the pools every lead ran (seeds 0..LEAD_SEEDS-1), against PEBBLE disagreement
+            if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
+                           ",".join([*LEADS, *SUITE_METHODS]), "--baselines", "pebble_disagreement",
+                           "--seeds", str(LEAD_SEEDS), "--out", str(args.results / "leads"),
+                           "--title", "issue 22's lead screen"]):
+                failed.append("leads")
     if not args.tables_only:
         made, missing = draw_figures(args.results, args.out or args.results / "figures", scale)
         for m in missing:
