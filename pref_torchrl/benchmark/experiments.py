@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "PENDULUM", "SCALE_OVERRIDES", "SCALES",
-           "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES", "Experiment"]
+           "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "STABILITY", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES",
+           "Experiment"]
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "hybrid"]  # SeqRank alone, + dethroning, + UCB/LCB pseudo-labels
@@ -123,6 +124,9 @@ LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement
          "hybrid_balanced"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
 LEAD_SEEDS = 5
+# issue 22's stability lead: PEBBLE disagreement (falls after its best on 12 of 80 suite runs, at train
+# accuracy 1.0) with a smaller learning rate, and with weight decay, on the lead pools
+STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.001"}
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -192,7 +196,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
         f"lead_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*LEADS, "pebble_disagreement"], LEAD_SEEDS, 0.9,
                                                   f"issue 22's leads, {pool} (episode split)",
                                                   reference="pebble_disagreement", also_at=(0.95,))
-        for pool in LEAD_POOLS},
+        for pool in LEAD_POOLS} | {
+        f"stability_{key}_{pool.removeprefix('graded_')}": _e(pool, "oracle", ["pebble_disagreement"], LEAD_SEEDS, 0.9,
+                                                             f"issue 22's stability lead ({override}), {pool}",
+                                                             (override,), reference="pebble_disagreement")
+        for key, override in STABILITY.items() for pool in LEAD_POOLS},
     "full": {
         "h1_cartpole": _e("cartpole", "oracle", H1, 20, 0.9, "H1: queries until rho > 0.9"),
         "h1_door_open": _e("door_open", "oracle", H1, 20, 0.9, "H1 on MetaWorld door-open"),

@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         failed = write_tables(args.results, chosen, args.seeds)
         if scale == "suite":  # the table across the screened pools and the performance profiles
             from . import suite
-            from .experiments import LEAD_SEEDS, LEADS, SUITE_LEADS, SUITE_METHODS
+            from .experiments import LEAD_SEEDS, LEADS, STABILITY, SUITE_LEADS, SUITE_METHODS
 
             screens = sorted(str(f) for f in args.results.glob("screen*.json")) or [str(args.results / "screen.json")]
             if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
@@ -228,6 +228,14 @@ def main(argv: list[str] | None = None) -> int:
                            "--seeds", str(LEAD_SEEDS), "--out", str(args.results / "leads"),
                            "--title", "issue 22's lead screen"]):
                 failed.append("leads")
+            # issue 22's stability lead: PEBBLE disagreement under each setting of STABILITY, on the lead pools
+            stability = sorted(args.results.glob("runs_stability_*"))
+            if stability:
+                variants = ["pebble_disagreement", *(f"pebble_disagreement[{o}]" for o in STABILITY.values())]
+                if suite.main([str(args.results / "runs"), *map(str, stability), "--screen", *screens, "--methods",
+                               ",".join(variants), "--baselines", "pebble_disagreement", "--seeds", str(LEAD_SEEDS),
+                               "--out", str(args.results / "stability"), "--title", "issue 22's stability lead"]):
+                    failed.append("stability")
     if not args.tables_only:
         made, missing = draw_figures(args.results, args.out or args.results / "figures", scale)
         for m in missing:
