@@ -156,7 +156,8 @@ def test_groups_read_like_dicts_and_the_fingerprint_is_plain():
     c = parse_config(_compose("config", "agent.hidden=[32,32]"))
     assert c.feedback["budget"] == c.feedback.budget == 100 and dict(c.graph) == defaults_of(GraphConfig)
     assert AgentConfig(**c.agent) == c.agent and c.agent.hidden == (32, 32)
-    assert {k for k, _ in c.reward_model.items()} == {"lr", "batch_size", "max_steps", "target_accuracy", "num_cells"}
+    assert {k for k, _ in c.reward_model.items()} == {"lr", "batch_size", "max_steps", "target_accuracy", "num_cells",
+                                                    "weight_decay"}
     assert "budget" in c.feedback and "bugdet" not in c.feedback and c.feedback.get("bugdet") is None
     with pytest.raises(KeyError):
         c.feedback["bugdet"]
@@ -178,6 +179,7 @@ def test_groups_read_like_dicts_and_the_fingerprint_is_plain():
     (AgentConfig, {"tau": 1.5}, "agent.tau=1.5 is not allowed: must be in (0, 1]"),
     (GraphConfig, {"rating_prior": "wide"}, "graph.rating_prior='wide' is not allowed: must be a number"),
     (RewardModelConfig, {"target_accuracy": 1.5}, "reward_model.target_accuracy=1.5 is not allowed: must be in (0, 1]"),
+    (RewardModelConfig, {"weight_decay": -0.1}, "reward_model.weight_decay=-0.1 is not allowed: must be >= 0"),
 ])
 def test_each_group_checks_itself_on_construction(cls, kwargs, message):
     with pytest.raises(ValueError) as err:
@@ -191,3 +193,31 @@ def test_importing_the_schema_and_the_cli_is_light():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
+    """reward_model.weight_decay came after the suite's runs: a run that does not record it ran with 0
+    (the trainer's Adam had no weight decay), so it shares a table with a new run at 0, not at 0.001."""
+    from pref_torchrl.benchmark.aggregate import incomparable
+    from pref_torchrl.benchmark.job import make_reward_model
+    from pref_torchrl.config import ADDED_SETTINGS, settings_diff
+
+    assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0}
+    old = {"budget": 100, "reward_model": {"lr": 0.001}}
+    new = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.0}}
+    decayed = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.001}}
+    assert settings_diff(old, new) == []
+    assert settings_diff(old, decayed) == ["reward_model.weight_decay: 0.0 -> 0.001"]
+    run = lambda method, config: {"method": method, "config": config}  # noqa: E731
+    assert incomparable([run("a", old), run("b", new)]) == []
+    assert incomparable([run("a", old), run("b", decayed)]) == ["reward_model.weight_decay"]
+    assert settings_diff({"budget": 1}, {"budget": 1}) == []  # a config without the group gains nothing
+    # and the setting reaches the reward model's optimizer
+    import torch
+    from omegaconf import OmegaConf
+    from tensordict import TensorDict
+
+    cfg = OmegaConf.structured(BenchmarkConfig.from_dict({"reward_model": {"weight_decay": 0.001}}))
+    pool = TensorDict({"observation": torch.zeros(2, 3, 4), "action": torch.rand(2, 3, 2)}, [2, 3])
+    _, trainer, _ = make_reward_model(cfg, pool, seed=0)
+    assert trainer.optimizer.param_groups[0]["weight_decay"] == 0.001

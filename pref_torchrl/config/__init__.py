@@ -32,6 +32,7 @@ from .methods import (
 )
 from .paths import CONF_DIR, conf_file, resolve_launch_paths
 from .schema import (
+    ADDED_SETTINGS,
     DEFAULTS,
     GRAPH_DEFAULTS,
     MAX_CANDIDATES,
@@ -61,6 +62,7 @@ __all__ = [
     "CONF_DIR", "conf_file", "resolve_launch_paths",
     "AgentConfig", "BenchmarkConfig", "EntropyConfig", "EvalConfig", "FeedbackConfig", "GraphConfig",
     "RewardModelConfig", "TrainConfig", "DEFAULTS", "GRAPH_DEFAULTS", "MAX_CANDIDATES", "NOT_RESULT_SETTINGS",
+    "ADDED_SETTINGS",
     "RELABEL_MODES", "check_benchmark_config", "check_graph", "check_reward_model", "defaults_of", "flatten",
     "make_graph", "parse_config", "result_settings", "settings_diff",
     "DEFAULT_METHOD", "METHODS", "Method", "build_method", "check_method", "make_method", "method_config",

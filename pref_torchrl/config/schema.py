@@ -52,12 +52,14 @@ from functools import partial
 from pathlib import Path
 from typing import Any, ClassVar
 
+from ..added_settings import ADDED_SETTINGS, with_added_settings
 from ..dictdiff import differences, flatten
 from .paths import conf_file
 from .validate import check_known, int_at_least, is_bool, number, require, widths
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
-           "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "DEFAULTS",
+           "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "ADDED_SETTINGS",
+           "DEFAULTS",
            "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config", "check_benchmark_config",
            "check_graph", "check_reward_model", "make_graph", "result_settings", "settings_diff", "flatten"]
 
@@ -220,6 +222,9 @@ class RewardModelConfig(_Group):
         max_steps: gradient steps per update at most.
         target_accuracy: PEBBLE's early stop at this train accuracy; None trains exactly ``max_steps``.
         num_cells: each member's hidden widths.
+        weight_decay: Adam's L2 penalty on the members' weights (0: none, as PEBBLE); a regulariser
+            against a model that fits every label and then ranks unseen segments worse (issue 22's
+            stability lead: most falls of rho after its best come at train accuracy 1.0).
     """
 
     _where: ClassVar[str] = "reward_model."
@@ -229,10 +234,12 @@ class RewardModelConfig(_Group):
     max_steps: int = 300
     target_accuracy: float | None = 0.97
     num_cells: list[int] = field(default_factory=lambda: [256, 256, 256])
+    weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
         w, g = self._where, vars(self)
         require(number(g, "lr", w) > 0, f"{w}lr", self.lr, "must be > 0")
+        require(number(g, "weight_decay", w) >= 0, f"{w}weight_decay", self.weight_decay, "must be >= 0")
         require(widths(self.num_cells), f"{w}num_cells", self.num_cells,
                  "must be a list of hidden-layer widths >= 1, e.g. [64, 64, 64]")
         self.num_cells = list(self.num_cells)
@@ -666,14 +673,18 @@ NOT_RESULT_SETTINGS = (
 
 
 def result_settings(config: Mapping | None) -> dict:
-    """A copy of ``config`` (a train or benchmark config as a plain dict) without :data:`NOT_RESULT_SETTINGS`.
+    """A copy of ``config`` (a train or benchmark config as a plain dict) without :data:`NOT_RESULT_SETTINGS`,
+    and with the :data:`~pref_torchrl.added_settings.ADDED_SETTINGS` a config from before them does not
+    record (in a group it has).
 
     Examples:
         >>> from pref_torchrl.config import result_settings
         >>> result_settings({"seed": 1, "logger": "csv", "teacher": {"preset": "human", "port": 8765}})
         {'seed': 1, 'teacher': {'preset': 'human'}}
+        >>> result_settings({"reward_model": {"lr": 0.001}})
+        {'reward_model': {'lr': 0.001, 'weight_decay': 0.0}}
     """
-    out = copy.deepcopy(dict(config or {}))
+    out = with_added_settings(config)
     for key in NOT_RESULT_SETTINGS:
         *parents, leaf = key.split(".")
         node = out

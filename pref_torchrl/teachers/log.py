@@ -31,6 +31,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from ..added_settings import with_added_settings
 from ..dictdiff import differences
 from ..graph.segment_store import segment_ids_of
 from ..locks import FileLock, Locked
@@ -355,7 +356,7 @@ class LoggedTeacher:
             why = (f"it does not record the settings its {n} answers were given under (no readable "
                    f"{self.log.settings_path.name}: a log of an earlier version, or one copied in)")
         else:
-            diff = differences(saved, self.settings)
+            diff = differences(with_added_settings(saved), with_added_settings(self.settings))
             if not diff:
                 return
             why = f"its {n} answers were given under other settings ({'; '.join(diff)})"

@@ -79,7 +79,11 @@ def test_a_rerun_under_other_settings_never_replays_the_old_answers(tmp_path, mo
     assert again["final_rho"] == pytest.approx(oracle["final_rho"], abs=1e-6)
     assert again["set_aside_logs"] == ["preferences.stale-1.jsonl"]
 
-    # ... and with the same settings, its answers are replayed (the run is seeded), none differs
+    # ... and with the same settings, its answers are replayed (the run is seeded), none differs, also
+    # when the log was written before a setting was added (reward_model.weight_decay: it ran with 0)
+    settings = log.read_settings()
+    del settings["reward_model"]["weight_decay"]
+    log.write_settings(settings)
     (tmp_path / "summary.json").unlink()
     resumed = _job(tmp_path)
     assert resumed["replayed"] == 10 and resumed["replay_mismatches"] == 0 and resumed["set_aside_logs"] == []

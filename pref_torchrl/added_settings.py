@@ -1,0 +1,41 @@
+"""Settings added after runs were recorded, and the value those runs ran with.
+
+A run records its settings (summary.json, checkpoints, the preference log's settings file) and
+is compared by them: resume, ``skip_done`` and the results tables refuse to mix runs whose
+settings differ. A setting added later is missing from every earlier record, though those runs
+did run with one value of it; :func:`with_added_settings` fills that value in, so an earlier run
+compares equal to a new one at that value and different at any other. A bottom-layer module (no
+imports of the package): both the configs and the teachers' preference log read it.
+"""
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+
+__all__ = ["ADDED_SETTINGS", "with_added_settings"]
+
+#: dotted key -> the value every run that does not record it ran with
+ADDED_SETTINGS = {
+    "reward_model.weight_decay": 0.0,  # issue 22: EnsembleTrainer's Adam had weight_decay=0 before
+}
+
+
+def with_added_settings(config: Mapping | None) -> dict:
+    """A copy of ``config`` with each :data:`ADDED_SETTINGS` key it lacks, in a group it has.
+
+    Examples:
+        >>> from pref_torchrl.added_settings import with_added_settings
+        >>> with_added_settings({"reward_model": {"lr": 0.001}})
+        {'reward_model': {'lr': 0.001, 'weight_decay': 0.0}}
+        >>> with_added_settings({"budget": 10})   # no reward_model group: nothing to fill
+        {'budget': 10}
+    """
+    out = copy.deepcopy(dict(config or {}))
+    for key, value in ADDED_SETTINGS.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for name in parents:
+            node = node.get(name) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.setdefault(leaf, value)
+    return out
