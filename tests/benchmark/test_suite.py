@@ -460,9 +460,9 @@ def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
     assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 | 0/40 | 30/40 | easy |" in capsys.readouterr().out
 
 
-def test_the_suite_report_draws_each_pools_curves_of_the_four_references(tmp_path, monkeypatch):
+def test_the_suite_report_draws_each_pools_curves_of_the_methods_it_ran(tmp_path, monkeypatch):
     from pref_torchrl import viz
-    from pref_torchrl.benchmark.experiments import SUITE_METHODS
+    from pref_torchrl.benchmark.experiments import SCALES, SUITE_LEADS, SUITE_METHODS
     from pref_torchrl.benchmark.report import draw_figures
 
     drawn = {}  # figure title -> (methods asked for, methods drawn)
@@ -475,11 +475,15 @@ def test_the_suite_report_draws_each_pools_curves_of_the_four_references(tmp_pat
 
     monkeypatch.setattr(viz, "plot_learning_curves", record)
     made, _ = draw_figures(Path(__file__).parents[2] / "results" / "suite", tmp_path)
-    # the tracked suite runs: every pool's figure 2 draws the references it was run with (not H1's methods)
-    assert drawn["the suite, graded_cartpole (episode split), oracle"] == (SUITE_METHODS, sorted(SUITE_METHODS))
+    # the tracked suite runs: every pool's figure 2 draws the methods it was run with (not H1's methods):
+    # the references and issue 22's best two leads
+    methods = [*SUITE_METHODS, *SUITE_LEADS]
+    assert drawn["the suite, graded_cartpole (episode split), oracle"] == (methods, sorted(methods))
     assert (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made
+    by_title = {f"{e.what}, {e.teacher}": e for e in SCALES["suite"].values()}
     suite = {t: v for t, v in drawn.items() if t.startswith("the suite, ")}
     assert len(suite) >= 8
-    for order, methods in suite.values():
+    for title, (order, drawn_methods) in suite.items():
         # a run with its own settings is named by them ("hybrid[budget=200]") and drawn under its method
-        assert order == SUITE_METHODS and {m.split("[")[0] for m in methods} == set(SUITE_METHODS)
+        exp = by_title[title]
+        assert order == list(exp.methods) and {m.split("[")[0] for m in drawn_methods} == set(exp.methods)
