@@ -4,13 +4,15 @@ A run records its settings (summary.json, checkpoints, the preference log's sett
 is compared by them: resume, ``skip_done`` and the results tables refuse to mix runs whose
 settings differ. A setting added later is missing from every earlier record, though those runs
 did run with one value of it; :func:`with_added_settings` fills that value in, so an earlier run
-compares equal to a new one at that value and different at any other. A bottom-layer module (no
-imports of the package): both the configs and the teachers' preference log read it.
+compares equal to a new one at that value and different at any other. A bottom-layer module (it
+imports only `pref_torchrl.dictdiff`): both the configs and the teachers' preference log read it.
 """
 from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
+
+from .dictdiff import dotted_parent
 
 __all__ = ["ADDED_SETTINGS", "with_added_settings"]
 
@@ -32,10 +34,7 @@ def with_added_settings(config: Mapping | None) -> dict:
     """
     out = copy.deepcopy(dict(config or {}))
     for key, value in ADDED_SETTINGS.items():
-        *parents, leaf = key.split(".")
-        node = out
-        for name in parents:
-            node = node.get(name) if isinstance(node, dict) else None
-        if isinstance(node, dict):
+        node, leaf = dotted_parent(out, key)
+        if node is not None:
             node.setdefault(leaf, value)
     return out

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["differences", "flatten"]
+__all__ = ["differences", "dotted_parent", "flatten"]
 
 _UNSET = "(unset)"
 
@@ -28,6 +28,22 @@ def flatten(config: Mapping, prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{key}"] = value
     return out
+
+
+def dotted_parent(tree: dict, key: str) -> tuple[dict | None, str]:
+    """``(the dict holding key's last part, that part)`` of a dotted ``key`` in nested dicts;
+    ``(None, part)`` when a group on the way is missing.
+
+    Examples:
+        >>> from pref_torchrl.dictdiff import dotted_parent
+        >>> dotted_parent({"teacher": {"port": 1}}, "teacher.port")
+        ({'port': 1}, 'port')
+    """
+    *parents, leaf = key.split(".")
+    node = tree
+    for name in parents:
+        node = node.get(name) if isinstance(node, dict) else None
+    return (node if isinstance(node, dict) else None), leaf
 
 
 def differences(old: Mapping | None, new: Mapping | None) -> list[str]:

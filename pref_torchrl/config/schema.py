@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from ..added_settings import ADDED_SETTINGS, with_added_settings
-from ..dictdiff import differences, flatten
+from ..dictdiff import differences, dotted_parent, flatten
 from .paths import conf_file
 from .validate import check_known, int_at_least, is_bool, number, require, widths
 
@@ -686,11 +686,8 @@ def result_settings(config: Mapping | None) -> dict:
     """
     out = with_added_settings(config)
     for key in NOT_RESULT_SETTINGS:
-        *parents, leaf = key.split(".")
-        node = out
-        for name in parents:
-            node = node.get(name) if isinstance(node, dict) else None
-        if isinstance(node, dict):
+        node, leaf = dotted_parent(out, key)
+        if node is not None:
             node.pop(leaf, None)
     return out
 
