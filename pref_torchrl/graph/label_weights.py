@@ -10,6 +10,7 @@ the number of derived labels (the expectation of a batch drawn half from each).
 """
 from __future__ import annotations
 
+import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
@@ -59,7 +60,7 @@ class SourceWeights:
     def __call__(self, preferences: TensorDictBase) -> TensorDictBase:
         source = preferences.get(self.source_key)
         weight = preferences.get(self.weight_key, None)
-        weight = (source.new_ones(source.shape, dtype=float) if weight is None else weight).float().clone()
+        weight = torch.ones(source.shape) if weight is None else weight.float().clone()
         for code, factor in self.factors.items():
             weight[source == code] *= factor
         if self.human_share is not None:

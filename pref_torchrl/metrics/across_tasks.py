@@ -7,7 +7,9 @@ weight), the **probability of improvement** of one method over another (the mean
 P(X > Y), ties counting one half), and **performance profiles** (the share of runs scoring above
 each threshold tau). The resampling is ``scipy.stats.bootstrap`` with one sample per task (it
 resamples each sample on its own: exactly the stratified bootstrap), not a hand-written loop;
-the ``rliable`` package itself is not needed.
+the ``rliable`` package itself is not needed. The one exception is the paired difference of two
+methods' IQMs (:func:`iqm_difference_with_ci`), whose per-task draw must be shared by both
+methods, which scipy's ``paired=True`` does not do per task.
 
 Scores are given per task: ``{task: array of per-seed scores}``.
 
