@@ -99,6 +99,7 @@ PART_METHODS = {
     "defender": ("select", "set_defender", "observe", "state_dict", "load_state_dict"),
     "confidence_filter": ("decide", "decide_pairs"),
     "selector": ("select",),
+    "label_weights": ("__call__",),
 }
 
 #: what a refusal says each part needs (its protocol)
@@ -108,11 +109,13 @@ _NEEDS = {
     "confidence_filter": ("a confidence filter needs decide(defender, challengers) and "
                           "decide_pairs(returns_0, returns_1)"),
     "selector": "a challenger selector needs select(defender_returns, candidate_returns, generator, ...)",
+    "label_weights": "label weights are called on the training preference batch (TensorDict in, TensorDict out)",
 }
 _PROTOCOL_NAMES = {"acquisition": "pref_torchrl.acquisition.Acquisition",
                    "defender": "subclass pref_torchrl.graph.DefenderStrategy",
                    "confidence_filter": "pref_torchrl.acquisition.ConfidenceFilter",
-                   "selector": "pref_torchrl.acquisition.ChallengerSelector"}
+                   "selector": "pref_torchrl.acquisition.ChallengerSelector",
+                   "label_weights": "e.g. pref_torchrl.graph.SourceWeights"}
 
 
 def method_config_dir():
@@ -246,7 +249,10 @@ def check_part_classes(part: Any, where: str) -> None:
                 "is called")
         role = re.sub(r"\[\d+\]$", "", key.rsplit(".", 1)[-1])
         wanted = PART_METHODS.get(role, ())
-        missing = [f for f in wanted if not callable(getattr(obj, f, None))]
+        # defined by the class or a base (not object; every class is callable through its metaclass, so
+        # getattr alone would find a __call__ on any class): what its instances can be called with
+        missing = [f for f in wanted if not callable(getattr(obj, f, None))
+                   or not any(f in vars(k) for k in obj.__mro__ if k is not object)]
         if missing:
             require(False, f"{key}._target_", path,
                     f"{_NEEDS[role]}; its objects lack {missing} ({_PROTOCOL_NAMES[role]})")
@@ -335,23 +341,16 @@ def check_method(m: dict, where: str = "method.") -> dict:
             "must be true or false (train on the closure's transitive labels)")
     require(carries_parts(m), f"{where}acquisition", m.get("acquisition"),
             "a part with a _target_: the import path of its class, e.g. pref_torchrl.acquisition.PairAcquisition")
-    defender = m.get("defender")
-    require(defender is None or isinstance(defender, dict) and "_target_" in defender, f"{where}defender", defender,
-            "null, or a part with a _target_, e.g. pref_torchrl.graph.RootPairwise")
+    optional = {"defender": "pref_torchrl.graph.RootPairwise", "label_weights": "pref_torchrl.graph.SourceWeights"}
+    for key, example in optional.items():
+        part = m.get(key)
+        require(part is None or isinstance(part, dict) and "_target_" in part, f"{where}{key}", part,
+                f"null, or a part with a _target_, e.g. {example}")
     # the classes first, all of them, before any is built
-    check_part_classes(m["acquisition"], f"{where}acquisition")
-    check_part_classes(defender, f"{where}defender")
-    weights = m.get("label_weights")
-    require(weights is None or isinstance(weights, dict) and "_target_" in weights, f"{where}label_weights", weights,
-            "null, or a part with a _target_, e.g. pref_torchrl.graph.SourceWeights")
-    check_part_classes(weights, f"{where}label_weights")
-    if weights is not None:  # every class is callable (it builds instances): its instances must be
-        cls = locate(weights["_target_"])
-        require(any("__call__" in vars(k) for k in cls.__mro__ if k is not object), f"{where}label_weights._target_",
-                weights["_target_"], "a class whose instances are called on the training preference batch "
-                "(TensorDict in, TensorDict out), e.g. pref_torchrl.graph.SourceWeights")
+    for key in ("acquisition", *optional):
+        check_part_classes(m.get(key), f"{where}{key}")
     instantiate_part(m["acquisition"], 0, f"{where}acquisition")  # builds: its arguments fit
-    for key in ("defender", "label_weights"):
+    for key in optional:
         if m.get(key) is not None:
             instantiate_part(m[key], 0, f"{where}{key}")
     return m

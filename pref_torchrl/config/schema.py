@@ -59,9 +59,9 @@ from .validate import check_known, int_at_least, is_bool, number, require, width
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
            "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "ADDED_SETTINGS",
-           "DEFAULTS",
-           "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config", "check_benchmark_config",
-           "check_graph", "check_reward_model", "make_graph", "result_settings", "settings_diff", "flatten"]
+           "DEFAULTS", "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config",
+           "check_benchmark_config", "check_graph", "check_reward_model", "make_graph", "result_settings",
+           "settings_diff", "flatten"]
 
 #: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
 MAX_CANDIDATES = 5000

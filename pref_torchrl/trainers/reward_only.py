@@ -307,10 +307,9 @@ def run_reward_learning(
             with torch.no_grad():
                 mu, _ = ensemble.segment_stats(eval_pool)
             c = collector.counts()
-            errors = truth.label_errors(session.preferences)
             prefs = session.preferences
-            coverage = label_coverage(prefs["seg_0"], prefs["seg_1"],
-                                      prefs["weight"] if "weight" in prefs.keys() else None)
+            errors = truth.label_errors(prefs)
+            coverage = label_coverage(prefs["seg_0"], prefs["seg_1"], prefs.get("weight", None))
             log = RoundLog(
                 queries=c["queries"], rho=spearman_rho(mu, eval_true), pearson=pearson_r(mu, eval_true),
                 human=c["human"], auto=c["auto"], transitive=c["transitive"], equal=c["equal"], skipped=c["skipped"],
