@@ -41,7 +41,10 @@ LAUNCH = ROOT / "launch"
 
 def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str],
                      launcher: list[str] = (), online_extra: list[str] = ()) -> list[str]:
-    sweep = [f"teacher={exp.teacher}", f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}",
+    method, seed = f"method={','.join(exp.methods)}", f"seed={','.join(map(str, seeds))}"
+    # Hydra's sweep runs the first override outermost; seeds added for paired tests (first_seed > 0) run
+    # seed by seed, so that a sweep stopped part-way leaves whole pairs
+    sweep = [f"teacher={exp.teacher}", *((seed, method) if exp.first_seed else (method, seed)),
              f"hydra.sweep.dir={runs_dir}"]
     if exp.online:  # the reward-benchmark --override settings do not apply to SAC runs
         return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
@@ -57,9 +60,10 @@ def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str],
     if launcher:  # one multirun of every seed; the Hydra launcher runs the jobs (locally, or on Slurm)
         over = [f"hydra/launcher={launcher}", *([f"hydra.launcher.n_jobs={jobs}"] if launcher == "local" else []),
                 *launcher_overrides]
-        cmds = [multirun_command(runs_dir, exp, list(range(exp.seeds)), extra, over, online_extra)]
+        cmds = [multirun_command(runs_dir, exp, exp.seed_list(), extra, over, online_extra)]
     else:  # the seeds split over `jobs` processes, each a sequential multirun
-        shards = [list(range(j, exp.seeds, jobs)) for j in range(min(jobs, exp.seeds))]
+        seeds = exp.seed_list()
+        shards = [seeds[j::jobs] for j in range(min(jobs, len(seeds)))]
         cmds = [multirun_command(runs_dir, exp, seeds, extra, online_extra=online_extra) for seeds in shards]
     if dry_run:
         for c in cmds:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "ONLINE_METAWORLD_METHODS", "ONLINE_METHODS",
-           "ONLINE_QPA_METHODS", "ONLINE_SEEDS", "ONLINE_TASKS", "PENDULUM", "QPA", "SCALE_OVERRIDES", "SCALES",
+           "ONLINE_MORE_SEEDS", "ONLINE_QPA_METHODS", "ONLINE_SEEDS", "ONLINE_TASKS", "PENDULUM", "QPA",
+           "SCALE_OVERRIDES", "SCALES",
            "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "STABILITY", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES",
            "Experiment"]
 
@@ -47,7 +48,7 @@ class Experiment:
         pool: the benchmark's ``pool=`` config (online: the ``env=`` config).
         teacher: the teacher preset.
         methods: the methods, in table order.
-        seeds: seeds 0..seeds-1 of each method.
+        seeds: seeds ``first_seed``..seeds-1 of each method.
         threshold: the rho a run must exceed (H1: 0.9, H3: 0.85).
         what: the table's title.
         overrides: Hydra overrides of the experiment (its runs get their own directory).
@@ -55,6 +56,9 @@ class Experiment:
         reference: the method the paired tests compare with.
         label: the pool's label in the results, when it is not ``pool`` (``pool=path``).
         also_at: further thresholds, each tabled as ``<name>_at_<threshold>``.
+        first_seed: the first seed run (seeds below it belong to another experiment).
+        runs: the name of the experiment whose runs directory this one adds seeds to (``None``:
+            its own, or the scale's shared one).
 
     Examples:
         >>> from pathlib import Path
@@ -76,10 +80,17 @@ class Experiment:
     reference: str = "hybrid"  # the method the paired tests compare with
     label: str | None = None  # the pool's label in the results, when it is not ``pool`` (pool=path)
     also_at: tuple[float, ...] = ()  # further thresholds, tabled as ``<name>_at_<threshold>`` (saturated pools)
+    first_seed: int = 0  # more seeds of some methods of another experiment: seeds first_seed..seeds-1
+    runs: str | None = None  # that experiment's name: the runs go into its directory, paired with its seeds
 
     def runs_dir(self, base: Path, name: str) -> Path:
         """Where the experiment's runs sit below a scale's output directory ``base``."""
+        name = self.runs or name
         return base / ("runs" if not (self.overrides or self.online) else f"runs_{name}")
+
+    def seed_list(self) -> list[int]:
+        """The seeds the experiment runs."""
+        return list(range(self.first_seed, self.seeds))
 
     def tables(self, name: str) -> list[tuple[str, float, str]]:
         """``(table directory name, threshold, title)`` of every table aggregated from the runs."""
@@ -97,9 +108,9 @@ class Experiment:
 
 
 def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=False, reference="hybrid", label=None,
-       also_at=()):
+       also_at=(), first_seed=0, runs=None):
     return Experiment(pool, teacher, tuple(methods), seeds, threshold, what, tuple(overrides), online, reference,
-                      label, tuple(also_at))
+                      label, tuple(also_at), first_seed, runs)
 
 
 # issue 21: the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
@@ -141,6 +152,9 @@ QPA = ("feedback.recent_episodes=10", "agent.recent_share=0.5")
 #: the online tasks: the env config and the agent preset sized for it
 ONLINE_TASKS = {"cartpole": "preset=cartpole_online", "pendulum": "preset=pendulum_online"}
 ONLINE_SEEDS = 5
+# where the final scores' p-values decide (the hybrid vs both PEBBLE baselines on CartPole: p 0.10 / 0.24 at
+# 5 seeds, the normalized AUC 0.022 / 0.019), seeds 5-9 of those methods join the task's runs
+ONLINE_MORE_SEEDS = {"cartpole": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -225,6 +239,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
         "online_reach": _e("reach", "oracle", ONLINE_METAWORLD_METHODS, 3, 0.9,
                            "SAC from preferences, MetaWorld reach (preset reach_online)", ("preset=reach_online",),
                            online=True, reference="pebble_disagreement"),
+        **{f"online_{task}_seeds10": _e(task, "oracle", methods, 10, 0.9,
+                                        f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), seeds 5-9",
+                                        (ONLINE_TASKS[task],), online=True, reference="pebble_disagreement",
+                                        first_seed=ONLINE_SEEDS, runs=f"online_{task}")
+           for task, methods in ONLINE_MORE_SEEDS.items()},
         **{f"online_{task}_qpa": _e(task, "oracle", ONLINE_QPA_METHODS, ONLINE_SEEDS, 0.9,
                                     f"SAC from preferences, {task} ({preset}), QPA's policy-aligned options",
                                     (preset, *QPA), online=True, reference="pebble_disagreement")

@@ -98,7 +98,8 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
     for task in sorted({exp.pool for exp in experiments.values() if exp.online}):
         main_name = mains.get(task, f"online_{task}")
         exps = {n: e for n, e in scale.items() if e.online and e.pool == task}
-        dirs = [e.runs_dir(results, n) for n, e in exps.items() if e.runs_dir(results, n).is_dir()]
+        # (an experiment that adds seeds to another's runs shares its directory: each directory once)
+        dirs = list(dict.fromkeys(e.runs_dir(results, n) for n, e in exps.items() if e.runs_dir(results, n).is_dir()))
         if main_name not in exps or not dirs:
             failed.append(f"{task}/scores.md")
             continue

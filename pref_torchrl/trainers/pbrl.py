@@ -295,10 +295,15 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         step_ids.load_state_dict(ckpt["step_ids"])
         rb.load_state_dict(ckpt["replay_buffer"])  # storage, sampler, writer and the transforms' statistics
         logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], prefs.counters.queries)
+    # the run's wall time over all its sittings: each checkpoint saves the time so far, a resume adds to it
+    prior_wall = state.get("wall_time_s", 0.0)
+
+    def wall_time() -> float:
+        return prior_wall + time.perf_counter() - start_time
 
     remaining = c.total_frames - state["frames"]
-    if remaining <= 0:
-        return _finish(c, run_dir, prefs, truth, history, state, start_time)
+    if remaining <= 0:  # a finished run resumed (a sweep's resume=true): its summary keeps the run's own time
+        return _finish(c, run_dir, prefs, truth, history, state, _finished_wall_time(state, run_dir, wall_time()))
     collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
                           device=device, postproc=step_ids)
@@ -376,6 +381,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         if prefs.counters.queries >= state["next_checkpoint"] or frames >= c.total_frames:
             every = c.checkpoint_every_queries
             state["next_checkpoint"] = (prefs.counters.queries // every + 1) * every
+            state["wall_time_s"] = wall_time()
             save_checkpoint(ckpt_path, {
                 "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
                 "loss": loss.state_dict(), "target": target.state_dict(),
@@ -389,7 +395,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
                 break
     bar.close()
     collector.shutdown()
-    return _finish(c, run_dir, prefs, truth, history, state, start_time)
+    return _finish(c, run_dir, prefs, truth, history, state, wall_time())
 
 
 def _session_log(prefs: PreferenceCollector, session) -> dict:
@@ -445,7 +451,18 @@ def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, truth,
     return row
 
 
-def _finish(c, run_dir: Path, prefs, truth, history, state, start_time) -> dict:
+def _finished_wall_time(state: dict, run_dir: Path, now: float) -> float:
+    """The wall time of a finished run: its checkpoint's, or (a checkpoint written before the checkpoint
+    kept it) its summary's, or, with neither, ``now``."""
+    if "wall_time_s" in state:
+        return state["wall_time_s"]
+    try:
+        return float(json.loads((run_dir / "summary.json").read_text())["wall_time_s"])
+    except (FileNotFoundError, KeyError, TypeError, ValueError):
+        return now
+
+
+def _finish(c, run_dir: Path, prefs, truth, history, state, wall_time_s: float) -> dict:
     last = history[-1] if history else {}
     summary = {
         "env": c.env["name"], "method": c.method["name"], "teacher": c.teacher["preset"], "seed": c.seed,
@@ -456,7 +473,7 @@ def _finish(c, run_dir: Path, prefs, truth, history, state, start_time) -> dict:
         # replayed answers the teacher would now give otherwise (each also a warning in the log)
         "replay_mismatches": getattr(prefs.teacher, "replay_mismatches", 0),
         "set_aside_logs": [p.name for p in getattr(prefs.teacher, "set_aside_logs", [])],
-        "wall_time_s": round(time.perf_counter() - start_time, 1),
+        "wall_time_s": round(wall_time_s, 1),  # over every sitting of a resumed run
         "config": c.fingerprint(),  # what decides the results: tables compare runs that agree on it
     }
     # strict JSON: a metric that is not a finite number (no evaluation yet, rho undefined) is null

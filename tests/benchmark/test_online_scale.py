@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from pref_torchrl.benchmark import report
-from pref_torchrl.benchmark.experiments import ONLINE_METHODS, QPA, SCALES
+from pref_torchrl.benchmark.experiments import ONLINE_METHODS, QPA, SCALES, Experiment
 
 from conftest import run_all_main, write_online_run
 
@@ -20,8 +20,8 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     code, out, _ = run_all_main(["--scale", "online", "--jobs", "2", "--dry-run", "--out", str(tmp_path),
                           "--online-override", "device=cpu"], capsys)
     cmds = [line for line in out.splitlines() if line.startswith("python ")]
-    # cartpole, pendulum, each with QPA's options, and MetaWorld reach; two shards each
-    assert code == 0 and len(cmds) == 10
+    # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, and MetaWorld reach; two shards each
+    assert code == 0 and len(cmds) == 12
     assert sum("preset=reach_online" in c for c in cmds) == 2
     main = [c for c in cmds if "runs_online_pendulum " in c + " "]
     assert len(main) == 2 and all(f"method={','.join(ONLINE_METHODS)}" in c and "preset=pendulum_online" in c
@@ -29,6 +29,11 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     assert ONLINE_METHODS[:2] == ["true_reward", "no_feedback"]  # the bounds of every table
     qpa = [c for c in cmds if "runs_online_cartpole_qpa" in c]
     assert all(" ".join(QPA) in c for c in qpa) and "model_run" not in out  # no reward-benchmark run
+    # seeds 5-9 of the methods whose p-values decide join the main runs, seed by seed (whole pairs)
+    more = [c for c in cmds if "seed=5,7,9 " in c or "seed=6,8 " in c]
+    assert len(more) == 2 and all("runs_online_cartpole " in c + " " and
+                                  "seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in c
+                                  for c in more[:1])
     gpu = SCALES["online_gpu"]["online_button_press_1m"]
     assert "device=cuda" in gpu.overrides and "preset=pebble_button_press_10k" in gpu.overrides
 
@@ -44,13 +49,24 @@ def test_the_report_tables_each_online_task_with_its_variants(tmp_path, capsys):
     assert report.main([str(results), "--tables-only"]) == 1  # pendulum has no runs: named, the rest written
     assert "pendulum/scores.md" in capsys.readouterr().err
     scores = (results / "cartpole" / "scores.md").read_text()
-    assert "runs of runs_online_cartpole, runs_online_cartpole_qpa" in scores
+    # online_cartpole_seeds10's runs share online_cartpole's directory: read once
+    assert "runs of runs_online_cartpole, runs_online_cartpole_qpa\n" in scores
     assert "| pebble_disagreement (feedback.recent_episodes=10) | 0-1 | 0.75 / 0.75 |" in scores
     assert "| pebble_disagreement (feedback.recent_episodes=None) | 0-1 | 0.50 / 0.51 |" in scores
     assert "| true_reward" in (results / "cartpole" / "online.md").read_text()
     assert report.main([str(results), "--figures-only"]) == 0
     # the online scale's figures are its tasks' learning curves (pendulum has no runs: none), nothing else
     assert {p.name for p in (results / "figures").iterdir()} == {"online_cartpole.png", "online_cartpole.pdf"}
+
+
+def test_an_experiment_adds_seeds_to_another_experiments_runs(tmp_path):
+    more = SCALES["online"]["online_cartpole_seeds10"]
+    main = SCALES["online"]["online_cartpole"]
+    assert more.seed_list() == [5, 6, 7, 8, 9] and main.seed_list() == [0, 1, 2, 3, 4]
+    assert more.runs_dir(tmp_path, "online_cartpole_seeds10") == main.runs_dir(tmp_path, "online_cartpole")
+    assert set(more.methods) < set(main.methods) and more.overrides == main.overrides  # the same runs, more seeds
+    alone = Experiment("cartpole", "oracle", ("hybrid",), 3, 0.9, "x", online=True)
+    assert alone.seed_list() == [0, 1, 2] and alone.runs_dir(tmp_path, "x") == tmp_path / "runs_x"
 
 
 @pytest.mark.slow
