@@ -143,10 +143,11 @@ STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.
 
 # issue 23: the online table of each task: the bounds, both PEBBLE baselines, the benchmark's best
 # (bald_pairs: the suite's highest IQM AUC, tied with disagreement, and the fewest queries to 0.9) and the
-# thesis's hybrid; ONLINE_QPA: the policy-aligned options (conf/preset/qpa.yaml's settings) on the methods
-# they are measured with, in their own runs directory
+# thesis's hybrid; ONLINE_QPA: the policy-aligned options (conf/preset/qpa.yaml's settings), in their own runs
+# directory, on the best method online (the hybrid: CartPole's highest normalized IQM, 0.97 at 5 seeds) and on
+# the strongest baseline (PEBBLE disagreement); bald_pairs, chosen offline, was the lowest of the learnt rewards
 ONLINE_METHODS = ["true_reward", "no_feedback", "pebble_uniform", "pebble_disagreement", "bald_pairs", "hybrid"]
-ONLINE_QPA_METHODS = ["pebble_disagreement", "bald_pairs"]
+ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
 ONLINE_METAWORLD_METHODS = ["true_reward", "no_feedback", "pebble_disagreement", "bald_pairs"]
 QPA = ("feedback.recent_episodes=10", "agent.recent_share=0.5")
 #: the online tasks: the env config and the agent preset sized for it

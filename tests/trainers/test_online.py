@@ -172,13 +172,15 @@ def test_qpa_settings_compose_and_are_checked():
         TrainConfig.from_dict({"env": {"name": "pendulum"}, "teacher": {"preset": "human"}})
 
 
-def test_policy_aligned_queries_run_in_the_trainer(tmp_path, monkeypatch):
+@pytest.mark.parametrize("method", ["pebble_uniform", "hybrid"])  # pairs, and the graph's challengers
+def test_policy_aligned_queries_run_in_the_trainer(tmp_path, monkeypatch, method):
     drawn = []  # (the lowest step id of a session's candidates, frames written before it)
     sample = BufferSegmentSampler.sample
     monkeypatch.setattr(BufferSegmentSampler, "sample",
                         lambda self: drawn.append((int((segs := sample(self))["step_id"].min()), len(self.storage)))
                         or segs)
-    summary = train(_tiny(tmp_path, feedback={"recent_episodes": 2}, agent={"recent_share": 0.5}))
+    summary = train(_tiny(tmp_path, feedback={"recent_episodes": 2}, agent={"recent_share": 0.5},
+                          method={"name": method, "num_members": 2}))
     assert summary["queries"] == 4 and len(drawn) >= 2
     assert all(low >= written - 40 for low, written in drawn)  # the last 2 episodes of 20 steps
 
