@@ -302,8 +302,12 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         return prior_wall + time.perf_counter() - start_time
 
     remaining = c.total_frames - state["frames"]
-    if remaining <= 0:  # a finished run resumed (a sweep's resume=true): its summary keeps the run's own time
-        return _finish(c, run_dir, prefs, truth, history, state, _finished_wall_time(state, run_dir, wall_time()))
+    if remaining <= 0:  # a finished run resumed (a sweep's resume=true): nothing runs, its files stay as written
+        if (run_dir / "summary.json").exists():  # (strict JSON wrote each non-finite metric as null)
+            written = json.loads((run_dir / "summary.json").read_text())
+            return {k: float("nan") if v is None else v for k, v in written.items()}
+        # (it stopped between its last checkpoint and its summary: the checkpoint holds the run's time)
+        return _finish(c, run_dir, prefs, truth, history, state, state.get("wall_time_s", wall_time()))
     collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
                           device=device, postproc=step_ids)
@@ -449,17 +453,6 @@ def _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, truth,
         row["success"] = float(np.mean(successes))  # the share of the evaluation's episodes that succeed
     row.update(update_info)
     return row
-
-
-def _finished_wall_time(state: dict, run_dir: Path, now: float) -> float:
-    """The wall time of a finished run: its checkpoint's, or (a checkpoint written before the checkpoint
-    kept it) its summary's, or, with neither, ``now``."""
-    if "wall_time_s" in state:
-        return state["wall_time_s"]
-    try:
-        return float(json.loads((run_dir / "summary.json").read_text())["wall_time_s"])
-    except (FileNotFoundError, KeyError, TypeError, ValueError):
-        return now
 
 
 def _finish(c, run_dir: Path, prefs, truth, history, state, wall_time_s: float) -> dict:

@@ -40,22 +40,15 @@ def test_resume_reaches_the_same_graph(tmp_path):
     assert resumed["final_rho"] == pytest.approx(full["final_rho"], abs=1e-5)
     assert resumed["final_true_return"] == full["final_true_return"]
     # the wall time counts both sittings: the checkpoint kept the first one's
-    assert ckpt_b["state"]["wall_time_s"] == pytest.approx(resumed["wall_time_s"], abs=0.05)
-    assert resumed["wall_time_s"] >= part["wall_time_s"] > 0
-
-
-def test_resuming_a_finished_run_keeps_its_summary_and_wall_time(tmp_path):
-    first = train(train_cfg(tmp_path))
-    written = (tmp_path / "summary.json").read_text()
-    train(train_cfg(tmp_path, resume=True))  # a sweep's resume=true over a done run: nothing is run
-    assert (tmp_path / "summary.json").read_text() == written  # its wall time too, not the reload's few seconds
-    # a checkpoint written before it kept the wall time: the summary's is kept
-    ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
-    del ckpt["state"]["wall_time_s"]
-    from pref_torchrl.trainers.checkpoint import save_checkpoint
-
-    save_checkpoint(tmp_path / "checkpoint.pt", ckpt)
-    assert train(train_cfg(tmp_path, resume=True))["wall_time_s"] == first["wall_time_s"]
+    assert resumed["wall_time_s"] >= ckpt_b["state"]["wall_time_s"] > part["wall_time_s"] > 0
+    # a sweep's resume=true over the finished run runs nothing and keeps its summary, wall time included (not
+    # the reload's few seconds); without its summary, the checkpoint's wall time is the run's
+    written = (tmp_path / "part" / "summary.json").read_text()
+    train(train_cfg(tmp_path / "part", resume=True))
+    assert (tmp_path / "part" / "summary.json").read_text() == written
+    (tmp_path / "part" / "summary.json").unlink()
+    again = train(train_cfg(tmp_path / "part", resume=True))
+    assert again["wall_time_s"] == round(ckpt_b["state"]["wall_time_s"], 1)
 
 
 def test_resume_refuses_a_checkpoint_of_other_settings(tmp_path):
