@@ -172,7 +172,9 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
         runs: sweep directories (``<runs>/<method>/seed<k>/``); runs of one task.
         methods: the rows, in order (each row of every settings group); default: every method found.
         baselines: the methods the paired tests compare with (in the same settings group, else the
-            first group that has the baseline; ``n/a`` where fewer than two seeds pair up).
+            first group that has the baseline; ``n/a`` where fewer than two seeds pair up). With
+            several settings groups, a last column tests each row against the same method in the
+            bounds' group (QPA's options against the method without them).
         level: the normalized score the "at level" columns count.
     """
     from ..metrics.across_tasks import iqm_with_ci
@@ -183,6 +185,10 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     rows = [row for m in methods for row in found if method_of[row] == m]
+    # several settings groups (QPA's options beside the task's own runs): each row of another group is also
+    # tested against the same method in the bounds' group, the settings the task's table runs under
+    main_group = next(group_of[r] for r in found if method_of[r] == b["upper_name"])
+    groups = len(set(group_of.values())) > 1
     up, low = list(b["upper_scores"].values()), list(b["lower_scores"].values())
     welch = stats.ttest_ind(up, low, equal_var=False).pvalue if len(up) > 1 and len(low) > 1 else math.nan
     lines = [f"Bounds: {b['upper_name']} {b['upper']:.3g} (sd {np.std(up):.3g}, {len(up)} seeds), {b['lower_name']} "
@@ -190,8 +196,9 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
              f"(Welch p {welch:.2g}). Score: the mean of the last {LAST} evaluations.", "",
              f"| method | seeds | normalized score per seed | IQM [95% CI] | mean | seeds >= {level:g} | "
              f"median queries to {level:g} | raw score (mean) | queries | normalized AUC (mean) | " + " | ".join(
-                 f"p vs {x} (score / AUC)" for x in baselines) + " |",
-             "|" + " --- |" * (10 + len(baselines))]
+                 f"p vs {x} (score / AUC)" for x in baselines)
+             + (" | p vs the same method in the bounds' settings (score / AUC)" if groups else "") + " |",
+             "|" + " --- |" * (10 + len(baselines) + groups)]
     auc = {row: {s: _normalized_auc(run, b["lower"], b["upper"]) for s, run in seeds.items()}
            for row, seeds in found.items()}
 
@@ -207,8 +214,8 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
         to = [_queries_to(found[row][s], b["lower"], b["upper"], level) for s in seeds]
         reached = [q for q in to if not math.isnan(q)]
         tests = []
-        for base in baselines:
-            ref = ref_row(base, group_of[row])
+        for base, group in [(x, group_of[row]) for x in baselines] + ([(method_of[row], main_group)] if groups else []):
+            ref = ref_row(base, group)
             if ref is None or ref == row:
                 tests.append("")
                 continue

@@ -53,6 +53,10 @@ def test_the_report_tables_each_online_task_with_its_variants(tmp_path, capsys):
     assert "runs of runs_online_cartpole, runs_online_cartpole_qpa\n" in scores
     assert "| pebble_disagreement (feedback.recent_episodes=10) | 0-1 | 0.75 / 0.75 |" in scores
     assert "| pebble_disagreement (feedback.recent_episodes=None) | 0-1 | 0.50 / 0.51 |" in scores
+    # QPA's runs against the same method without the options (paired by seed): diffs 0.25 and 0.245
+    assert "p vs the same method in the bounds' settings (score / AUC) |" in scores
+    qpa_row = next(line for line in scores.splitlines() if "recent_episodes=10" in line)
+    assert qpa_row.endswith("| 0.0064 / 0.0064 |"), qpa_row
     assert "| true_reward" in (results / "cartpole" / "online.md").read_text()
     assert report.main([str(results), "--figures-only"]) == 0
     # the online scale's figures are its tasks' learning curves (pendulum has no runs: none), nothing else
