@@ -144,8 +144,9 @@ STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.
 # issue 23: the online table of each task: the bounds, both PEBBLE baselines, the benchmark's best
 # (bald_pairs: the suite's highest IQM AUC, tied with disagreement, and the fewest queries to 0.9) and the
 # thesis's hybrid; ONLINE_QPA: the policy-aligned options (conf/preset/qpa.yaml's settings), in their own runs
-# directory, on the best method online (the hybrid: CartPole's highest normalized IQM, 0.97 at 5 seeds) and on
-# the strongest baseline (PEBBLE disagreement); bald_pairs, chosen offline, was the lowest of the learnt rewards
+# directory, on the best method online (the hybrid: CartPole's highest normalized IQM of the learners, 0.97 at 5
+# seeds when chosen, 0.89 at 10) and on the strongest baseline (PEBBLE disagreement; offline the strongest, online
+# at 5 seeds 0.86); bald_pairs, chosen offline, was the lowest of the learnt rewards online at 5 seeds
 ONLINE_METHODS = ["true_reward", "no_feedback", "pebble_uniform", "pebble_disagreement", "bald_pairs", "hybrid"]
 ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
 ONLINE_METAWORLD_METHODS = ["true_reward", "no_feedback", "pebble_disagreement", "bald_pairs"]
@@ -241,7 +242,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
                            "SAC from preferences, MetaWorld reach (preset reach_online)", ("preset=reach_online",),
                            online=True, reference="pebble_disagreement"),
         **{f"online_{task}_seeds10": _e(task, "oracle", methods, 10, 0.9,
-                                        f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), seeds 5-9",
+                                        f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), seeds {ONLINE_SEEDS}-9",
                                         (ONLINE_TASKS[task],), online=True, reference="pebble_disagreement",
                                         first_seed=ONLINE_SEEDS, runs=f"online_{task}")
            for task, methods in ONLINE_MORE_SEEDS.items()},
