@@ -146,7 +146,7 @@ STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.
 # thesis's hybrid; ONLINE_QPA: the policy-aligned options (conf/preset/qpa.yaml's settings), in their own runs
 # directory, on the best method online (the hybrid: CartPole's highest normalized IQM of the learners, 0.97 at 5
 # seeds when chosen, 0.89 at 10) and on the strongest baseline (PEBBLE disagreement; offline the strongest, online
-# at 5 seeds 0.86); bald_pairs, chosen offline, was the lowest of the learnt rewards online at 5 seeds
+# at 5 seeds 0.86); bald_pairs, chosen offline, had the lowest normalized AUC of the learners online (5 seeds)
 ONLINE_METHODS = ["true_reward", "no_feedback", "pebble_uniform", "pebble_disagreement", "bald_pairs", "hybrid"]
 ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
 ONLINE_METAWORLD_METHODS = ["true_reward", "no_feedback", "pebble_disagreement", "bald_pairs"]
