@@ -31,9 +31,9 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     assert all(" ".join(QPA) in c for c in qpa) and "model_run" not in out  # no reward-benchmark run
     # seeds 5-9 of the methods whose p-values decide join the main runs, seed by seed (whole pairs)
     more = [c for c in cmds if "seed=5,7,9 " in c or "seed=6,8 " in c]
-    assert len(more) == 2 and all("runs_online_cartpole " in c + " " and
-                                  "seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in c
-                                  for c in more[:1])
+    assert len(more) == 2 and all("runs_online_cartpole " in c + " " for c in more)
+    assert "seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in more[0]
+    assert "seed=6,8 method=pebble_uniform,pebble_disagreement,hybrid " in more[1]
     gpu = SCALES["online_gpu"]["online_button_press_1m"]
     assert "device=cuda" in gpu.overrides and "preset=pebble_button_press_10k" in gpu.overrides
 
