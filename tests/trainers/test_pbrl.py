@@ -39,8 +39,9 @@ def test_resume_reaches_the_same_graph(tmp_path):
     assert "auto_checked" not in ckpt_a["collector"]["counters"]
     assert resumed["final_rho"] == pytest.approx(full["final_rho"], abs=1e-5)
     assert resumed["final_true_return"] == full["final_true_return"]
-    # the wall time counts both sittings: the checkpoint kept the first one's
-    assert resumed["wall_time_s"] >= ckpt_b["state"]["wall_time_s"] > part["wall_time_s"] > 0
+    # the wall time counts both sittings: the checkpoint kept the first one's (the summary rounds to 0.1 s, the
+    # checkpoint does not: compare at the summary's precision, as rounding keeps the order)
+    assert resumed["wall_time_s"] >= round(ckpt_b["state"]["wall_time_s"], 1) > part["wall_time_s"] > 0
     # a sweep's resume=true over the finished run runs nothing and keeps its summary, wall time included (not
     # the reload's few seconds); without its summary, the checkpoint's wall time is the run's
     written = (tmp_path / "part" / "summary.json").read_text()
