@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "ONLINE_METAWORLD_METHODS", "ONLINE_METHODS",
-           "ONLINE_MORE_SEEDS", "ONLINE_QPA_METHODS", "ONLINE_SEEDS", "ONLINE_TASKS", "PENDULUM", "QPA",
+           "ONLINE_LEARNERS", "ONLINE_MORE_SEEDS", "ONLINE_QPA_METHODS", "ONLINE_SEEDS",
+           "ONLINE_SMALL_BUDGET", "ONLINE_TASKS", "PENDULUM", "QPA",
            "SCALE_OVERRIDES", "SCALES",
            "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "STABILITY", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES",
            "Experiment"]
@@ -157,6 +158,11 @@ ONLINE_SEEDS = 5
 # where the final scores' p-values decide (the hybrid vs both PEBBLE baselines on CartPole: p 0.10 / 0.24 at
 # 5 seeds, the normalized AUC 0.022 / 0.019), seeds 5-9 of those methods join the task's runs
 ONLINE_MORE_SEEDS = {"cartpole": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
+# where budget 100 does not separate the learners (Pendulum: every learner at 0.99 IQM, every p >= 0.12) a
+# smaller budget, in its own runs directory: the first two query sessions only; the bounds ask no query and
+# are the task's (the scores table pairs each row with the same method at the task's budget)
+ONLINE_SMALL_BUDGET = {"pendulum": 20}
+ONLINE_LEARNERS = [m for m in ONLINE_METHODS if m not in ("true_reward", "no_feedback")]
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -246,6 +252,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                         (ONLINE_TASKS[task],), online=True, reference="pebble_disagreement",
                                         first_seed=ONLINE_SEEDS, runs=f"online_{task}")
            for task, methods in ONLINE_MORE_SEEDS.items()},
+        **{f"online_{task}_b{budget}": _e(task, "oracle", ONLINE_LEARNERS, ONLINE_SEEDS, 0.9,
+                                          f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), budget {budget}",
+                                          (ONLINE_TASKS[task], f"feedback.budget={budget}"), online=True,
+                                          reference="pebble_disagreement")
+           for task, budget in ONLINE_SMALL_BUDGET.items()},
         **{f"online_{task}_qpa": _e(task, "oracle", ONLINE_QPA_METHODS, ONLINE_SEEDS, 0.9,
                                     f"SAC from preferences, {task} ({preset}), QPA's policy-aligned options",
                                     (preset, *QPA), online=True, reference="pebble_disagreement")

@@ -20,8 +20,9 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     code, out, _ = run_all_main(["--scale", "online", "--jobs", "2", "--dry-run", "--out", str(tmp_path),
                           "--online-override", "device=cpu"], capsys)
     cmds = [line for line in out.splitlines() if line.startswith("python ")]
-    # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, and MetaWorld reach; two shards each
-    assert code == 0 and len(cmds) == 12
+    # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, pendulum at budget 20, and MetaWorld
+    # reach; two shards each
+    assert code == 0 and len(cmds) == 14
     assert sum("preset=reach_online" in c for c in cmds) == 2
     main = [c for c in cmds if "runs_online_pendulum " in c + " "]
     assert len(main) == 2 and all(f"method={','.join(ONLINE_METHODS)}" in c and "preset=pendulum_online" in c
@@ -34,6 +35,10 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     assert len(more) == 2 and all("runs_online_cartpole " in c + " " for c in more)
     assert "seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in more[0]
     assert "seed=6,8 method=pebble_uniform,pebble_disagreement,hybrid " in more[1]
+    # the small budget: the learners only (the bounds ask no query: the task's own are its bounds), own directory
+    small = [c for c in cmds if "runs_online_pendulum_b20 " in c]
+    assert len(small) == 2 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
+    assert all("method=pebble_uniform,pebble_disagreement,bald_pairs,hybrid " in c for c in small)
     gpu = SCALES["online_gpu"]["online_button_press_1m"]
     assert "device=cuda" in gpu.overrides and "preset=pebble_button_press_10k" in gpu.overrides
 
