@@ -242,11 +242,11 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                 f"SAC from preferences, {task} ({preset})", (preset,), online=True,
                                 reference="pebble_disagreement")
            for task, preset in ONLINE_TASKS.items()},
-        # the MetaWorld task, not yet counted: SAC on reach's true reward peaked at 5/5 successes at 25,000
-        # frames and fell to 1/5 by 40,000 (one seed probed); its agent is to be tuned with true_reward first
-        "online_reach": _e("reach", "oracle", ONLINE_METAWORLD_METHODS, 3, 0.9,
-                           "SAC from preferences, MetaWorld reach (preset reach_online)", ("preset=reach_online",),
-                           online=True, reference="pebble_disagreement"),
+        # the MetaWorld task: drawer-close (reach's true reward peaked at 5/5 successes at 25,000 frames and fell
+        # to 1/5 by 40,000; drawer-close's reached 5/5 by 5,000: conf/preset/drawer_close_online.yaml)
+        "online_drawer_close": _e("drawer_close", "oracle", ONLINE_METAWORLD_METHODS, 3, 0.9,
+                                  "SAC from preferences, MetaWorld drawer-close (preset drawer_close_online)",
+                                  ("preset=drawer_close_online",), online=True, reference="pebble_disagreement"),
         **{f"online_{task}_seeds10": _e(task, "oracle", methods, 10, 0.9,
                                         f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), seeds {ONLINE_SEEDS}-9",
                                         (ONLINE_TASKS[task],), online=True, reference="pebble_disagreement",

@@ -21,9 +21,9 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
                           "--online-override", "device=cpu"], capsys)
     cmds = [line for line in out.splitlines() if line.startswith("python ")]
     # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, pendulum at budget 20, and MetaWorld
-    # reach; two shards each
+    # drawer-close; two shards each
     assert code == 0 and len(cmds) == 14
-    assert sum("preset=reach_online" in c for c in cmds) == 2
+    assert sum("preset=drawer_close_online" in c for c in cmds) == 2
     main = [c for c in cmds if "runs_online_pendulum " in c + " "]
     assert len(main) == 2 and all(f"method={','.join(ONLINE_METHODS)}" in c and "preset=pendulum_online" in c
                                   and c.endswith("device=cpu") for c in main)
