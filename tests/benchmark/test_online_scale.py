@@ -38,7 +38,7 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     # the small budget: the learners only (the bounds ask no query: the task's own are its bounds), own directory
     small = [c for c in cmds if "runs_online_pendulum_b20 " in c]
     assert len(small) == 2 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
-    assert all("method=pebble_uniform,pebble_disagreement,bald_pairs,hybrid " in c for c in small)
+    assert all("method=pebble_uniform,pebble_disagreement,hybrid,bald_pairs " in c for c in small)
     gpu = SCALES["online_gpu"]["online_button_press_1m"]
     assert "device=cuda" in gpu.overrides and "preset=pebble_button_press_10k" in gpu.overrides
 
