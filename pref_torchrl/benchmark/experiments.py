@@ -160,8 +160,8 @@ ONLINE_SEEDS = 5
 ONLINE_MORE_SEEDS = {"cartpole": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
 # where budget 100 does not separate the learners (Pendulum: every learner at 0.99 IQM, every p >= 0.12) a
 # smaller budget, in its own runs directory: the first two query sessions only; the bounds ask no query and
-# are the task's (the scores table pairs each row with the same method at the task's budget)
-# (the thesis's hybrid before bald_pairs: a sweep stopped early still holds ours against both baselines)
+# are the task's (the scores table pairs each row with the same method at the task's budget); the thesis's
+# hybrid runs before bald_pairs, so a sweep stopped early still holds ours against both baselines
 ONLINE_SMALL_BUDGET = {"pendulum": 20}
 ONLINE_LEARNERS = ["pebble_uniform", "pebble_disagreement", "hybrid", "bald_pairs"]
 
