@@ -20,7 +20,7 @@ from pathlib import Path
 
 __all__ = ["ABLATIONS", "FEEDBACK", "FULL_OVERRIDES", "H1", "H2", "H3", "ONLINE_METAWORLD_METHODS", "ONLINE_METHODS",
            "ONLINE_LEARNERS", "ONLINE_MORE_SEEDS", "ONLINE_QPA_METHODS", "ONLINE_SEEDS",
-           "ONLINE_SMALL_BUDGET", "ONLINE_TASKS", "PENDULUM", "QPA",
+           "ONLINE_SMALL_BUDGET", "ONLINE_SMALL_BUDGET_MORE_SEEDS", "ONLINE_TASKS", "PENDULUM", "QPA",
            "SCALE_OVERRIDES", "SCALES",
            "LEAD_POOLS", "LEAD_SEEDS", "LEADS", "STABILITY", "SUITE_LEADS", "SUITE_METHODS", "SUITE_POOLS", "TIES",
            "Experiment"]
@@ -164,6 +164,9 @@ ONLINE_MORE_SEEDS = {"cartpole": ["pebble_uniform", "pebble_disagreement", "hybr
 # hybrid runs before bald_pairs, so a sweep stopped early still holds ours against both baselines
 ONLINE_SMALL_BUDGET = {"pendulum": 20}
 ONLINE_LEARNERS = ["pebble_uniform", "pebble_disagreement", "hybrid", "bald_pairs"]
+# at budget 20 on Pendulum the hybrid held 5/5 seeds at 0.9, each PEBBLE baseline 3/5 (p 0.19-0.40 at 5 seeds):
+# seeds 5-9 of those three join the budget's runs
+ONLINE_SMALL_BUDGET_MORE_SEEDS = {"pendulum": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -259,6 +262,12 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                           (ONLINE_TASKS[task], f"feedback.budget={budget}"), online=True,
                                           reference="pebble_disagreement")
            for task, budget in ONLINE_SMALL_BUDGET.items()},
+        **{f"online_{task}_b{budget}_seeds10": _e(
+            task, "oracle", ONLINE_SMALL_BUDGET_MORE_SEEDS[task], 10, 0.9,
+            f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), budget {budget}, seeds {ONLINE_SEEDS}-9",
+            (ONLINE_TASKS[task], f"feedback.budget={budget}"), online=True, reference="pebble_disagreement",
+            first_seed=ONLINE_SEEDS, runs=f"online_{task}_b{budget}")
+           for task, budget in ONLINE_SMALL_BUDGET.items() if task in ONLINE_SMALL_BUDGET_MORE_SEEDS},
         **{f"online_{task}_qpa": _e(task, "oracle", ONLINE_QPA_METHODS, ONLINE_SEEDS, 0.9,
                                     f"SAC from preferences, {task} ({preset}), QPA's policy-aligned options",
                                     (preset, *QPA), online=True, reference="pebble_disagreement")

@@ -20,9 +20,9 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     code, out, _ = run_all_main(["--scale", "online", "--jobs", "2", "--dry-run", "--out", str(tmp_path),
                           "--online-override", "device=cpu"], capsys)
     cmds = [line for line in out.splitlines() if line.startswith("python ")]
-    # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, pendulum at budget 20, and MetaWorld
-    # drawer-close; two shards each
-    assert code == 0 and len(cmds) == 14
+    # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, pendulum at budget 20 and its seeds 5-9,
+    # and MetaWorld drawer-close; two shards each
+    assert code == 0 and len(cmds) == 16
     assert sum("preset=drawer_close_online" in c for c in cmds) == 2
     main = [c for c in cmds if "runs_online_pendulum " in c + " "]
     assert len(main) == 2 and all(f"method={','.join(ONLINE_METHODS)}" in c and "preset=pendulum_online" in c
@@ -31,14 +31,17 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     qpa = [c for c in cmds if "runs_online_cartpole_qpa" in c]
     assert all(" ".join(QPA) in c for c in qpa) and "model_run" not in out  # no reward-benchmark run
     # seeds 5-9 of the methods whose p-values decide join the main runs, seed by seed (whole pairs)
-    more = [c for c in cmds if "seed=5,7,9 " in c or "seed=6,8 " in c]
-    assert len(more) == 2 and all("runs_online_cartpole " in c + " " for c in more)
+    more = [c for c in cmds if ("seed=5,7,9 " in c or "seed=6,8 " in c) and "runs_online_cartpole " in c + " "]
+    assert len(more) == 2
     assert "seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in more[0]
     assert "seed=6,8 method=pebble_uniform,pebble_disagreement,hybrid " in more[1]
     # the small budget: the learners only (the bounds ask no query: the task's own are its bounds), own directory
     small = [c for c in cmds if "runs_online_pendulum_b20 " in c]
-    assert len(small) == 2 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
-    assert all("method=pebble_uniform,pebble_disagreement,hybrid,bald_pairs " in c for c in small)
+    assert len(small) == 4 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
+    assert sum("method=pebble_uniform,pebble_disagreement,hybrid,bald_pairs seed=0,2,4 " in c for c in small) == 1
+    # its seeds 5-9: the hybrid and both PEBBLE baselines, seed by seed, into the same directory
+    assert sum("seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in c for c in small) == 1
+    assert sum("seed=6,8 method=pebble_uniform,pebble_disagreement,hybrid " in c for c in small) == 1
     gpu = SCALES["online_gpu"]["online_button_press_1m"]
     assert "device=cuda" in gpu.overrides and "preset=pebble_button_press_10k" in gpu.overrides
 
