@@ -268,9 +268,14 @@ SCALES: dict[str, dict[str, Experiment]] = {
             (ONLINE_TASKS[task], f"feedback.budget={budget}"), online=True, reference="pebble_disagreement",
             first_seed=ONLINE_SEEDS, runs=f"online_{task}_b{budget}")
            for task, budget in ONLINE_SMALL_BUDGET.items() if task in ONLINE_SMALL_BUDGET_MORE_SEEDS},
+        # QPA's options at the task's small budget where it has one: at Pendulum's budget 100 every learner ends
+        # at 0.99, leaving QPA nothing to show; the table pairs each row with the same method at that budget
         **{f"online_{task}_qpa": _e(task, "oracle", ONLINE_QPA_METHODS, ONLINE_SEEDS, 0.9,
-                                    f"SAC from preferences, {task} ({preset}), QPA's policy-aligned options",
-                                    (preset, *QPA), online=True, reference="pebble_disagreement")
+                                    f"SAC from preferences, {task} ({preset}), QPA's policy-aligned options"
+                                    + (f", budget {ONLINE_SMALL_BUDGET[task]}" if task in ONLINE_SMALL_BUDGET else ""),
+                                    (preset, *QPA, *([f"feedback.budget={ONLINE_SMALL_BUDGET[task]}"]
+                                                     if task in ONLINE_SMALL_BUDGET else [])),
+                                    online=True, reference="pebble_disagreement")
            for task, preset in ONLINE_TASKS.items()},
     },
     # issue 23: the PEBBLE-scale MetaWorld table (B-Pref's button-press settings: 1M frames, 10,000 queries,

@@ -52,6 +52,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 from pathlib import Path
@@ -91,8 +92,10 @@ def load_online_runs(runs: Path | list[Path]) -> dict[str, dict[int, dict]]:
             evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
             if not evals:
                 raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
-            out.setdefault(_row_name(run["method"], group), {})[int(run["seed"])] = {**run, "group": group,
-                                                        "last_mean": float(np.mean(evals[-LAST:]))}
+            out.setdefault(_row_name(run["method"], group), {})[int(run["seed"])] = {
+                **run, "group": group, "settings": {k: json.dumps(settings.get(k, "(unset)"), default=str)
+                                                    for k in keys},
+                "last_mean": float(np.mean(evals[-LAST:]))}
     if not out:
         raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {runs}")
     for seeds in out.values():
@@ -172,9 +175,11 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
         runs: sweep directories (``<runs>/<method>/seed<k>/``); runs of one task.
         methods: the rows, in order (each row of every settings group); default: every method found.
         baselines: the methods the paired tests compare with (in the same settings group, else the
-            first group that has the baseline; ``n/a`` where fewer than two seeds pair up). With
-            several settings groups, a last column tests each row against the same method in the
-            bounds' group (QPA's options against the method without them).
+            nearest group that has the baseline: the fewest settings that differ, ties to the
+            bounds' group; ``n/a`` where fewer than two seeds pair up). With several settings groups,
+            a last column tests each row outside the bounds' group against the same method in the
+            nearest other group (QPA's options against the method without them; QPA's options at
+            budget 20 against budget 20 without them).
         level: the normalized score the "at level" columns count.
     """
     from ..metrics.across_tasks import iqm_with_ci
@@ -185,8 +190,10 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     rows = [row for m in methods for row in found if method_of[row] == m]
-    # several settings groups (QPA's options beside the task's own runs): each row of another group is also
-    # tested against the same method in the bounds' group, the settings the task's table runs under
+    settings_of = {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+    # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
+    # another group is also tested against the same method in the nearest other group, the one whose settings
+    # differ from the row's in the fewest keys (ties to the bounds' group, the settings the task runs under)
     main_group = next(group_of[r] for r in found if method_of[r] == b["upper_name"])
     groups = len(set(group_of.values())) > 1
     up, low = list(b["upper_scores"].values()), list(b["lower_scores"].values())
@@ -197,15 +204,16 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
              f"| method | seeds | normalized score per seed | IQM [95% CI] | mean | seeds >= {level:g} | "
              f"median queries to {level:g} | raw score (mean) | queries | normalized AUC (mean) | " + " | ".join(
                  f"p vs {x} (score / AUC)" for x in baselines)
-             + (" | p vs the same method in the bounds' settings (score / AUC)" if groups else "") + " |",
+             + (" | p vs the same method in the nearest settings (score / AUC)" if groups else "") + " |",
              "|" + " --- |" * (10 + len(baselines) + groups)]
     auc = {row: {s: _normalized_auc(run, b["lower"], b["upper"]) for s, run in seeds.items()}
            for row, seeds in found.items()}
 
-    def ref_row(baseline: str, group: str) -> str | None:
-        same = [r for r in found if method_of[r] == baseline and group_of[r] == group]
-        other = [r for r in found if method_of[r] == baseline]
-        return (same or other or [None])[0]
+    def nearest(method: str, row: str, other_group: bool = False) -> str | None:
+        """The row of ``method`` whose settings differ least from ``row``'s (``row`` itself if it qualifies)."""
+        rows_of = [r for r in found if method_of[r] == method and not (other_group and group_of[r] == group_of[row])]
+        return min(rows_of, default=None, key=lambda r: (
+            sum(settings_of[r][k] != settings_of[row][k] for k in settings_of[row]), group_of[r] != main_group))
 
     for row in rows:
         seeds = sorted(found[row])
@@ -214,8 +222,10 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
         to = [_queries_to(found[row][s], b["lower"], b["upper"], level) for s in seeds]
         reached = [q for q in to if not math.isnan(q)]
         tests = []
-        for base, group in [(x, group_of[row]) for x in baselines] + ([(method_of[row], main_group)] if groups else []):
-            ref = ref_row(base, group)
+        refs = [nearest(x, row) for x in baselines]
+        if groups:
+            refs.append(None if group_of[row] == main_group else nearest(method_of[row], row, other_group=True))
+        for ref in refs:
             if ref is None or ref == row:
                 tests.append("")
                 continue

@@ -30,6 +30,11 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     assert ONLINE_METHODS[:2] == ["true_reward", "no_feedback"]  # the bounds of every table
     qpa = [c for c in cmds if "runs_online_cartpole_qpa" in c]
     assert all(" ".join(QPA) in c for c in qpa) and "model_run" not in out  # no reward-benchmark run
+    # Pendulum's QPA runs at its small budget (at 100 every learner ends at 0.99)
+    pendulum_qpa = [c for c in cmds if "runs_online_pendulum_qpa" in c]
+    assert len(pendulum_qpa) == 2 and all(c.endswith(f"{' '.join(QPA)} feedback.budget=20 device=cpu")
+                                          for c in pendulum_qpa)
+    assert not any("feedback.budget" in c for c in qpa)
     # seeds 5-9 of the methods whose p-values decide join the main runs, seed by seed (whole pairs)
     more = [c for c in cmds if ("seed=5,7,9 " in c or "seed=6,8 " in c) and "runs_online_cartpole " in c + " "]
     assert len(more) == 2
@@ -62,7 +67,7 @@ def test_the_report_tables_each_online_task_with_its_variants(tmp_path, capsys):
     assert "| pebble_disagreement (feedback.recent_episodes=10) | 0-1 | 0.75 / 0.75 |" in scores
     assert "| pebble_disagreement (feedback.recent_episodes=None) | 0-1 | 0.50 / 0.51 |" in scores
     # QPA's runs against the same method without the options (paired by seed): diffs 0.25 and 0.245
-    assert "p vs the same method in the bounds' settings (score / AUC) |" in scores
+    assert "p vs the same method in the nearest settings (score / AUC) |" in scores
     qpa_row = next(line for line in scores.splitlines() if "recent_episodes=10" in line)
     assert qpa_row.endswith("| 0.0064 / 0.0064 |"), qpa_row
     assert "| true_reward" in (results / "cartpole" / "online.md").read_text()

@@ -174,3 +174,40 @@ def test_the_docs_online_scores_are_the_ones_the_tracked_runs_give():
 
     table = scores_table(REPO / "results" / "online" / "runs_online_cartpole", ONLINE_METHODS)
     assert table in (REPO / "docs" / "online.md").read_text()
+
+
+def test_each_row_is_paired_with_the_nearest_settings_that_hold_its_method(tmp_path):
+    """QPA's options at budget 20 pair with budget 20 without them, budget 20 with the task's own runs."""
+    from pref_torchrl.benchmark.online import scores_table
+
+    def config(budget, recent):
+        return {"feedback": {"budget": budget, "recent_episodes": recent}}
+
+    values = {(100, None): {"mine": [90, 80, 95], "pebble_uniform": [85, 70, 99]},
+              (20, None): {"mine": [60, 75, 50], "pebble_uniform": [40, 72, 20]},
+              (20, 10): {"mine": [70, 71, 80]}}
+    for seed in range(3):
+        write_online_run(tmp_path / "main", "true_reward", seed, [100], config=config(100, None))
+        write_online_run(tmp_path / "main", "no_feedback", seed, [0], config=config(100, None))
+    for (budget, recent), methods in values.items():
+        for method, finals in methods.items():
+            for seed, final in enumerate(finals):
+                write_online_run(tmp_path / f"b{budget}_{recent}", method, seed, [final],
+                                 config=config(budget, recent))
+    table = scores_table(sorted(tmp_path.iterdir()), ["mine", "pebble_uniform"], baselines=("pebble_uniform",))
+    assert "| p vs the same method in the nearest settings (score / AUC) |" in table
+    cells = {r.split("|")[1].strip(): [c.strip() for c in r.strip().strip("|").split("|")]
+             for r in table.splitlines()[4:]}
+
+    def p(a, b):
+        return f"{stats.ttest_rel(np.divide(a, 100), np.divide(b, 100)).pvalue:.2g}"
+
+    qpa = cells["mine (feedback.budget=20, feedback.recent_episodes=10)"]
+    b20 = cells["mine (feedback.budget=20, feedback.recent_episodes=None)"]
+    main_row = cells["mine (feedback.budget=100, feedback.recent_episodes=None)"]
+    # QPA at 20: against uniform at 20 (one setting away, not the task's uniform two away) and mine at 20
+    assert qpa[-2].split(" / ")[0] == p([70, 71, 80], [40, 72, 20])
+    assert qpa[-1].split(" / ")[0] == p([70, 71, 80], [60, 75, 50])
+    assert b20[-1].split(" / ")[0] == p([60, 75, 50], [90, 80, 95])  # budget 20 against the task's own runs
+    assert main_row[-1] == ""  # the bounds' settings are the reference, not paired with themselves
+    assert cells["pebble_uniform (feedback.budget=20, feedback.recent_episodes=None)"][-2] == ""
