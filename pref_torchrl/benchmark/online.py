@@ -258,25 +258,39 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    # one colour per method, one line style per settings group (the bounds dashed); a legend label names only
+    # the settings that differ from the bounds' group, so that a dozen rows stay readable beside the axes
+    settings_of = {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+    main = settings_of[next(r for r in found if method_of[r] == b["upper_name"])]
+    groups = list(dict.fromkeys(json.dumps(settings_of[r], sort_keys=True) for r in found))
+    main_at = groups.index(json.dumps(main, sort_keys=True))
+    colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
     fig, (raw_ax, ax) = plt.subplots(1, 2, figsize=(11, 3.8))
     for row in [r for m in methods for r in found if method_of[r] == m]:
         curves = [c for c in (found[row][s]["score_curve"] for s in sorted(found[row])) if c]
         n = min(len(c) for c in curves)
         frames = [c[i][0] for c in curves[:1] for i in range(n)]
         raw = np.array([[c[i][2] for i in range(n)] for c in curves])
-        style = "--" if method_of[row] in BOUNDS_OF else "-"
+        at = (groups.index(json.dumps(settings_of[row], sort_keys=True)) - main_at) % len(groups)
+        style = "--" if method_of[row] in BOUNDS_OF else ["-", "-.", ":", (0, (5, 1, 1, 1, 1, 1))][at % 4]
+        extra = ", ".join(f"{k}={v}" for k, v in settings_of[row].items() if v != main[k])
+        label = f"{method_of[row]}{f' ({extra})' if extra else ''}, {len(raw)} seeds"
         for axis, values in ((raw_ax, raw), (ax, (raw - b["lower"]) / b["margin"])):
             mean, se = values.mean(0), values.std(0) / np.sqrt(len(values))
-            axis.plot(frames, mean, style, label=f"{row} ({len(values)})")
-            axis.fill_between(frames, mean - se, mean + se, alpha=0.15)
+            axis.plot(frames, mean, linestyle=style, color=colours[method_of[row]], label=label)
+            axis.fill_between(frames, mean - se, mean + se, alpha=0.15, color=colours[method_of[row]])
     key = "success" if any("success" in r for seeds in found.values() for run in seeds.values()
                            for r in run["curve"]) else "true_return"
     raw_ax.set(xlabel="env frames", ylabel="success rate" if key == "success" else "true return",
                title="raw (mean of the evaluation's episodes)")
     ax.axhline(0.9, color="grey", lw=0.7, ls=":")
     ax.set(xlabel="env frames", ylabel="normalized score", title=title or "online: normalized score")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    # the legend below both panels, two columns, the figure taller by its rows
+    handles, labels = ax.get_legend_handles_labels()
+    legend_in = 0.2 + 0.17 * math.ceil(len(labels) / 2)
+    fig.set_size_inches(11, 3.8 + legend_in)
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, legend_in / (3.8 + legend_in), 1, 1))
     return viz.save_figure(fig, Path(out))
 
 

@@ -211,3 +211,30 @@ def test_each_row_is_paired_with_the_nearest_settings_that_hold_its_method(tmp_p
     assert b20[-1].split(" / ")[0] == p([60, 75, 50], [90, 80, 95])  # budget 20 against the task's own runs
     assert main_row[-1] == ""  # the bounds' settings are the reference, not paired with themselves
     assert cells["pebble_uniform (feedback.budget=20, feedback.recent_episodes=None)"][-2] == ""
+
+
+def test_the_online_figure_colours_by_method_styles_by_settings_and_labels_only_what_differs(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from pref_torchrl.benchmark import online
+
+    for seed in range(2):
+        for method, evals in (("true_reward", [100, 100]), ("no_feedback", [0, 0]), ("mine", [20, 50])):
+            write_online_run(tmp_path / "main", method, seed, evals,
+                             config={"feedback": {"budget": 100, "recent_episodes": None}})
+        write_online_run(tmp_path / "b20", "mine", seed, [10, 30],
+                         config={"feedback": {"budget": 20, "recent_episodes": None}})
+    figures = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig))  # keep the figure to read it
+    paths = online.plot_online_curves([tmp_path / "main", tmp_path / "b20"], tmp_path / "fig", ["mine", "true_reward"])
+    assert [p.suffix for p in paths] == [".pdf", ".png"] and all(p.stat().st_size > 0 for p in paths)
+    fig = next(f for f in figures if f is not None)
+    lines = {line.get_label(): line for line in fig.axes[1].get_lines() if not line.get_label().startswith("_")}
+    assert set(lines) == {"mine, 2 seeds", "mine (feedback.budget=20), 2 seeds", "true_reward, 2 seeds"}
+    assert lines["mine, 2 seeds"].get_color() == lines["mine (feedback.budget=20), 2 seeds"].get_color()
+    assert lines["mine, 2 seeds"].get_linestyle() == "-"
+    assert lines["mine (feedback.budget=20), 2 seeds"].get_linestyle() != "-"
+    assert lines["true_reward, 2 seeds"].get_linestyle() == "--"
+    # normalized between the bounds' scores (100 and 0): mine's last evaluation 50, budget 20's 30
+    assert lines["mine, 2 seeds"].get_ydata()[-1] == pytest.approx(0.5)
+    assert lines["mine (feedback.budget=20), 2 seeds"].get_ydata()[-1] == pytest.approx(0.3)
