@@ -259,7 +259,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     import matplotlib.pyplot as plt
 
     # one colour per method, one line style per settings group (the bounds dashed); a legend label names only
-    # the settings that differ from the bounds' group, so that a dozen rows stay readable beside the axes
+    # the settings that differ from the bounds' group, so that a dozen rows stay readable in one legend
     settings_of = {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
     main = settings_of[next(r for r in found if method_of[r] == b["upper_name"])]
     groups = list(dict.fromkeys(json.dumps(settings_of[r], sort_keys=True) for r in found))
