@@ -246,9 +246,9 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                 f"SAC from preferences, {task} ({preset})", (preset,), online=True,
                                 reference="pebble_disagreement")
            for task, preset in ONLINE_TASKS.items()},
-        # the MetaWorld task, not yet counted: drawer-close (reach's true reward peaked at 5/5 successes at 25,000
-        # frames and fell to 1/5 by 40,000; drawer-close's reached 5/5 by 5,000 on a probe, but on its preset
-        # scored 0.53, 0.13, 0.00 on seeds 0-2: conf/preset/drawer_close_online.yaml); the agent is tuned first
+        # the MetaWorld task: drawer-close (reach's true reward peaked at 5/5 successes at 25,000 frames and fell to
+        # 1/5 by 40,000; drawer-close's with 500-step episodes scored 0.53, 0.13, 0.00 on seeds 0-2, with 150-step
+        # episodes and alpha_init 0.1, the preset now, 0.93 and 0.87 on seeds 0-1: conf/preset/drawer_close_online.yaml)
         "online_drawer_close": _e("drawer_close", "oracle", ONLINE_METAWORLD_METHODS, 3, 0.9,
                                   "SAC from preferences, MetaWorld drawer-close (preset drawer_close_online)",
                                   ("preset=drawer_close_online",), online=True, reference="pebble_disagreement"),
