@@ -1,9 +1,15 @@
 from __future__ import annotations
 
 import json
+import os
 
-import pytest
-import torch
+# pytest -n 2 (pyproject.toml's addopts) runs two test processes on the 2 cores: one thread each, and the
+# same for the runs they start as subprocesses, else four threads contend for two cores
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+import torch  # noqa: E402
 from tensordict import TensorDict
 
 
