@@ -150,7 +150,7 @@ STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.
 # at 5 seeds 0.86); bald_pairs, chosen offline, had the lowest normalized AUC of the learners online (5 seeds)
 ONLINE_METHODS = ["true_reward", "no_feedback", "pebble_uniform", "pebble_disagreement", "bald_pairs", "hybrid"]
 ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
-# MetaWorld (about 14 min a run here alone): the issue's four (the bounds, the strongest baseline, the benchmark's
+# MetaWorld (12-18 min a run here, two at a time): the issue's four (the bounds, the strongest baseline, the benchmark's
 # best) and the thesis's hybrid; PEBBLE uniform left out
 ONLINE_METAWORLD_METHODS = ["true_reward", "no_feedback", "pebble_disagreement", "bald_pairs", "hybrid"]
 QPA = ("feedback.recent_episodes=10", "agent.recent_share=0.5")
