@@ -109,6 +109,11 @@ def load_online_runs(runs: Path | list[Path]) -> dict[str, dict[int, dict]]:
 BOUNDS_OF = ("true_reward", "no_feedback")
 
 
+def _settings_of(found: dict[str, dict[int, dict]]) -> dict[str, dict[str, str]]:
+    """Each row's settings (the keys that differ between groups; every seed of a row shares them)."""
+    return {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+
+
 def _score_curve(run: dict) -> list[tuple[float, float, float]]:
     """``(frames, queries, score)`` of each evaluation: its success rate where the env reports one, else its
     true return."""
@@ -190,7 +195,7 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     rows = [row for m in methods for row in found if method_of[row] == m]
-    settings_of = {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+    settings_of = _settings_of(found)
     # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
     # another group is also tested against the same method in the nearest other group, the one whose settings
     # differ from the row's in the fewest keys (ties to the bounds' group, the settings the task runs under)
@@ -260,7 +265,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
 
     # one colour per method, one line style per settings group (the bounds dashed); a legend label names only
     # the settings that differ from the bounds' group, so that a dozen rows stay readable in one legend
-    settings_of = {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+    settings_of = _settings_of(found)
     main = settings_of[next(r for r in found if method_of[r] == b["upper_name"])]
     groups = list(dict.fromkeys(json.dumps(settings_of[r], sort_keys=True) for r in found))
     main_at = groups.index(json.dumps(main, sort_keys=True))
