@@ -69,7 +69,9 @@ TINY = {
     "feedback": {"budget": 12, "query_every": 100, "queries_per_session": 3, "segment_length": 20,
                  "num_candidates": 10, "min_labels_for_auto": 4},
     "entropy": {"k": 3, "reference_size": 500},
-    "eval": {"every": 400, "heldout_segments": 20},
+    # one episode per evaluation (the default's 5 are tests/trainers/test_online.py's): evaluation rollouts were a
+    # quarter of a tiny run's time
+    "eval": {"every": 400, "heldout_segments": 20, "episodes": 1},
     "checkpoint_every_queries": 3,
 }
 

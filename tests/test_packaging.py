@@ -47,7 +47,9 @@ def test_pinned_versions():
     assert Version(torch.__version__.split("+")[0]).release[:2] == (2, 14)
 
 
-@pytest.mark.parametrize("module", ["pref_torchrl.graph", "pref_torchrl.metrics", "pref_torchrl.teachers"])
+# the table commands (pref-torchrl-aggregate, -tables, -report) load neither torch nor torchrl: about 10 s each here
+@pytest.mark.parametrize("module", ["pref_torchrl.graph", "pref_torchrl.metrics", "pref_torchrl.teachers",
+                                    "pref_torchrl.benchmark.report", "pref_torchrl.benchmark.online"])
 def test_light_modules_do_not_import_torchrl(module):
     code = f"import sys, {module}; print('torchrl' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

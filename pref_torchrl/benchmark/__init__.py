@@ -21,6 +21,14 @@ From the runs to the report, each module a command (``launch/`` holds thin scrip
 """
 from __future__ import annotations
 
-from .job import get_pool, main, run_job
+import importlib
 
 __all__ = ["get_pool", "main", "run_job"]
+
+
+def __getattr__(name: str):
+    # lazy (PEP 562): the table commands (aggregate, tables, report, online) need numpy, scipy and matplotlib
+    # only, and importing .job here would make each of them load torch and torchrl first (about 10 s here)
+    if name in __all__:
+        return getattr(importlib.import_module(".job", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -251,7 +251,8 @@ SCALES: dict[str, dict[str, Experiment]] = {
         # the MetaWorld task: drawer-close (reach's true reward peaked at 5/5 successes at 25,000 frames and fell to
         # 1/5 by 40,000; drawer-close's with 500-step episodes scored 0.53, 0.13, 0.00 on seeds 0-2, with 150-step
         # episodes and alpha_init 0.1, the preset now, 0.93 and 0.87 on seeds 0-1: conf/preset/drawer_close_online.yaml)
-        "online_drawer_close": _e("drawer_close", "oracle", ONLINE_METAWORLD_METHODS, 3, 0.9,
+        # 5 seeds: with 5 episodes an evaluation's success swings 0 <-> 5/5, and 3 seeds said little
+        "online_drawer_close": _e("drawer_close", "oracle", ONLINE_METAWORLD_METHODS, 5, 0.9,
                                   "SAC from preferences, MetaWorld drawer-close (preset drawer_close_online)",
                                   ("preset=drawer_close_online",), online=True, reference="pebble_disagreement"),
         **{f"online_{task}_seeds10": _e(task, "oracle", methods, 10, 0.9,

@@ -94,7 +94,7 @@ def _bench(tmp_path, *overrides):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
 
-def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
+def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path, monkeypatch):
     out = _bench(tmp_path, "method=seqrank_root,hybrid", "seed=0", "method.beta=2,4")
     assert out.returncode == 0, out.stderr[-2000:]
     jobs = sorted((tmp_path / "sweep").rglob("summary.json"))
@@ -111,16 +111,21 @@ def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path):
     again = _bench(tmp_path, "method=seqrank_root", "seed=0", "method.beta=2")
     assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
     assert json.loads((job / "summary.json").read_text()) == summary
-    # a directory reused by hand for other settings is refused, naming what differs
-    single = [sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir='{job}'",
-              f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "update_at=null",
-              "eval_size=20", "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3",
-              "method=seqrank_root", "method.beta=2"]
-    other = subprocess.run(single, capture_output=True, text=True, timeout=600)
-    assert other.returncode != 0 and "other settings (num_candidates: 20 -> 10; finished -> this run)" in other.stderr
-    bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
-                          "pool.name=atari"], capture_output=True, text=True, timeout=600)
-    assert bad.returncode != 0 and "pool.name='atari' is not allowed" in bad.stderr
+    # a directory reused by hand for other settings is refused, naming what differs (in this process: Hydra's main
+    # takes a composed config, as the job's directory; the launch script's own errors are test_bad_input's)
+    from hydra import compose, initialize_config_dir
+
+    from pref_torchrl.benchmark import main
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        cfg = compose("reward_benchmark", overrides=[
+            f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "update_at=null",
+            "eval_size=20", "num_candidates=10", "reward_model.max_steps=5", "method.num_members=3",
+            "method=seqrank_root", "method.beta=2"])
+    monkeypatch.chdir(job)
+    with pytest.raises(ValueError, match=re.escape("other settings (num_candidates: 20 -> 10; finished -> this run)")):
+        main(cfg)
+    assert json.loads((job / "summary.json").read_text()) == summary  # the finished run is left as it was
 
 
 @pytest.mark.slow
