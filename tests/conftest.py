@@ -69,9 +69,9 @@ TINY = {
     "feedback": {"budget": 12, "query_every": 100, "queries_per_session": 3, "segment_length": 20,
                  "num_candidates": 10, "min_labels_for_auto": 4},
     "entropy": {"k": 3, "reference_size": 500},
-    # one episode per evaluation (the default's 5 are tests/trainers/test_online.py's): evaluation rollouts were a
-    # quarter of a tiny run's time
-    "eval": {"every": 400, "heldout_segments": 20, "episodes": 1},
+    # one episode per evaluation (the default's 5 are tests/trainers/test_online.py's) and 6 held-out episodes (12 by
+    # default): those rollouts were over a third of a tiny run's time
+    "eval": {"every": 400, "heldout_segments": 20, "episodes": 1, "heldout_episodes": 6},
     "checkpoint_every_queries": 3,
 }
 

@@ -334,9 +334,12 @@ class EvalConfig(_Group):
 
     Attributes:
         every: env frames between evaluations (true return, success, rho).
-        heldout_segments: segments of the held-out set rho is measured on.
+        heldout_segments: segments of the held-out set rho is measured on, at most (a spread subset of
+            what the held-out episodes give).
         episodes: deterministic-policy episodes per evaluation (each from its own seeded start); the
             true return and success of an evaluation are their means.
+        heldout_episodes: episodes of varied behaviour rolled out once for the held-out set; they give
+            at most ``heldout_episodes * (episode length // feedback.segment_length)`` segments.
     """
 
     _where: ClassVar[str] = "eval."
@@ -344,11 +347,13 @@ class EvalConfig(_Group):
     every: int = 2_000
     heldout_segments: int = 200
     episodes: int = 5
+    heldout_episodes: int = 12
 
     def __post_init__(self) -> None:
         self.every = int_at_least(vars(self), "every", self._where, 1)
         self.episodes = int_at_least(vars(self), "episodes", self._where, 1)
         self.heldout_segments = int_at_least(vars(self), "heldout_segments", self._where, 10)
+        self.heldout_episodes = int_at_least(vars(self), "heldout_episodes", self._where, 1)
 
 
 @dataclass

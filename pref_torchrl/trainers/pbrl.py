@@ -265,7 +265,11 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
                                     num_segments=c.feedback["num_candidates"], recent_frames=recent_frames or None)
     heldout = make_heldout_segments(eval_env, c.env["name"], num_segments=c.eval["heldout_segments"],
                                     segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
-                                    max_steps=c.episode_length)
+                                    max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
+    if heldout.batch_size[0] < c.eval["heldout_segments"]:
+        logger.info("the held-out set holds %d segments (eval.heldout_segments=%d): eval.heldout_episodes=%d episodes "
+                 "of up to %d steps give no more; raise eval.heldout_episodes for a larger set",
+                 heldout.batch_size[0], c.eval["heldout_segments"], c.eval["heldout_episodes"], c.episode_length)
     heldout_true = true_returns(heldout)
 
     from torchrl.record.loggers import get_logger

@@ -62,6 +62,29 @@ def test_true_reward_trains_sac_on_the_env_reward_and_asks_nothing(tmp_path, mon
     assert "true_return_std" in history[0] and len(history) == 3  # evaluations at 100 and 200 frames
 
 
+def test_the_held_out_set_comes_from_eval_heldout_episodes_and_says_when_it_is_short(tmp_path, monkeypatch, caplog):
+    sizes = []
+    make = pbrl.make_heldout_segments
+
+    def spy(*args, **kwargs):
+        segments = make(*args, **kwargs)
+        sizes.append((kwargs["episodes"], segments.batch_size[0]))
+        return segments
+
+    monkeypatch.setattr(pbrl, "make_heldout_segments", spy)
+    with caplog.at_level("INFO", logger="pref_torchrl.trainers.pbrl"):
+        train(_tiny(tmp_path / "two", method={"name": "true_reward", "num_members": 2},
+                    eval={"heldout_episodes": 2}))
+    # two episodes of at most 20 steps cut into 5-step segments: at most 8 of the 10 asked for, and the log says so
+    assert sizes[0][0] == 2 and sizes[0][1] <= 8
+    assert f"the held-out set holds {sizes[0][1]} segments (eval.heldout_segments=10)" in caplog.text
+    caplog.clear()
+    with caplog.at_level("INFO", logger="pref_torchrl.trainers.pbrl"):
+        train(_tiny(tmp_path / "twelve", method={"name": "true_reward", "num_members": 2}))
+    assert sizes[1] == (12, 10)  # the default 12 episodes give more than 10: a spread subset of 10
+    assert "the held-out set holds" not in caplog.text  # captured as above: the first run's line was
+
+
 def test_no_feedback_trains_on_the_frozen_untrained_ensemble(tmp_path, monkeypatch):
     keys = _record_reward_keys(monkeypatch)
     updates = []
@@ -168,6 +191,8 @@ def test_qpa_settings_compose_and_are_checked():
         TrainConfig.from_dict({"feedback": {"recent_episodes": 0}})
     with pytest.raises(ValueError, match=r"eval.episodes=0 is not allowed"):
         TrainConfig.from_dict({"eval": {"episodes": 0}})
+    with pytest.raises(ValueError, match=r"eval.heldout_episodes=0 is not allowed: must be >= 1"):
+        TrainConfig.from_dict({"eval": {"heldout_episodes": 0}})
     with pytest.raises(ValueError, match=r"teacher.preset='human' is not allowed: the web labeler draws cartpole"):
         TrainConfig.from_dict({"env": {"name": "pendulum"}, "teacher": {"preset": "human"}})
 
