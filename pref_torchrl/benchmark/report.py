@@ -140,6 +140,8 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
     from .. import viz
 
     runs, _ = load_runs([results / "runs"])
+    # the suite's per-pool experiments all sit in runs/: read each directory once (it was read once a pool)
+    read = {results / "runs": runs}
     made, missing = [], []
 
     def save(fig, name):
@@ -157,7 +159,10 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
         f"h1_{pool}": Experiment(pool, "oracle", ("hybrid", "pebble_uniform", "seqrank_root"), 0, 0.9, "H1")
         for pool in sorted({r.get("pool_label") for r in runs})}
     for name, exp in h1.items():
-        sel = select_runs(load_runs([exp.runs_dir(results, name)])[0], exp.pool, exp.teacher, list(exp.methods))
+        where = exp.runs_dir(results, name)
+        if where not in read:
+            read[where] = load_runs([where])[0]
+        sel = select_runs(read[where], exp.pool, exp.teacher, list(exp.methods))
         if sel:
             save(viz.plot_learning_curves(sel, exp.threshold, list(exp.methods), title=f"{exp.what}, {exp.teacher}"),
                  f"fig2_learning_curves_{_fig2_suffix(name, exp)}")
