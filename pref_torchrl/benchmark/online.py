@@ -179,8 +179,8 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     Args:
         runs: sweep directories (``<runs>/<method>/seed<k>/``); runs of one task.
         methods: the rows, in order (each row of every settings group); default: every method found.
-        baselines: the methods the paired tests compare with (in the same settings group, else the
-            nearest group that has the baseline: the fewest settings that differ, ties to the
+        baselines: the methods the paired tests compare with, those of them with runs (in the same
+            settings group, else the nearest group that has the baseline: the fewest settings that differ, ties to the
             bounds' group; ``n/a`` where fewer than two seeds pair up). With several settings groups,
             a last column tests each row outside the bounds' group against the same method in the
             nearest other group (QPA's options against the method without them; QPA's options at
@@ -195,6 +195,7 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     rows = [row for m in methods for row in found if method_of[row] == m]
+    baselines = tuple(x for x in baselines if x in method_of.values())  # no column for a baseline the task did not run
     settings_of = _settings_of(found)
     # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
     # another group is also tested against the same method in the nearest other group, the one whose settings

@@ -147,6 +147,10 @@ def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
     assert mine == ["mine", "0-2", "0.50 / 1.00 / 0.90", f"{iqm:.2f} [{lo:.2f}, {hi:.2f}]", "0.80", "2/3", "20",
                     "162", "40", f"{np.mean(auc):.2f}", f"{p:.2g} / {p_auc:.2g}"]
     assert lines[5].split("|")[-2].strip() == ""  # the baseline's own row: no test
+    # a baseline the task did not run gets no (empty) column
+    assert scores_table(tmp_path, ["mine"], baselines=("pebble_uniform", "pebble_disagreement")).splitlines()[2] == \
+        text.splitlines()[2]
+    assert "p vs pebble_disagreement" not in scores_table(tmp_path, baselines=("pebble_uniform", "pebble_disagreement"))
 
 
 def test_scores_need_both_bounds_and_normalize_every_settings_group_by_them(tmp_path):
