@@ -26,6 +26,8 @@ that end alike but learn at different speeds), and paired t-tests by seed of the
 AUC against each baseline. Its first line states the bounds and
 their margin, which decides whether the task separates anything.
 
+:func:`evaluations_table` (``--evaluations``) gives every evaluation's raw score, seed by seed.
+
 Runs that differ in a setting other than their method and seed (another teacher, budget or
 schedule; :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`) never replace each other
 or share a row: each group of settings gets rows of its own, named by the settings that tell the
@@ -62,8 +64,8 @@ from scipy import stats
 
 from .aggregate import differing_settings, group_by_settings, load_runs
 
-__all__ = ["BOUNDS_OF", "load_online_runs", "main", "online_table", "plot_online_curves", "run_scores",
-           "scores_table"]
+__all__ = ["BOUNDS_OF", "evaluations_table", "load_online_runs", "main", "online_table", "plot_online_curves",
+           "run_scores", "scores_table"]
 
 LAST = 3  # evaluations averaged in the "last 3" column
 
@@ -249,6 +251,30 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     return "\n".join(lines)
 
 
+def evaluations_table(runs: Path | list[Path], methods: list[str] | None = None) -> str:
+    """Every evaluation's raw score (success rate where the env reports one, else true return), row by row
+    and seed by seed: what the last-three score and the AUC summarize (on 5 episodes a MetaWorld
+    evaluation swings between 0 and 1, which a mean over seeds hides).
+
+    Args:
+        runs: sweep directories (``<runs>/<method>/seed<k>/``) of one task.
+        methods: the rows, in order (each row of every settings group); default: every method found.
+    """
+    found = load_online_runs(runs)
+    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    rows = [row for m in (methods or sorted(set(method_of.values()))) for row in found if method_of[row] == m]
+    seeds = sorted({s for row in rows for s in found[row]})
+    first = found[rows[0]][min(found[rows[0]])]["score_curve"]
+    lines = [f"Score at each evaluation, at {', '.join(f'{f:,.0f}' for f, _, _ in first)} frames "
+             f"(the first complete run's schedule).", "",
+             "| method | " + " | ".join(f"seed {s}" for s in seeds) + " |", "|" + " --- |" * (1 + len(seeds))]
+    for row in rows:
+        cells = [", ".join(f"{v:.3g}" for _, _, v in found[row][s]["score_curve"]) if s in found[row] else ""
+                 for s in seeds]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | None = None,
                        title: str = "") -> list[Path]:
     """Figure: the raw score (left) and the normalized score (right) against env frames, the mean over
@@ -379,10 +405,14 @@ def main(argv: list[str] | None = None) -> int:
                    help="the normalized-score table between the bounds (true_reward, no_feedback) instead")
     p.add_argument("--baselines", default="pebble_uniform,pebble_disagreement",
                    help="--scores: comma-separated methods of the paired tests")
+    p.add_argument("--evaluations", action="store_true",
+                   help="every evaluation's raw score, row by row and seed by seed, instead")
     args = p.parse_args(argv)
     methods = args.methods.split(",") if args.methods else None
     try:
-        if args.scores:
+        if args.evaluations:
+            text = evaluations_table(args.runs, methods)
+        elif args.scores:
             text = scores_table(args.runs, methods, tuple(args.baselines.split(",")))
         else:
             text = online_table(args.runs if len(args.runs) > 1 else args.runs[0], methods, args.reference)

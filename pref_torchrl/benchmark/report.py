@@ -86,7 +86,8 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
                         figures: bool = True, tables: bool = True, out: Path | None = None) -> list[str]:
     """Per online task (``online_<task>`` and its variants ``online_<task>_<variant>``, whose runs sit
     in their own directories): ``<task>/online.md`` (the raw returns of the task's main runs),
-    ``<task>/scores.md`` (every run of the task normalized between the bounds) and, with ``figures``,
+    ``<task>/scores.md`` (every run of the task normalized between the bounds), ``<task>/evaluations.md``
+    (every evaluation's raw score, seed by seed) and, with ``figures``,
     ``<out>/online_<task>`` (the normalized learning curves; ``out`` defaults to ``results/figures``), for
     the tasks of ``experiments`` (the variants are found in ``scale``, the scale's experiments); returns
     the tables (or figures) not written."""
@@ -115,6 +116,9 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
                 (tables_dir / "scores.md").write_text(f"{exps[main_name].what}: normalized scores, runs of "
                                                       f"{', '.join(d.name for d in dirs)}\n\n"
                                                       + online.scores_table(dirs, methods) + "\n")
+                (tables_dir / "evaluations.md").write_text(f"{exps[main_name].what}: every evaluation, runs of "
+                                                           f"{', '.join(d.name for d in dirs)}\n\n"
+                                                           + online.evaluations_table(dirs, methods) + "\n")
             if figures:
                 online.plot_online_curves(dirs, (out or results / "figures") / f"online_{task}", methods,
                                           title=f"{task}: normalized score (mean over seeds, +- s.e.)")

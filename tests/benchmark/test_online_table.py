@@ -242,3 +242,18 @@ def test_the_online_figure_colours_by_method_styles_by_settings_and_labels_only_
     # normalized between the bounds' scores (100 and 0): mine's last evaluation 50, budget 20's 30
     assert lines["mine, 2 seeds"].get_ydata()[-1] == pytest.approx(0.5)
     assert lines["mine (feedback.budget=20), 2 seeds"].get_ydata()[-1] == pytest.approx(0.3)
+
+
+def test_evaluations_table_gives_every_evaluation_seed_by_seed(tmp_path):
+    from pref_torchrl.benchmark.online import evaluations_table
+
+    write_online_run(tmp_path, "true_reward", 0, [50, 200, 200])
+    write_online_run(tmp_path, "true_reward", 1, [40, 190, 210])
+    write_online_run(tmp_path, "mine", 1, [0, 105.5, 181])  # seed 0 of mine never finished: an empty cell
+    lines = evaluations_table(tmp_path, ["true_reward", "mine"]).splitlines()
+    assert lines[0] == "Score at each evaluation, at 1,000, 2,000, 3,000 frames (the first complete run's schedule)."
+    assert lines[2:] == ["| method | seed 0 | seed 1 |", "| --- | --- | --- |",
+                         "| true_reward | 50, 200, 200 | 40, 190, 210 |", "| mine |  | 0, 106, 181 |"]
+    out = tmp_path / "evaluations.md"
+    assert main([str(tmp_path), "--evaluations", "--out", str(out)]) in (0, None)
+    assert "| mine |  | 0, 106, 181 |" in out.read_text()
