@@ -12,7 +12,8 @@ TINY_OVERRIDES = [
     "warmup_steps=100", "env.horizon=100", "method.num_members=3", "agent.hidden=[32,32]", "agent.batch_size=32",
     "agent.utd_ratio=0.1", "reward_model.max_steps=20", "feedback.budget=4", "feedback.query_every=100",
     "feedback.queries_per_session=2", "feedback.segment_length=20", "feedback.num_candidates=8",
-    "entropy.reference_size=200", "eval.every=200", "eval.heldout_segments=10",
+    "entropy.reference_size=200", "eval.every=200", "eval.heldout_segments=10", "eval.episodes=1",
+    "eval.heldout_episodes=6",
 ]
 
 
