@@ -207,8 +207,8 @@ def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
     from pref_torchrl.benchmark.job import make_reward_model
     from pref_torchrl.config import ADDED_SETTINGS, settings_diff
 
-    assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0, "eval.episodes": 1, "feedback.recent_episodes": None,
-                              "agent.recent_share": 0.0, "agent.compile": False}
+    assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0, "eval.episodes": 1, "eval.heldout_episodes": 12,
+                              "feedback.recent_episodes": None, "agent.recent_share": 0.0, "agent.compile": False}
     old = {"budget": 100, "reward_model": {"lr": 0.001}}
     new = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.0}}
     decayed = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.001}}
@@ -240,3 +240,7 @@ def test_the_online_settings_of_issue_23_compare_old_runs_as_they_ran():
     assert settings_diff(old, {"eval": {"every": 1000, "episodes": 5}, "feedback": {"budget": 100,
                                 "recent_episodes": 10}, "agent": {"lr": 3e-4, "recent_share": 0.5}}) == [
         "agent.recent_share: 0.0 -> 0.5", "eval.episodes: 1 -> 5", "feedback.recent_episodes: None -> 10"]
+    # the held-out set came from 12 episodes before eval.heldout_episodes named it
+    assert settings_diff(old, {**old, "eval": {"every": 1000, "episodes": 1, "heldout_episodes": 12}}) == []
+    assert settings_diff(old, {**old, "eval": {"every": 1000, "episodes": 1, "heldout_episodes": 6}}) == [
+        "eval.heldout_episodes: 12 -> 6"]
