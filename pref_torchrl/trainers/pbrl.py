@@ -267,9 +267,10 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
                                     segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                     max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
     if heldout.batch_size[0] < c.eval["heldout_segments"]:
-        logger.info("the held-out set holds %d segments (eval.heldout_segments=%d): eval.heldout_episodes=%d episodes "
-                 "of up to %d steps give no more; raise eval.heldout_episodes for a larger set",
-                 heldout.batch_size[0], c.eval["heldout_segments"], c.eval["heldout_episodes"], c.episode_length)
+        # the default (200) asks more than 12 episodes of most tasks give: say what rho is measured on
+        logger.info("the held-out set holds %d segments (eval.heldout_segments=%d): eval.heldout_episodes=%d "
+                    "episodes of up to %d steps give no more; raise eval.heldout_episodes for a larger set",
+                    heldout.batch_size[0], c.eval["heldout_segments"], c.eval["heldout_episodes"], c.episode_length)
     heldout_true = true_returns(heldout)
 
     from torchrl.record.loggers import get_logger
