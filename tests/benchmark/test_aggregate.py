@@ -111,8 +111,12 @@ def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path, monkey
     again = _bench(tmp_path, "method=seqrank_root", "seed=0", "method.beta=2")
     assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
     assert json.loads((job / "summary.json").read_text()) == summary
-    # a directory reused by hand for other settings is refused, naming what differs (in this process: Hydra's main
-    # takes a composed config, as the job's directory; the launch script's own errors are test_bad_input's)
+    # a bad setting: the launch script itself fails with the setting named on stderr
+    bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
+                          "pool.name=atari"], capture_output=True, text=True, timeout=600)
+    assert bad.returncode != 0 and "pool.name='atari' is not allowed" in bad.stderr
+    # a directory reused by hand for other settings is refused, naming what differs (in this process, which saves
+    # a launch: Hydra's main takes a composed config, run in the job's directory)
     from hydra import compose, initialize_config_dir
 
     from pref_torchrl.benchmark import main
