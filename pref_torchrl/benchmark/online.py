@@ -116,6 +116,17 @@ def _settings_of(found: dict[str, dict[int, dict]]) -> dict[str, dict[str, str]]
     return {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
 
 
+def _method_of(found: dict[str, dict[int, dict]]) -> dict[str, str]:
+    """Each row's method (a row is a method and a settings group; every seed of a row shares it)."""
+    return {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+
+
+def _rows_in_order(found: dict[str, dict[int, dict]], methods: list[str]) -> list[str]:
+    """The rows of ``methods``, in that order; a method's settings groups in the order they were found."""
+    method_of = _method_of(found)
+    return [row for m in methods for row in found if method_of[row] == m]
+
+
 def _score_curve(run: dict) -> list[tuple[float, float, float]]:
     """``(frames, queries, score)`` of each evaluation: its success rate where the env reports one, else its
     true return."""
@@ -138,7 +149,7 @@ def run_scores(found: dict[str, dict[int, dict]], upper: str = BOUNDS_OF[0], low
             or the bounds do not bound (upper <= lower).
     """
     def bound(name: str) -> dict[int, float]:
-        rows = [row for row, seeds in found.items() if next(iter(seeds.values()))["method"] == name]
+        rows = _rows_in_order(found, [name])
         if not rows:
             raise ValueError(f"no runs of the bound {name!r}; the rows found: {sorted(found)}")
         merged: dict[int, float] = {}
@@ -193,10 +204,10 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
 
     found = load_online_runs(runs)
     scores, b = run_scores(found)
-    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    method_of = _method_of(found)
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
-    rows = [row for m in methods for row in found if method_of[row] == m]
+    rows = _rows_in_order(found, methods)
     baselines = tuple(x for x in baselines if x in method_of.values())  # no column for a baseline the task did not run
     settings_of = _settings_of(found)
     # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
@@ -261,8 +272,7 @@ def evaluations_table(runs: Path | list[Path], methods: list[str] | None = None)
         methods: the rows, in order (each row of every settings group); default: every method found.
     """
     found = load_online_runs(runs)
-    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
-    rows = [row for m in (methods or sorted(set(method_of.values()))) for row in found if method_of[row] == m]
+    rows = _rows_in_order(found, methods or sorted(set(_method_of(found).values())))
     seeds = sorted({s for row in rows for s in found[row]})
     first = found[rows[0]][min(found[rows[0]])]["score_curve"]
     lines = [f"Score at each evaluation, at {', '.join(f'{f:,.0f}' for f, _, _ in first)} frames "
@@ -283,7 +293,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
 
     found = load_online_runs(runs)
     _, b = run_scores(found)
-    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    method_of = _method_of(found)
     methods = methods or sorted(set(method_of.values()))
     import matplotlib
 
@@ -298,7 +308,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     main_at = groups.index(json.dumps(main, sort_keys=True))
     colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
     fig, (raw_ax, ax) = plt.subplots(1, 2, figsize=(11, 3.8))
-    for row in [r for m in methods for r in found if method_of[r] == m]:
+    for row in _rows_in_order(found, methods):
         curves = [c for c in (found[row][s]["score_curve"] for s in sorted(found[row])) if c]
         n = min(len(c) for c in curves)
         frames = [c[i][0] for c in curves[:1] for i in range(n)]
@@ -350,7 +360,7 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
             the same group of settings; ``n/a`` where the group has no reference run).
     """
     found = load_online_runs(runs)
-    method_of = {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    method_of = _method_of(found)
     group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
     methods = methods or sorted(set(method_of.values()))
     missing = [m for m in [*methods, reference] if m not in method_of.values()]
