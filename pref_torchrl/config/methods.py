@@ -93,6 +93,7 @@ METHODS = (
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
     "ranked_insertion", "lire_insertion", "closure_gain", "disagreement_closure",
     "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs", "hybrid_balanced",
+    "hybrid_sequential",
 )
 
 #: the online bounds (issue 23), ``conf/method/<name>.yaml`` too: SAC on the env's reward, and on a frozen

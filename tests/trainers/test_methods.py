@@ -75,6 +75,10 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
 
     ucb = UCBLCBFilter(beta=beta, rule="paired" if name == "hybrid_paired" else "thesis")
     selector = ActiveDethroning(rule="paired" if name == "hybrid_paired" else "thesis")
+    if name == "hybrid_sequential":  # issue 23: the hybrid with SeqRank's sequential defender (reset kept)
+        acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
+        defender = make_defender("sequential", reset_every=reset_every, reset_top_k=reset_top_k, seed=seed)
+        return Method(name, acq, defender, include_transitive=True)
     if name in ("hybrid", "hybrid_paired", "no_transitivity", "hybrid_balanced"):
         acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
         weights = SourceWeights(auto=0.5, human_share=0.5) if name == "hybrid_balanced" else None
@@ -183,6 +187,8 @@ RECORDED = {
     'bald_pairs': (16, 0, 0, '056144ca35ebd1a0'),
     'epig_pairs': (23, 0, 0, '625f148e072e5114'),
     'hybrid_balanced': (7, 29, 9, '71b66bbe840dae25'),
+    # issue 23 (the hybrid's defender moves on with every challenger; recorded when it was added)
+    'hybrid_sequential': (8, 36, 56, '1f9fac0e16d5cf91'),
 }
 
 

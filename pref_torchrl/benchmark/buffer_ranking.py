@@ -1,0 +1,202 @@
+"""How an online run's final learned reward ranks what its agent actually did (issue 23).
+
+    python -m pref_torchrl.benchmark.buffer_ranking results/online/runs_online_drawer_close \
+        --out results/online/drawer_close/buffer_ranking.md
+
+The held-out rho of a run (``history.csv``) ranks a fixed set of segments cut before training. This
+asks the replay buffer instead: every transition the agent collected, with ``("next", "reward")``
+(the env's reward) beside ``("next", "pref_reward")`` (the learned reward, relabelled after the last
+reward update). The buffer is cut into windows of ``segment_length`` consecutive steps of one
+trajectory (a trajectory's remainder shorter than that is dropped), and for each run:
+
+* ``rho``: Spearman's rho between the windows' true and learned returns, over all of them;
+* ``rho_failures``: the same among the windows with no success step (where the env reports
+  ``success``), or else among the lower half of the true returns: the order a reward must get
+  right for SAC to climb from failing behaviour towards the task, and the order a star of
+  "champion > X" labels leaves unconstrained (docs/feedback_efficiency.md, "the hybrid's
+  collapse");
+* ``auc_success``: the probability that a step with success gets a higher learned reward than
+  one without (Mann-Whitney), where the env reports success.
+
+It reads ``checkpoint.pt`` of each run, which the sweeps keep locally but git does not track
+(``.gitignore``: 80 MB each on drawer-close); rerunning a sweep regenerates them.
+
+Examples:
+    >>> import torch
+    >>> from pref_torchrl.benchmark.buffer_ranking import window_returns, ranking
+    >>> true = torch.arange(8.0)                                    # one trajectory of 8 steps
+    >>> w = window_returns({"next.reward": true, "next.pref_reward": -true,
+    ...                     "collector.traj_ids": torch.zeros(8, dtype=torch.long)}, segment_length=2)
+    >>> w["true"].tolist(), w["learned"].tolist()
+    ([1.0, 5.0, 9.0, 13.0], [-1.0, -5.0, -9.0, -13.0])
+    >>> round(ranking(w)["rho"], 2)
+    -1.0
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["window_returns", "ranking", "run_ranking", "ranking_table", "main"]
+
+#: the buffer entries read, by their names in a checkpoint's flattened storage (``"next.reward"``)
+TRUE_KEY, LEARNED_KEY, SUCCESS_KEY, TRAJ_KEY, ORDER_KEY = (
+    "next.reward", "next.pref_reward", "next.success", "collector.traj_ids", "step_id")
+
+
+def _flat(values: torch.Tensor, n: int) -> np.ndarray:
+    return values[:n].reshape(n, -1)[:, 0].double().numpy()
+
+
+def window_returns(storage: Mapping[str, torch.Tensor], segment_length: int = 50,
+                   length: int | None = None) -> dict[str, np.ndarray]:
+    """Cuts a buffer's storage into windows of one trajectory and sums them.
+
+    Args:
+        storage (Mapping[str, torch.Tensor]): flattened entries (``"next.reward"``, ...), as a
+            replay buffer's ``state_dict()["_storage"]["_storage"]`` holds them; ``"next.success"``
+            and ``"step_id"`` (the order steps were collected in) are optional.
+        segment_length (int): steps per window.
+        length (int | None): the filled part of the storage (its ``_len``); all of it if ``None``.
+
+    Returns:
+        ``true`` and ``learned`` window returns; ``success``: whether a window holds a success
+        step (``None`` where the storage has no success entry); ``step_true`` / ``step_learned`` /
+        ``step_success``: the per-step values of the windows' steps.
+    """
+    if segment_length < 1:
+        raise ValueError(f"segment_length={segment_length!r}: must be >= 1")
+    for key in (TRUE_KEY, LEARNED_KEY, TRAJ_KEY):
+        if key not in storage:
+            raise KeyError(f"the buffer has no {key!r} entry (it holds {sorted(storage)})")
+    n = int(storage[TRUE_KEY].shape[0] if length is None else length)
+    true, learned = _flat(storage[TRUE_KEY], n), _flat(storage[LEARNED_KEY], n)
+    traj = storage[TRAJ_KEY][:n].reshape(n, -1)[:, 0].numpy()
+    success = _flat(storage[SUCCESS_KEY], n) > 0 if SUCCESS_KEY in storage else None
+    # steps in collection order (a wrapped-around circular storage is not), grouped by trajectory
+    order = _flat(storage[ORDER_KEY], n) if ORDER_KEY in storage else np.arange(n)
+    idx = np.lexsort((order, traj))
+    windows: list[np.ndarray] = []
+    for t in np.unique(traj):
+        steps = idx[traj[idx] == t]
+        for k in range(len(steps) // segment_length):
+            windows.append(steps[k * segment_length:(k + 1) * segment_length])
+    if not windows:
+        raise ValueError(f"no trajectory in the buffer has {segment_length} steps (segment_length)")
+    w = np.stack(windows)
+    return {"true": true[w].sum(1), "learned": learned[w].sum(1),
+            "success": None if success is None else success[w].any(1),
+            "step_true": true[w].ravel(), "step_learned": learned[w].ravel(),
+            "step_success": None if success is None else success[w].ravel()}
+
+
+def ranking(windows: Mapping[str, np.ndarray | None]) -> dict[str, float]:
+    """Spearman's rho over all windows and among the failing ones, and the success AUC (see the module)."""
+    from scipy.stats import mannwhitneyu, spearmanr
+
+    def rho(mask=None):
+        t, p = windows["true"], windows["learned"]
+        if mask is not None:
+            t, p = t[mask], p[mask]
+        if len(t) < 3 or np.ptp(t) == 0 or np.ptp(p) == 0:
+            return math.nan  # a constant side has no order
+        return float(spearmanr(t, p).statistic)
+
+    success = windows.get("success")
+    if success is not None:
+        failing = ~success
+    else:  # the lower half by rank (ties at the median broken by collection order)
+        failing = np.zeros(len(windows["true"]), dtype=bool)
+        failing[np.argsort(windows["true"], kind="stable")[: len(failing) // 2]] = True
+    out = {"windows": float(len(windows["true"])), "failures": float(failing.sum()), "rho": rho(),
+           "rho_failures": rho(failing), "auc_success": math.nan}
+    step_success = windows.get("step_success")
+    if step_success is not None and step_success.any() and (~step_success).any():
+        p = windows["step_learned"]
+        u = mannwhitneyu(p[step_success], p[~step_success]).statistic
+        out["auc_success"] = float(u / (step_success.sum() * (~step_success).sum()))
+    return out
+
+
+def run_ranking(run_dir: str | Path, segment_length: int = 50) -> dict[str, float]:
+    """:func:`ranking` of the replay buffer in ``run_dir/checkpoint.pt``."""
+    path = Path(run_dir) / "checkpoint.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no checkpoint (git does not track them: rerun the sweep to make it)")
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    storage = ckpt["replay_buffer"]["_storage"]
+    return ranking(window_returns(storage["_storage"], segment_length, length=storage["_len"]))
+
+
+def _runs(runs_dir: Path):
+    """(row name, seed, run dir) of each run with a summary and a checkpoint, by method then seed."""
+    found = []
+    for summary in sorted(runs_dir.glob("*/seed*/summary.json")):
+        if not (summary.parent / "checkpoint.pt").is_file():
+            logger.warning("%s: no checkpoint.pt, left out", summary.parent)
+            continue
+        s = json.loads(summary.read_text())
+        found.append((s["method"], int(s["seed"]), summary.parent))
+    return sorted(found, key=lambda r: (r[0], r[1]))
+
+
+def _fmt(x: float) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.2f}"
+
+
+def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
+    """One markdown row per (runs directory, method): each seed's rho, rho among failures, success AUC.
+
+    A method's row is named by its runs directory too when several are given (a probe's hybrid is
+    not the main table's).
+    """
+    dirs = [Path(d) for d in runs_dirs]
+    lines = [f"Final learned reward against the true one over each run's replay buffer ({segment_length}-step "
+             "windows of one trajectory; rho among failures: windows with no success step, or the lower half "
+             "of the true returns where the env reports no success):", "",
+             "| method | seeds | rho, all windows (per seed) | mean | rho among failures (per seed) | mean | "
+             "success AUC (per seed) | mean |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for d in dirs:
+        rows: dict[str, list] = {}
+        for method, seed, run in _runs(d):
+            rows.setdefault(method, []).append((seed, run_ranking(run, segment_length)))
+        for method, seeds in rows.items():
+            name = f"{method} ({d.name})" if len(dirs) > 1 else method
+            cells = [name, ", ".join(str(s) for s, _ in seeds)]
+            for key in ("rho", "rho_failures", "auc_success"):
+                vals = [r[key] for _, r in seeds]
+                finite = [v for v in vals if math.isfinite(v)]
+                cells += [" / ".join(_fmt(v) for v in vals), _fmt(float(np.mean(finite))) if finite else "n/a"]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", help="runs directories (<runs>/<method>/seed<k>/checkpoint.pt)")
+    p.add_argument("--segment-length", type=int, default=50, help="steps per window (default 50)")
+    p.add_argument("--out", default=None, help="write the table here as well as to stdout")
+    args = p.parse_args(argv)
+    if args.segment_length < 1:
+        p.error(f"--segment-length must be >= 1, got {args.segment_length}")
+    for d in args.runs:
+        if not Path(d).is_dir():
+            p.error(f"runs directory {d!r} does not exist")
+    table = ranking_table(args.runs, args.segment_length)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(table)
+    print(table, end="")  # the CLI's own output
+
+
+if __name__ == "__main__":
+    main()
