@@ -177,6 +177,9 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
                 finite = [v for v in vals if math.isfinite(v)]
                 cells += [" / ".join(_fmt(v) for v in vals), _fmt(float(np.mean(finite))) if finite else "n/a"]
             lines.append("| " + " | ".join(cells) + " |")
+    if len(lines) == 4:  # checkpoints are untracked: a fresh clone has the summaries but none of them
+        raise FileNotFoundError(f"no run under {', '.join(map(str, dirs))} has both summary.json and "
+                                "checkpoint.pt (git does not track checkpoints: rerun the sweep to make them)")
     return "\n".join(lines) + "\n"
 
 

@@ -93,3 +93,6 @@ def test_a_tiny_runs_checkpoint_is_read_and_tabled(tmp_path, capsys):
         buffer_ranking.main([str(tmp_path / "missing")])
     assert "does not exist" in capsys.readouterr().err
     assert ranking_table([runs], 20).count("\n| hybrid") == 1
+    (run / "checkpoint.pt").unlink()  # a fresh clone: summaries tracked, checkpoints not
+    with pytest.raises(FileNotFoundError, match="no run under .* has both summary.json and checkpoint.pt"):
+        ranking_table([runs], 20)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -277,19 +278,19 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
            "update_every=5", "update_at=null", "eval_size=20", "num_candidates=10,500,12", f"hydra.sweep.dir={sweep}"]
     out = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode != 0  # the sweep reports its failure ...
-    assert "num_candidates=500 exceeds the 380 training segments" in out.stderr
+    assert re.search(r"num_candidates=500 exceeds the \d+ training segments", out.stderr)  # the count: the episode split's
     jobs = [json.loads(line) for line in (sweep / "jobs.jsonl").read_text().splitlines()]
     assert [j["status"] for j in jobs] == ["COMPLETED", "FAILED", "COMPLETED"]  # ... after running every job
     assert "num_candidates=500" in jobs[1]["overrides"] and "ValueError" in jobs[1]["error"]
     done = sorted(p.parent.parent.name for p in sweep.rglob("summary.json"))
     assert len(done) == 2 and all("num_candidates=500" not in d for d in done)
     status = json.loads((Path(jobs[1]["dir"]) / "job_status.json").read_text())
-    assert status["status"] == "FAILED" and "exceeds the 380 training segments" in status["traceback"]
+    assert status["status"] == "FAILED" and re.search(r"exceeds the \d+ training segments", status["traceback"])
     agg = subprocess.run([sys.executable, str(ROOT / "launch" / "aggregate.py"), str(sweep), "--out",
                           str(tmp_path / "tables")], capture_output=True, text=True)
     assert agg.returncode == 0, agg.stderr[-2000:]
     skipped = (tmp_path / "tables" / "skipped.txt").read_text()
-    assert "failed (ValueError: num_candidates=500 exceeds the 380 training segments)" in skipped
+    assert re.search(r"failed \(ValueError: num_candidates=500 exceeds the \d+ training segments\)", skipped)
 
 
 def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -96,7 +97,9 @@ def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines
     assert _statuses(a) == ["COMPLETED", "COMPLETED"]
     assert list((a / ".submitit").iterdir())  # submitit's own job folders: it ran them, not Hydra's basic launcher
     out = _sweep(b, "hydra/launcher=local", "hydra.launcher.n_jobs=2", "num_candidates=10,500", "seed=2")
-    assert out.returncode != 0 and "num_candidates=500 exceeds the 380 training segments" in out.stderr
+    # the count depends on the pool's episode split, so the test matches the message's shape only
+    assert out.returncode != 0
+    assert re.search(r"num_candidates=500 exceeds the \d+ training segments", out.stderr), out.stderr[-3000:]
     assert _statuses(b) == ["COMPLETED", "FAILED"]  # the other job still ran
     # a job cut off mid-run on machine B: its curve exists, its summary does not
     done_b = next(b.rglob("summary.json")).parent
@@ -120,7 +123,7 @@ def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines
     assert "3 runs" in table
     assert "| hybrid[budget=10,eval_size=20,num_candidates=10,update_at=null,update_every=5] | 3 |" in table
     skipped = (tables / "skipped.txt").read_text()
-    assert "failed (ValueError: num_candidates=500 exceeds the 380 training segments)" in skipped
+    assert re.search(r"failed \(ValueError: num_candidates=500 exceeds the \d+ training segments\)", skipped)
     assert "seed3: incomplete (curve.csv without summary.json)" in skipped
     assert "duplicate of" in skipped and "seed1" in skipped
     assert "warning: skipped" in agg.stderr
