@@ -169,6 +169,13 @@ ONLINE_LEARNERS = ["pebble_uniform", "pebble_disagreement", "hybrid", "bald_pair
 # at budget 20 on Pendulum the hybrid held 5/5 seeds at 0.9, each PEBBLE baseline 3/5 (p 0.19-0.40 at 5 seeds):
 # seeds 5-9 of those three join the budget's runs
 ONLINE_SMALL_BUDGET_MORE_SEEDS = {"pendulum": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
+# after the hybrid lost drawer-close (its final reward ordered the failing windows backwards, the star of
+# "champion > X" labels: python -m pref_torchrl.benchmark.buffer_ranking), the hybrid with SeqRank's sequential
+# defender (conf/method/hybrid_sequential.yaml), tried as a probe on drawer-close's seeds 0-2 first (0.00, 0.93,
+# 1.00 success over the last three evaluations), then run into each task's runs beside the others
+ONLINE_SEQUENTIAL = {"drawer_close": ("online_drawer_close", 5, ("preset=drawer_close_online",)),
+                     "pendulum": ("online_pendulum_b20", 10, ("preset=pendulum_online", "feedback.budget=20")),
+                     "cartpole": ("online_cartpole", 10, ("preset=cartpole_online",))}
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -280,6 +287,10 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                                      if task in ONLINE_SMALL_BUDGET else [])),
                                     online=True, reference="pebble_disagreement")
            for task, preset in ONLINE_TASKS.items()},
+        **{f"{runs}_sequential": _e(task, "oracle", ["hybrid_sequential"], seeds, 0.9,
+                                    f"SAC from preferences, {task} ({', '.join(overrides)}), the sequential defender",
+                                    overrides, online=True, reference="pebble_disagreement", runs=runs)
+           for task, (runs, seeds, overrides) in ONLINE_SEQUENTIAL.items()},
     },
     # issue 23: the PEBBLE-scale MetaWorld table (B-Pref's button-press settings: 1M frames, 10,000 queries,
     # 3 x 256 SAC), for a machine with a GPU (about 7 h per run on 2 CPU cores); one command:
