@@ -21,9 +21,15 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
                           "--online-override", "device=cpu"], capsys)
     cmds = [line for line in out.splitlines() if line.startswith("python ")]
     # cartpole, pendulum, each with QPA's options, cartpole's seeds 5-9, pendulum at budget 20 and its seeds 5-9,
-    # and MetaWorld drawer-close; two shards each
-    assert code == 0 and len(cmds) == 16
-    assert sum("preset=drawer_close_online" in c for c in cmds) == 2
+    # MetaWorld drawer-close, and the sequential defender on the three tasks; two shards each
+    assert code == 0 and len(cmds) == 22
+    assert sum("preset=drawer_close_online" in c for c in cmds) == 4
+    # the sequential defender joins each task's own runs (Pendulum's at budget 20), all seeds of the task's table
+    sequential = [c for c in cmds if "method=hybrid_sequential " in c]
+    assert len(sequential) == 6
+    assert sum("runs_online_drawer_close " in c + " " and "seed=0,2,4 " in c for c in sequential) == 1
+    assert sum("runs_online_pendulum_b20 " in c and c.endswith("feedback.budget=20 device=cpu")
+               and "seed=1,3,5,7,9 " in c for c in sequential) == 1
     main = [c for c in cmds if "runs_online_pendulum " in c + " "]
     assert len(main) == 2 and all(f"method={','.join(ONLINE_METHODS)}" in c and "preset=pendulum_online" in c
                                   and c.endswith("device=cpu") for c in main)
@@ -42,7 +48,7 @@ def test_the_online_scale_runs_every_task_between_its_bounds(tmp_path, capsys):
     assert "seed=6,8 method=pebble_uniform,pebble_disagreement,hybrid " in more[1]
     # the small budget: the learners only (the bounds ask no query: the task's own are its bounds), own directory
     small = [c for c in cmds if "runs_online_pendulum_b20 " in c]
-    assert len(small) == 4 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
+    assert len(small) == 6 and all(c.endswith("preset=pendulum_online feedback.budget=20 device=cpu") for c in small)
     assert sum("method=pebble_uniform,pebble_disagreement,hybrid,bald_pairs seed=0,2,4 " in c for c in small) == 1
     # its seeds 5-9: the hybrid and both PEBBLE baselines, seed by seed, into the same directory
     assert sum("seed=5,7,9 method=pebble_uniform,pebble_disagreement,hybrid " in c for c in small) == 1
