@@ -290,7 +290,7 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
                           str(tmp_path / "tables")], capture_output=True, text=True)
     assert agg.returncode == 0, agg.stderr[-2000:]
     skipped = (tmp_path / "tables" / "skipped.txt").read_text()
-    assert re.search(r"failed \(ValueError: num_candidates=500 exceeds the \d+ training segments\)", skipped)
+    assert re.search(r"failed \(ValueError: pool navigation: num_candidates=500 exceeds the \d+ training segments", skipped)
 
 
 def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):
