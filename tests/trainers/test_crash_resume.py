@@ -278,7 +278,8 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
            "update_every=5", "update_at=null", "eval_size=20", "num_candidates=10,500,12", f"hydra.sweep.dir={sweep}"]
     out = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode != 0  # the sweep reports its failure ...
-    assert re.search(r"num_candidates=500 exceeds the \d+ training segments", out.stderr)  # the count: the episode split's
+    # the count: the episode split's
+    assert re.search(r"num_candidates=500 exceeds the \d+ training segments", out.stderr)
     jobs = [json.loads(line) for line in (sweep / "jobs.jsonl").read_text().splitlines()]
     assert [j["status"] for j in jobs] == ["COMPLETED", "FAILED", "COMPLETED"]  # ... after running every job
     assert "num_candidates=500" in jobs[1]["overrides"] and "ValueError" in jobs[1]["error"]
@@ -290,7 +291,8 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
                           str(tmp_path / "tables")], capture_output=True, text=True)
     assert agg.returncode == 0, agg.stderr[-2000:]
     skipped = (tmp_path / "tables" / "skipped.txt").read_text()
-    assert re.search(r"failed \(ValueError: pool navigation: num_candidates=500 exceeds the \d+ training segments", skipped)
+    assert re.search(r"failed \(ValueError: pool navigation: num_candidates=500 exceeds the \d+ training segments",
+                     skipped)
 
 
 def test_resume_in_an_empty_directory_says_so(tmp_path, monkeypatch, caplog):

@@ -123,7 +123,8 @@ def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines
     assert "3 runs" in table
     assert "| hybrid[budget=10,eval_size=20,num_candidates=10,update_at=null,update_every=5] | 3 |" in table
     skipped = (tables / "skipped.txt").read_text()
-    assert re.search(r"failed \(ValueError: pool navigation: num_candidates=500 exceeds the \d+ training segments", skipped)
+    assert re.search(r"failed \(ValueError: pool navigation: num_candidates=500 exceeds the \d+ training segments",
+                     skipped)
     assert "seed3: incomplete (curve.csv without summary.json)" in skipped
     assert "duplicate of" in skipped and "seed1" in skipped
     assert "warning: skipped" in agg.stderr
