@@ -138,7 +138,7 @@ def run_ranking(run_dir: str | Path, segment_length: int = 50) -> dict[str, floa
 
 
 def _runs(runs_dir: Path):
-    """(row name, seed, run dir) of each run with a summary and a checkpoint, by method then seed."""
+    """(method, seed, run dir) of each run with a summary and a checkpoint, by method then seed."""
     found = []
     for summary in sorted(runs_dir.glob("*/seed*/summary.json")):
         if not (summary.parent / "checkpoint.pt").is_file():
@@ -160,11 +160,12 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
     not the main table's).
     """
     dirs = [Path(d) for d in runs_dirs]
-    lines = [f"Final learned reward against the true one over each run's replay buffer ({segment_length}-step "
-             "windows of one trajectory; rho among failures: windows with no success step, or the lower half "
-             "of the true returns where the env reports no success):", "",
-             "| method | seeds | rho, all windows (per seed) | mean | rho among failures (per seed) | mean | "
-             "success AUC (per seed) | mean |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    header = [f"Final learned reward against the true one over each run's replay buffer ({segment_length}-step "
+              "windows of one trajectory; rho among failures: windows with no success step, or the lower half "
+              "of the true returns where the env reports no success):", "",
+              "| method | seeds | rho, all windows (per seed) | mean | rho among failures (per seed) | mean | "
+              "success AUC (per seed) | mean |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = list(header)
     for d in dirs:
         rows: dict[str, list] = {}
         for method, seed, run in _runs(d):
@@ -177,7 +178,7 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
                 finite = [v for v in vals if math.isfinite(v)]
                 cells += [" / ".join(_fmt(v) for v in vals), _fmt(float(np.mean(finite))) if finite else "n/a"]
             lines.append("| " + " | ".join(cells) + " |")
-    if len(lines) == 4:  # checkpoints are untracked: a fresh clone has the summaries but none of them
+    if len(lines) == len(header):  # checkpoints are untracked: a fresh clone has the summaries but none of them
         raise FileNotFoundError(f"no run under {', '.join(map(str, dirs))} has both summary.json and "
                                 "checkpoint.pt (git does not track checkpoints: rerun the sweep to make them)")
     return "\n".join(lines) + "\n"
@@ -194,7 +195,10 @@ def main(argv: list[str] | None = None) -> None:
     for d in args.runs:
         if not Path(d).is_dir():
             p.error(f"runs directory {d!r} does not exist")
-    table = ranking_table(args.runs, args.segment_length)
+    try:
+        table = ranking_table(args.runs, args.segment_length)
+    except FileNotFoundError as err:  # a clean clone: summaries tracked, checkpoints not
+        p.error(str(err))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(table)

@@ -153,6 +153,7 @@ ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
 # MetaWorld (12-18 min a run here, two at a time): the issue's four (the bounds, the strongest baseline, the benchmark's
 # best) and the thesis's hybrid; PEBBLE uniform left out
 ONLINE_METAWORLD_METHODS = ["true_reward", "no_feedback", "pebble_disagreement", "bald_pairs", "hybrid"]
+ONLINE_METAWORLD_PRESET = "preset=drawer_close_online"
 QPA = ("feedback.recent_episodes=10", "agent.recent_share=0.5")
 #: the online tasks: the env config and the agent preset sized for it
 ONLINE_TASKS = {"cartpole": "preset=cartpole_online", "pendulum": "preset=pendulum_online"}
@@ -173,9 +174,10 @@ ONLINE_SMALL_BUDGET_MORE_SEEDS = {"pendulum": ["pebble_uniform", "pebble_disagre
 # "champion > X" labels: python -m pref_torchrl.benchmark.buffer_ranking), the hybrid with SeqRank's sequential
 # defender (conf/method/hybrid_sequential.yaml), tried as a probe on drawer-close's seeds 0-2 first (0.00, 0.93,
 # 1.00 success over the last three evaluations), then run into each task's runs beside the others
-ONLINE_SEQUENTIAL = {"drawer_close": ("online_drawer_close", 5, ("preset=drawer_close_online",)),
-                     "pendulum": ("online_pendulum_b20", 10, ("preset=pendulum_online", "feedback.budget=20")),
-                     "cartpole": ("online_cartpole", 10, ("preset=cartpole_online",))}
+ONLINE_SEQUENTIAL = {"drawer_close": ("online_drawer_close", 5, (ONLINE_METAWORLD_PRESET,)),
+                     "pendulum": (f"online_pendulum_b{ONLINE_SMALL_BUDGET['pendulum']}", 10,
+                                  (ONLINE_TASKS["pendulum"], f"feedback.budget={ONLINE_SMALL_BUDGET['pendulum']}")),
+                     "cartpole": ("online_cartpole", 10, (ONLINE_TASKS["cartpole"],))}
 
 
 # a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
@@ -261,7 +263,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
         # 5 seeds: with 5 episodes an evaluation's success swings 0 <-> 5/5, and 3 seeds said little
         "online_drawer_close": _e("drawer_close", "oracle", ONLINE_METAWORLD_METHODS, 5, 0.9,
                                   "SAC from preferences, MetaWorld drawer-close (preset drawer_close_online)",
-                                  ("preset=drawer_close_online",), online=True, reference="pebble_disagreement"),
+                                  (ONLINE_METAWORLD_PRESET,), online=True, reference="pebble_disagreement"),
         **{f"online_{task}_seeds10": _e(task, "oracle", methods, 10, 0.9,
                                         f"SAC from preferences, {task} ({ONLINE_TASKS[task]}), seeds {ONLINE_SEEDS}-9",
                                         (ONLINE_TASKS[task],), online=True, reference="pebble_disagreement",

@@ -111,14 +111,20 @@ def load_online_runs(runs: Path | list[Path]) -> dict[str, dict[int, dict]]:
 BOUNDS_OF = ("true_reward", "no_feedback")
 
 
+def _row_field(found: dict[str, dict[int, dict]], key: str) -> dict:
+    """Each row's ``key`` (``"method"``, ``"group"``, ``"settings"``: a row is a method and a settings group,
+    so every seed of a row shares them)."""
+    return {row: next(iter(seeds.values()))[key] for row, seeds in found.items()}
+
+
 def _settings_of(found: dict[str, dict[int, dict]]) -> dict[str, dict[str, str]]:
-    """Each row's settings (the keys that differ between groups; every seed of a row shares them)."""
-    return {row: next(iter(seeds.values()))["settings"] for row, seeds in found.items()}
+    """Each row's settings (the keys that differ between groups)."""
+    return _row_field(found, "settings")
 
 
 def _method_of(found: dict[str, dict[int, dict]]) -> dict[str, str]:
-    """Each row's method (a row is a method and a settings group; every seed of a row shares it)."""
-    return {row: next(iter(seeds.values()))["method"] for row, seeds in found.items()}
+    """Each row's method."""
+    return _row_field(found, "method")
 
 
 def _rows_in_order(found: dict[str, dict[int, dict]], methods: list[str]) -> list[str]:
@@ -205,7 +211,7 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     found = load_online_runs(runs)
     scores, b = run_scores(found)
     method_of = _method_of(found)
-    group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
+    group_of = _row_field(found, "group")
     methods = methods or sorted(set(method_of.values()))
     rows = _rows_in_order(found, methods)
     baselines = tuple(x for x in baselines if x in method_of.values())  # no column for a baseline the task did not run
@@ -361,7 +367,7 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
     """
     found = load_online_runs(runs)
     method_of = _method_of(found)
-    group_of = {row: next(iter(seeds.values()))["group"] for row, seeds in found.items()}
+    group_of = _row_field(found, "group")
     methods = methods or sorted(set(method_of.values()))
     missing = [m for m in [*methods, reference] if m not in method_of.values()]
     if missing:

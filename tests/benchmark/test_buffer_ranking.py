@@ -96,3 +96,6 @@ def test_a_tiny_runs_checkpoint_is_read_and_tabled(tmp_path, capsys):
     (run / "checkpoint.pt").unlink()  # a fresh clone: summaries tracked, checkpoints not
     with pytest.raises(FileNotFoundError, match="no run under .* has both summary.json and checkpoint.pt"):
         ranking_table([runs], 20)
+    with pytest.raises(SystemExit):  # the CLI says so as a usage error, not a traceback
+        buffer_ranking.main([str(runs)])
+    assert "has both summary.json and checkpoint.pt" in capsys.readouterr().err
