@@ -206,6 +206,11 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         else:
             logger.warning("resume=true but %s holds no checkpoint.pt and no preference log: starting a fresh "
                            "run (is run_dir the directory you meant?)", run_dir.resolve())
+    ckpt_path = run_dir / "checkpoint.pt"
+    # a checkpoint of other settings is refused before anything is built, and above all before the teacher's
+    # log is opened: LoggedTeacher sets aside a log of other settings, which would move the answers of the
+    # run this resume belongs to out of the way of the right resume
+    ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint()) if c.resume and ckpt_path.exists() else None
     seed_everything(c.seed)
     start_time = time.perf_counter()
 
@@ -280,9 +285,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
     state = {"frames": 0, "iteration": 0, "critic_reset": False, "last_session": -math.inf,
              "sessions": 0, "next_checkpoint": c.checkpoint_every_queries, "episode_returns": []}
 
-    ckpt_path = run_dir / "checkpoint.pt"
-    if c.resume and ckpt_path.exists():
-        ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint())
+    if ckpt is not None:
         state = ckpt["state"]
         history = ckpt["history"]
         if state["critic_reset"]:  # rebuild the phase-2 critic and loss before loading their weights
@@ -317,7 +320,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
                           device=device, postproc=step_ids)
     collector.set_seed(c.seed + state["iteration"])  # each batch starts from a reset seeded by its index
-    if c.resume and ckpt_path.exists():
+    if ckpt is not None:
         _set_rng_state(ckpt["rng"])
 
     from tqdm import tqdm

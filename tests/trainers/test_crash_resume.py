@@ -247,6 +247,28 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     assert done["queries"] == 12 and done["replayed"] == 0
 
 
+def test_a_refused_resume_leaves_the_preference_log_as_it_was(tmp_path):
+    """A resume with a changed result setting is refused before the teacher's log is opened: the answers
+    logged after the checkpoint stay in preferences.jsonl, its settings file keeps the run's settings, nothing
+    is moved to a stale file, and the right resume then replays them instead of asking the teacher again."""
+    run = tmp_path / "run"
+    train(train_cfg(run, stop_after_checkpoint=1))
+    first = (run / "checkpoint.pt").read_bytes()
+    train(train_cfg(run, resume=True, stop_after_checkpoint=2))
+    # a crash after more answers than the last checkpoint holds: the first checkpoint is back in place
+    (run / "checkpoint.pt").write_bytes(first)
+    at_checkpoint = load_checkpoint(run / "checkpoint.pt")["state"]["sessions"]
+    logged, settings = _answers(run), (run / "preferences.settings.json").read_text()
+    assert len(logged) == 6 and at_checkpoint == 1  # 3 answers a session: 3 of them after the checkpoint
+    with pytest.raises(ValueError, match=r"other settings \(teacher.eps_mistake: \(unset\) -> 0.3"):
+        train(train_cfg(run, resume=True, teacher={"preset": "mistake", "eps_mistake": 0.3}))
+    assert _answers(run) == logged and (run / "preferences.settings.json").read_text() == settings
+    assert not list(run.glob("preferences.stale-*"))
+    done = train(train_cfg(run, resume=True))
+    assert done["replayed"] == 3 and done["queries"] == 12 and done["set_aside_logs"] == []
+    assert _answers(run)[:6] == logged
+
+
 def test_resume_ignores_the_labelers_address_and_names_each_changed_setting(tmp_path):
     """Issue 20, case 9: teacher.port=18812 resume=true after a run on 18811 (what the busy-port message
     suggests) resumes; a setting that changes results is named with its old and new value."""
