@@ -19,7 +19,11 @@ trajectory (a trajectory's remainder shorter than that is dropped), and for each
   one without (Mann-Whitney), where the env reports success.
 
 It reads ``checkpoint.pt`` of each run, which the sweeps keep locally but git does not track
-(``.gitignore``: 80 MB each on drawer-close); rerunning a sweep regenerates them.
+(``.gitignore``: 80 MB each on drawer-close); rerunning a sweep regenerates them. A checkpoint is
+read by :func:`~pref_torchrl.trainers.checkpoint.load_checkpoint`, which unpickles tensors and
+plain values only: a copied run directory cannot run code here. A run that cannot be read (a
+checkpoint cut short or of another kind, a summary cut short, no trajectory as long as
+``segment_length``) is listed under the table with its reason and the other runs are tabled.
 
 Examples:
     >>> import torch
@@ -43,6 +47,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+from ..trainers.checkpoint import load_checkpoint
 
 logger = logging.getLogger(__name__)
 
@@ -91,7 +97,9 @@ def window_returns(storage: Mapping[str, torch.Tensor], segment_length: int = 50
         for k in range(len(steps) // segment_length):
             windows.append(steps[k * segment_length:(k + 1) * segment_length])
     if not windows:
-        raise ValueError(f"no trajectory in the buffer has {segment_length} steps (segment_length)")
+        longest = int(np.unique(traj, return_counts=True)[1].max()) if n else 0
+        raise ValueError(f"segment_length={segment_length}: no trajectory in the buffer has {segment_length} steps "
+                         f"(the longest of its {n} steps has {longest})")
     w = np.stack(windows)
     return {"true": true[w].sum(1), "learned": learned[w].sum(1),
             "success": None if success is None else success[w].any(1),
@@ -128,25 +136,54 @@ def ranking(windows: Mapping[str, np.ndarray | None]) -> dict[str, float]:
 
 
 def run_ranking(run_dir: str | Path, segment_length: int = 50) -> dict[str, float]:
-    """:func:`ranking` of the replay buffer in ``run_dir/checkpoint.pt``."""
+    """:func:`ranking` of the replay buffer in ``run_dir/checkpoint.pt``.
+
+    Raises:
+        FileNotFoundError: there is no ``checkpoint.pt``.
+        ValueError: the checkpoint is unreadable (cut short, not a checkpoint, or holding objects
+            other than tensors and plain values, which are not loaded since loading them could
+            run code), holds no replay buffer, or has no trajectory of ``segment_length`` steps;
+            the message names the file.
+    """
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint (git does not track them: rerun the sweep to make it)")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    storage = ckpt["replay_buffer"]["_storage"]
-    return ranking(window_returns(storage["_storage"], segment_length, length=storage["_len"]))
+    ckpt = load_checkpoint(path)  # weights_only: a crafted pickle is refused before any of it runs
+    buffer = ckpt.get("replay_buffer")
+    storage = buffer.get("_storage") if isinstance(buffer, Mapping) else None
+    if not (isinstance(storage, Mapping) and isinstance(storage.get("_storage"), Mapping) and "_len" in storage):
+        raise ValueError(f"{path} holds no replay buffer (a replay_buffer entry with its _storage and _len; the "
+                         f"checkpoint's entries: {', '.join(map(str, ckpt))}): it is not an online run's checkpoint")
+    try:
+        windows = window_returns(storage["_storage"], segment_length, length=int(storage["_len"]))
+    except KeyError as err:  # str() of a KeyError quotes its message
+        raise ValueError(f"{path}: {err.args[0]}") from None
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+    except (TypeError, IndexError, RuntimeError, AttributeError) as err:  # entries of the wrong kind or shape
+        raise ValueError(f"{path}: its replay buffer is not the trainer's ({type(err).__name__}: {err})") from None
+    return ranking(windows)
 
 
-def _runs(runs_dir: Path):
-    """(method, seed, run dir) of each run with a summary and a checkpoint, by method then seed."""
-    found = []
+def _runs(runs_dir: Path) -> tuple[list[tuple[str, int, Path]], list[str]]:
+    """(method, seed, run dir) of each run with a summary and a checkpoint, by method then seed, and a
+    line naming each run left out and why."""
+    found, left_out = [], []
     for summary in sorted(runs_dir.glob("*/seed*/summary.json")):
         if not (summary.parent / "checkpoint.pt").is_file():
-            logger.warning("%s: no checkpoint.pt, left out", summary.parent)
+            left_out.append(f"{summary.parent}: no checkpoint.pt")
             continue
-        s = json.loads(summary.read_text())
-        found.append((s["method"], int(s["seed"]), summary.parent))
-    return sorted(found, key=lambda r: (r[0], r[1]))
+        try:
+            s = json.loads(summary.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            left_out.append(f"{summary}: unreadable ({err})")
+            continue
+        try:
+            found.append((str(s["method"]), int(s["seed"]), summary.parent))
+        except (KeyError, TypeError, ValueError):
+            got = {k: s.get(k) for k in ("method", "seed")} if isinstance(s, dict) else type(s).__name__
+            left_out.append(f"{summary}: needs a method and an integer seed (it holds {got})")
+    return sorted(found, key=lambda r: (r[0], r[1])), left_out
 
 
 def _fmt(x: float) -> str:
@@ -157,7 +194,12 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
     """One markdown row per (runs directory, method): each seed's rho, rho among failures, success AUC.
 
     A method's row is named by its runs directory too when several are given (a probe's hybrid is
-    not the main table's).
+    not the main table's). A run that cannot be read is left out, logged, and listed under the
+    table with its reason (``- left out: <file>: <reason>``); the other runs are tabled.
+
+    Raises:
+        FileNotFoundError: no run has both ``summary.json`` and ``checkpoint.pt`` (a fresh clone).
+        ValueError: runs were found but none could be tabled (each is named with its reason).
     """
     dirs = [Path(d) for d in runs_dirs]
     header = [f"Final learned reward against the true one over each run's replay buffer ({segment_length}-step "
@@ -166,10 +208,18 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
               "| method | seeds | rho, all windows (per seed) | mean | rho among failures (per seed) | mean | "
               "success AUC (per seed) | mean |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines = list(header)
+    left_out: list[str] = []
     for d in dirs:
         rows: dict[str, list] = {}
-        for method, seed, run in _runs(d):
-            rows.setdefault(method, []).append((seed, run_ranking(run, segment_length)))
+        runs, skipped = _runs(d)
+        left_out += skipped
+        for method, seed, run in runs:
+            try:
+                result = run_ranking(run, segment_length)
+            except (FileNotFoundError, ValueError) as err:  # one bad run never hides the others
+                left_out.append(str(err))
+                continue
+            rows.setdefault(method, []).append((seed, result))
         for method, seeds in rows.items():
             name = f"{method} ({d.name})" if len(dirs) > 1 else method
             cells = [name, ", ".join(str(s) for s, _ in seeds)]
@@ -178,14 +228,24 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
                 finite = [v for v in vals if math.isfinite(v)]
                 cells += [" / ".join(_fmt(v) for v in vals), _fmt(float(np.mean(finite))) if finite else "n/a"]
             lines.append("| " + " | ".join(cells) + " |")
-    if len(lines) == len(header):  # checkpoints are untracked: a fresh clone has the summaries but none of them
-        raise FileNotFoundError(f"no run under {', '.join(map(str, dirs))} has both summary.json and "
-                                "checkpoint.pt (git does not track checkpoints: rerun the sweep to make them)")
+    where = ", ".join(map(str, dirs))
+    left_out.sort()  # by run directory (each line starts with its file)
+    if len(lines) == len(header):
+        if all(line.endswith(": no checkpoint.pt") for line in left_out):
+            # checkpoints are untracked: a fresh clone has the summaries but none of them
+            raise FileNotFoundError(f"no run under {where} has both summary.json and checkpoint.pt (git does not "
+                                    "track checkpoints: rerun the sweep to make them)")
+        raise ValueError(f"no run under {where} could be tabled: {'; '.join(left_out)}")
+    for line in left_out:
+        logger.warning("left out: %s", line)
+    if left_out:
+        lines += [""] + [f"- left out: {line}" for line in left_out]
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m pref_torchrl.benchmark.buffer_ranking",
+                                description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", help="runs directories (<runs>/<method>/seed<k>/checkpoint.pt)")
     p.add_argument("--segment-length", type=int, default=50, help="steps per window (default 50)")
     p.add_argument("--out", default=None, help="write the table here as well as to stdout")
@@ -197,7 +257,7 @@ def main(argv: list[str] | None = None) -> None:
             p.error(f"runs directory {d!r} does not exist")
     try:
         table = ranking_table(args.runs, args.segment_length)
-    except FileNotFoundError as err:  # a clean clone: summaries tracked, checkpoints not
+    except (FileNotFoundError, ValueError) as err:  # a clean clone (checkpoints untracked), or no readable run
         p.error(str(err))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -9,6 +9,7 @@ them back. Anything else in a payload is refused when it is saved, not when it i
 from __future__ import annotations
 
 import os
+import re
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -104,6 +105,24 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     os.replace(tmp, path)  # atomic on POSIX
 
 
+def _load_error_reason(err: Exception) -> str:
+    """The part of ``torch.load``'s error that says what is wrong with the file.
+
+    A refused unpickle comes with a paragraph of advice (load it unsafely, allow-list the global) that must not
+    be repeated to whoever holds a crafted file: the reason is the callable it pickles ("GLOBAL posix.system"),
+    or what the unpickler found after "WeightsUnpickler error:" (random bytes: "Unsupported operand 204").
+    """
+    text = str(err).strip()
+    glob = re.search(r"GLOBAL (\S+)", text)
+    if glob:
+        return f"it pickles {glob.group(1).rstrip('.')}"
+    if "WeightsUnpickler error:" in text:
+        found = re.split(r"Please use|Check the documentation", text.split("WeightsUnpickler error:", 1)[1])[0]
+        return " ".join(found.split()).rstrip(".") or type(err).__name__
+    lines = [line for line in text.splitlines() if line.strip() and not line.startswith("Check the documentation")]
+    return lines[-1].strip() if lines else type(err).__name__
+
+
 def load_checkpoint(path: str | Path, expected_config: dict | None = None) -> dict[str, Any]:
     """Loads a checkpoint, refusing one of another version or from a different run configuration.
 
@@ -119,7 +138,7 @@ def load_checkpoint(path: str | Path, expected_config: dict | None = None) -> di
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
-        first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
+        first = _load_error_reason(err)
         raise ValueError(f"{path} is not a readable pref_torchrl checkpoint (it is cut short, not a checkpoint, or "
                          "holds objects other than tensors and plain values, which are not loaded because loading "
                          f"them could run code): {first}") from None

@@ -22,9 +22,11 @@ def test_a_crafted_checkpoint_runs_no_code(tmp_path):
     marker = tmp_path / "pwned"
     path = tmp_path / "checkpoint.pt"
     torch.save({"version": 2, "config": {}, "evil": _Payload(marker)}, path)
-    with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint .*could run code"):
+    with pytest.raises(ValueError, match="is not a readable pref_torchrl checkpoint .*could run code") as err:
         load_checkpoint(path, expected_config={"seed": 0})
     assert not marker.exists()
+    # it says what the file pickles, and none of the advice of torch's message (to load it unsafely)
+    assert str(err.value).endswith("could run code): it pickles posix.system") and "weights_only" not in str(err.value)
 
 
 def test_checkpoints_keep_numpy_arrays_and_tensordicts_exactly(tmp_path):

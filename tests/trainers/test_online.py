@@ -93,7 +93,7 @@ def test_no_feedback_trains_on_the_frozen_untrained_ensemble(tmp_path, monkeypat
     assert keys == ["intrinsic_reward", "pref_reward"] and summary["queries"] == 0
     # SAC trains after the warm-up although no ensemble update ever happens: (200 - 40) frames x 0.25
     assert len(updates) == 40
-    ensemble = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["ensemble"]
+    ensemble = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["ensemble"]
     fresh = RewardEnsemble(4, 2, num_members=2, num_cells=[8], num_actions=2, seed=0).state_dict()
     members = [k for k in fresh if "params_td" in k]  # the members' weights (the rest: vmap's unused template)
     assert len(members) == 4 and all(torch.equal(ensemble[k], fresh[k]) for k in members)
