@@ -10,12 +10,15 @@ multirun
 directories from several machines can be mixed), keeps the runs of one pool and teacher
 (and the listed methods), skips broken or incomplete runs with a listed warning
 (``skipped.txt``: a summary without a method, a seed or a finite final rho, a curve cut short,
-a job whose status file is unreadable; the other runs are kept), and writes into ``--out``:
+a job whose status file is unreadable, an online run stopped before its ``total_frames``
+(``stop_after_checkpoint``); the other runs are kept), and writes into ``--out``:
 
 * ``results.csv`` / ``results.md``: per method, final rho (mean, 95% t-CI, IQM with 95%
   bootstrap CI), runs reaching the threshold within the budget and queries to reach it
   (censored at ``budget + update_every`` when never reached), R_aug with its breakdown,
-  auto-label precision, contradictions, and paired t-tests against ``--reference`` (paired by seed);
+  auto-label precision, contradictions, and paired t-tests against ``--reference`` (paired by seed;
+  only for rows run under the reference's settings: a sweep variant of another budget gets
+  ``n/a`` there, and its ``not_compared_vs_<reference>`` cell says which settings differ);
 * ``runs.csv``: one row per run;
 * ``rho_vs_queries.pdf/.png``: mean rho vs queries with 95% bands and the threshold line
   (``--no-figure``: none).
@@ -26,7 +29,14 @@ names give (a sweep's variant, ``hybrid[graph=soft]``, differs from ``hybrid[gra
 ``graph.*`` by name). :func:`comparison_settings` are those settings: the budget, the teacher's
 knobs, the pool, the reward model... Runs that differ otherwise are refused (exit 2) with the
 differing settings and the runs of each value named; ``--where KEY=VALUE`` keeps one group
-(``--where budget=10``).
+(``--where budget=10``). The segment pool a run records (``summary.pool``, its source, and the
+histogram of its true returns: :func:`pool_record`) is one of those settings: runs on another
+pool of the same label never share a row.
+
+An evaluation whose rho is NaN (the reward model's predictions on the held-out set were all
+equal, so their rank correlation is undefined) is not an answer to table: such a run is kept,
+tabled on its other evaluations, and named with a warning (how many, at which query counts).
+A run is kept because leaving out the runs whose model collapsed would flatter the method.
 
 The table itself is :func:`summarize` (one row per method) and :func:`write_table`; the
 figure is :func:`pref_torchrl.viz.plot_learning_curves` (matplotlib, imported when drawn).
@@ -48,6 +58,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import logging
 import math
 import sys
 from collections import defaultdict
@@ -60,7 +71,10 @@ from ..config import flatten, result_settings
 from ..metrics import bootstrap_ci, iqm, mean_ci, normalized_auc, queries_to_threshold
 
 __all__ = ["RUN_FIELDS", "base_method", "comparison_settings", "differing_settings", "group_by_settings", "load_runs",
-           "main", "queries_to", "rho_at", "select_runs", "summarize", "write_runs", "write_table"]
+           "main", "pool_record", "queries_to", "rho_at", "run_auc", "select_runs", "summarize", "write_runs",
+           "write_table"]
+
+logger = logging.getLogger(__name__)
 
 RUN_FIELDS = ("pool_label", "teacher", "method", "seed", "final_rho", "queries", "human", "auto", "transitive",
               "equal", "skipped", "contradictions", "r_aug", "auto_precision", "wrong_human", "wrong_transitive",
@@ -100,8 +114,44 @@ def _check_summary(summary: dict) -> None:
             raise ValueError(f"summary.json lacks the count {key!r} ({key}={summary.get(key)!r})")
 
 
+def _shortfall(summary: dict) -> str | None:
+    """Why a run that wrote its summary stopped short of its settings, or ``None`` when it ran them out.
+
+    An online run (``python -m pref_torchrl``) ends at ``total_frames``; one that wrote its summary
+    with fewer frames was stopped (``stop_after_checkpoint``). Its queries are named too, but queries
+    alone below ``feedback.budget`` are no shortfall: the frames may run out before the budget, and
+    the bounds (``true_reward``, ``no_feedback``) ask nothing. A reward-benchmark job has no early
+    stop: it asks queries until its budget, unless its query rounds run out first (every pair
+    pseudo-labelled), which :func:`load_runs` names but keeps.
+    """
+    config = summary.get("config")
+    if not isinstance(config, dict):
+        return None
+    total, frames = config.get("total_frames"), summary.get("frames")
+    if not (_is_number(total) and _is_number(frames) and frames < total):
+        return None
+    budget, queries = (config.get("feedback") or {}).get("budget"), summary.get("queries")
+    asked = f", queries {queries:g} of feedback.budget={budget:g}" if _is_number(budget) and _is_number(queries) \
+        else ""
+    return (f"incomplete (frames {frames:g} of total_frames={total:g}{asked}): the run stopped before its end "
+            "(stop_after_checkpoint); resume=true in its directory finishes it")
+
+
+def _undefined_rho(curve: list[dict]) -> list[float]:
+    """The query counts of the evaluations of ``curve`` whose rho is NaN."""
+    return [row.get("queries", float("nan")) for row in curve if "rho" in row and row["rho"] != row["rho"]]
+
+
 def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
-    """Every complete run below ``dirs`` (summary + curve), and a line per skipped one."""
+    """Every complete run below ``dirs`` (summary + curve), and a line per skipped one.
+
+    Skipped, each with its reason: a broken run (unreadable or incomplete summary, a curve cut
+    short), a failed job, a started one without a summary, an online run stopped before its
+    ``total_frames`` (frames and queries got against those asked), the same run twice. A kept run
+    with evaluations whose rho is NaN is tabled on its other evaluations, and a warning names them
+    (``nan_rho_at``: their query counts); a reward-benchmark run that asked fewer queries than its
+    budget (its rounds ran out) is kept and named in a warning.
+    """
     runs, skipped = [], []
     for d in dirs:
         if not d.exists():
@@ -113,12 +163,16 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
                 curve_path = summary_path.parent / "history.csv"  # an online run (python -m pref_torchrl)
             try:
                 raw = json.loads(summary_path.read_text())
+                short = _shortfall(raw) if isinstance(raw, dict) else None
+                if short:  # stopped early: say so, whatever else it lacks
+                    skipped.append(f"{summary_path.parent}: {short}")
+                    continue
                 _check_summary(raw)
                 summary = _numbers_from_null(raw)
                 summary.setdefault("pool_label", summary.get("env"))
                 with open(curve_path) as f:
-                    curve = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
-                curve = [row for row in curve if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
+                    rows = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
+                curve = [row for row in rows if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
                 if not curve:
                     raise ValueError("empty curve")
                 last = curve[-1].get("queries")
@@ -128,6 +182,19 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             except Exception as err:  # a broken run must not hide the others
                 skipped.append(f"{summary_path.parent}: broken ({err})")
                 continue
+            undefined = _undefined_rho(rows)
+            if undefined:  # a collapsed model is part of the method's record: named, not left out
+                summary["nan_rho_at"] = undefined
+                logger.warning("%s: rho is NaN at %d of its %d evaluations (queries %s): undefined, as the reward "
+                               "model's predictions (or the true returns) on the held-out set were all equal there; "
+                               "the run is tabled on its other %d evaluations", summary_path.parent, len(undefined),
+                               len(undefined) + len(curve), ", ".join(f"{q:g}" for q in undefined), len(curve))
+            budget = (summary.get("config") or {}).get("budget")
+            if curve_path.name == "curve.csv" and _is_number(budget) and _is_number(summary.get("queries")) \
+                    and summary["queries"] < budget:
+                logger.warning("%s: asked %g of its budget=%g queries (its query rounds ran out: the pairs drawn "
+                               "were pseudo-labelled); tabled as it ran", summary_path.parent, summary["queries"],
+                               budget)
             # a hyperparameter sweep's runs sit in <method>/<overrides>/seed<k>: name the variant
             variant = summary_path.parent.parent.name
             if variant != summary.get("method") and "=" in variant:
@@ -153,9 +220,36 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
     return _drop_repeats(runs, skipped)
 
 
+def pool_record(run: dict) -> str | None:
+    """The segment pool a run's summary records, as compared between runs; ``None`` when it records none.
+
+    The source (``summary.pool``) by its name: a made pool's cache directory is named by every
+    setting that changes the pool, and the directory it sits in (``pool.cache_dir``) differs
+    between machines without changing the pool; a pool read from ``pool.path`` by its
+    directory's name. Then the histogram of the pool's true returns (``pool_returns_hist``), which
+    tells apart two pools under one name (a pool copied under another's name, two directories
+    named alike).
+
+    Examples:
+        >>> from pref_torchrl.benchmark.aggregate import pool_record
+        >>> pool_record({"pool": "/root/.cache/pools/cartpole-e64-p3", "pool_returns_hist": [3.0, 0.0, 5.0]})
+        'cartpole-e64-p3 (true-return histogram 3 0 5)'
+        >>> pool_record({"env": "cartpole"}) is None   # an online run: its env stands for the pool
+        True
+    """
+    source, hist = run.get("pool"), run.get("pool_returns_hist")
+    if source is None and hist is None:
+        return None
+    name = Path(source).name if isinstance(source, str) else json.dumps(source, sort_keys=True, default=str)
+    if isinstance(hist, list) and all(_is_number(c) for c in hist):
+        return f"{name} (true-return histogram {' '.join(f'{c:g}' for c in hist)})"
+    return name
+
+
 def comparison_settings(run: dict) -> dict:
     """The settings of ``run`` that must agree for it to share a table with others, as dotted keys:
-    its result settings (:func:`~pref_torchrl.config.result_settings`) but its method and seed.
+    its result settings (:func:`~pref_torchrl.config.result_settings`) but its method and seed, and
+    ``pool``, the pool it records (:func:`pool_record`), where it records one.
 
     A run whose summary records no ``config`` (an earlier version's) is described by its teacher
     preset alone: it shares a table only with runs that record no more.
@@ -166,11 +260,13 @@ def comparison_settings(run: dict) -> dict:
         ...                                 "teacher": {"preset": "oracle"}, "skip_done": True}})
         {'budget': 10, 'teacher.preset': 'oracle'}
     """
+    pool = pool_record(run)
     config = run.get("config")
     if not isinstance(config, dict) or not config:
-        return {"teacher.preset": run.get("teacher")}
-    config = {k: v for k, v in result_settings(config).items() if k not in ("method", "seed")}
-    return flatten(config)
+        out = {"teacher.preset": run.get("teacher")}
+    else:
+        out = flatten({k: v for k, v in result_settings(config).items() if k not in ("method", "seed")})
+    return out if pool is None else {**out, "pool": pool}
 
 
 def group_by_settings(runs: list[dict]) -> list[tuple[dict, list[dict]]]:
@@ -200,7 +296,7 @@ def incomparable(runs: list[dict]) -> list[str]:
 
     A row's runs (one method label) must agree on :func:`comparison_settings`; two rows may differ
     only in settings their labels name (``graph`` names ``graph.max_depth`` and the group's
-    other keys).
+    other keys; a ``pool.*`` setting names the pool, ``pool``, too).
 
     Examples:
         >>> from pref_torchrl.benchmark.aggregate import incomparable
@@ -221,7 +317,8 @@ def incomparable(runs: list[dict]) -> list[str]:
         for b in labels[i + 1:]:
             named = _named_keys(a) + _named_keys(b)
             diff = differing_settings([(comparison_settings(rows[a][0]), []), (comparison_settings(rows[b][0]), [])])
-            bad |= {k for k in diff if not any(k == n or k.startswith(n + ".") for n in named)}
+            bad |= {k for k in diff if not any(k == n or k.startswith(n + ".") or k == "pool" and n.startswith("pool.")
+                                               for n in named)}
     return sorted(bad)
 
 
@@ -290,8 +387,34 @@ def run_auc(run: dict, budget: int) -> float:
     return normalized_auc([r["queries"] for r in run["curve"]], [r["rho"] for r in run["curve"]], budget)
 
 
+def _nanmean(values) -> float:
+    """The mean of the numbers of ``values`` that are not NaN; NaN, without numpy's empty-slice warning, when
+    none is (rho at 50 queries of runs given 20)."""
+    x = np.asarray(values, dtype=np.float64)
+    return float(np.nanmean(x)) if np.any(x == x) else float("nan")
+
+
+def _mean(values: list):
+    """``np.mean(values)``; NaN, without numpy's empty-slice warning, for no values."""
+    return np.mean(values) if values else float("nan")
+
+
+def _apart(row: dict, reference: dict) -> list[str]:
+    """The settings in which the runs of ``row`` differ from those of ``reference`` (both ``{seed: run}``),
+    each ``"key=row value (reference value)"``; empty when they agree."""
+    mine, theirs = comparison_settings(next(iter(row.values()))), comparison_settings(next(iter(reference.values())))
+    return [f"{k}={mine.get(k, '(unset)')!r} ({theirs.get(k, '(unset)')!r})"
+            for k in differing_settings([(mine, []), (theirs, [])])]
+
+
 def summarize(runs: list[dict], threshold: float, reference: str, order: list[str] | None = None) -> list[dict]:
-    """One row per method (see the module docstring)."""
+    """One row per method (see the module docstring).
+
+    A row is compared with ``reference`` (the paired p-values and the queries ratio) only where
+    its runs have the reference's settings (:func:`comparison_settings`): a sweep variant of
+    another budget or pool gets ``"n/a"`` in those cells and, in ``not_compared_vs_<reference>``,
+    the settings that differ.
+    """
     by_method: dict[str, dict[int, dict]] = defaultdict(dict)
     for r in runs:
         by_method[r["method"]][int(r["seed"])] = r
@@ -324,22 +447,20 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
         row = {"method": method, "seeds": len(seeds), "budget": budget,
                "final_rho_mean": final.mean(), "final_rho_ci95": f"[{lo:.3f}, {hi:.3f}]",
                "final_rho_iqm": iqm(final), "final_rho_iqm_ci95": f"[{ilo:.3f}, {ihi:.3f}]",
-               **{f"rho_at_{q}": float(np.nanmean([rho_at(s["curve"], q) for s in seeds.values()]))
-                  for q in (10, 25, 50)},
+               **{f"rho_at_{q}": _nanmean([rho_at(s["curve"], q) for s in seeds.values()]) for q in (10, 25, 50)},
                f"reached_{threshold:g}": f"{reached}/{len(seeds)}",
                f"reached_{threshold:g}_by_{budget // 2}": f"{within_half}/{len(seeds)}",
                f"queries_to_{threshold:g}_mean": qs.mean(), f"queries_to_{threshold:g}_median": float(np.median(qs)),
                "r_aug_mean": np.mean([s["r_aug"] for s in seeds.values()]),
-               "auto_per_human": np.mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
-               "transitive_per_human": np.mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
+               "auto_per_human": _mean([s["auto"] / s["human"] for s in seeds.values() if s["human"]]),
+               "transitive_per_human": _mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s.get("contradictions", np.nan) for s in seeds.values()])}
         if any("auc" in s for s in seeds.values()):  # runs since issue 21: the metrics that do not saturate
             auc = np.array([run_auc(s, budget) for s in seeds.values()])
             alo, ahi = bootstrap_ci(auc, "iqm")
             row.update({"auc_iqm": iqm(auc), "auc_iqm_ci95": f"[{alo:.3f}, {ahi:.3f}]",
-                        "rho_top_final_mean": float(np.nanmean([s.get("final_rho_top", np.nan)
-                                                                for s in seeds.values()]))})
+                        "rho_top_final_mean": _nanmean([s.get("final_rho_top", np.nan) for s in seeds.values()])})
         # every training label (human, pseudo, transitive) judged by the true reward; exact ties are never wrong
         lp = [1 - (s["wrong_human"] + s["wrong_auto"] + s["wrong_transitive"]) / max(1, s["human"] + s["auto"]
                                                                                      + s["transitive"])
@@ -360,7 +481,13 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
             if vals:
                 row[f"{key}_mean"] = float(np.mean(vals))
         common = sorted(set(seeds) & set(ref))
-        if method != reference and len(common) >= 2:
+        apart = _apart(seeds, ref) if method != reference and len(common) >= 2 else []
+        if apart:  # rho at another budget, or on another pool, is no paired comparison
+            name = base_method(reference)
+            row.update({f"p_final_rho_vs_{name}": "n/a", f"p_queries_vs_{name}": "n/a",
+                        f"queries_ratio_vs_{name}": "n/a",
+                        f"not_compared_vs_{name}": f"other settings than {reference}'s: {'; '.join(apart)}"})
+        elif method != reference and len(common) >= 2:
             a = np.array([ref[s]["final_rho"] for s in common])
             b = np.array([seeds[s]["final_rho"] for s in common])
             row[f"p_final_rho_vs_{base_method(reference)}"] = stats.ttest_rel(a, b).pvalue if np.any(a != b) else 1.0

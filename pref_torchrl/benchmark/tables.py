@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("base", type=Path, help="the feedback scale's output directory (results/feedback)")
     p.add_argument("--only", nargs="*", default=None, help="experiments to print (default: every one found)")
     args = p.parse_args(argv)
+    if not args.base.is_dir():
+        p.error(f"{args.base}: no such directory (the feedback scale's output, e.g. results/feedback)")
     names = args.only or experiments(args.base)
     missing = [n for n in names if not (args.base / n / "results.csv").exists()]
     if missing:

@@ -161,6 +161,8 @@ def expected_calibration_error(probabilities, outcomes, n_bins: int = 10) -> flo
 def queries_to_threshold(queries: Sequence[float], values: Sequence[float], threshold: float) -> float:
     """Queries at the first point where the curve exceeds ``threshold`` (inf if never).
 
+    A NaN value (rho undefined at that evaluation) never exceeds it.
+
     Examples:
         >>> from pref_torchrl.metrics import queries_to_threshold
         >>> queries_to_threshold([10, 20, 30], [0.5, 0.92, 0.95], 0.9)
@@ -182,6 +184,8 @@ def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: fl
     next evaluation (the model a user would have had), and before the first evaluation it counts
     as 0 (nothing learnt from the teacher yet). A method that reaches rho 1 at once scores 1; one
     that gets there later scores less, so it goes on separating methods after both reach 0.9.
+    A NaN value within the budget makes the area NaN (it is not skipped here: the tables'
+    :func:`~pref_torchrl.benchmark.aggregate.load_runs` names such evaluations and decides).
 
     Examples:
         >>> from pref_torchrl.metrics import normalized_auc

@@ -3,9 +3,16 @@
 Agarwal et al. (2021), "Deep RL at the edge of the statistical precipice": with a few seeds per
 task, report the **interquartile mean** (IQM) of the scores of all (task, seed) runs, with a
 **stratified bootstrap** interval (seeds resampled within each task, so every task keeps its
-weight), the **probability of improvement** of one method over another (the mean over tasks of
-P(X > Y), ties counting one half), and **performance profiles** (the share of runs scoring above
-each threshold tau). The resampling is ``scipy.stats.bootstrap`` with one sample per task (it
+number of runs), the **probability of improvement** of one method over another (the mean over
+tasks of P(X > Y), ties counting one half), and **performance profiles** (the share of runs
+scoring above each threshold tau).
+
+Tasks may hold different numbers of seeds. The IQM and the profiles pool the runs as they are
+(a task with more runs weighs more; no run is repeated to even them out), and each resample
+draws every task's runs from that task with its own size (a task with a single run is the
+same in every resample). The probability of improvement is a mean over tasks by definition,
+and the paired difference (:func:`iqm_difference_with_ci`) needs the same seeds of both methods
+on each task. The resampling is ``scipy.stats.bootstrap`` with one sample per task (it
 resamples each sample on its own: exactly the stratified bootstrap), not a hand-written loop;
 the ``rliable`` package itself is not needed. The one exception is the paired difference of two
 methods' IQMs (:func:`iqm_difference_with_ci`), whose per-task draw must be shared by both
@@ -48,13 +55,25 @@ def _tasks(scores: Mapping[str, Sequence[float]], what: str) -> list[np.ndarray]
 
 
 def _interval(samples: list[np.ndarray], statistic, level: float, num_resamples: int, seed: int):
-    """Percentile stratified-bootstrap interval of ``statistic(*samples, axis=-1)``."""
+    """Percentile stratified-bootstrap interval of ``statistic(*samples, axis=-1)``.
+
+    Each sample is resampled on its own, with its own size. A sample of one run resamples to
+    itself, so it is passed to ``statistic`` as it is (scipy resamples only samples of two or more).
+    """
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
     point = statistic(*samples, axis=-1)
     if all(s.size < 2 or np.all(s == s[0]) for s in samples):  # nothing to resample
         return point, point, point
-    res = stats.bootstrap(samples, statistic, confidence_level=level, n_resamples=num_resamples,
+    drawn = [i for i, s in enumerate(samples) if s.size > 1]
+    resampled = statistic
+    if len(drawn) < len(samples):
+
+        def resampled(*xs, axis=-1):
+            given = dict(zip(drawn, xs, strict=True))
+            return statistic(*(given.get(i, s) for i, s in enumerate(samples)), axis=axis)
+
+    res = stats.bootstrap([samples[i] for i in drawn], resampled, confidence_level=level, n_resamples=num_resamples,
                           method="percentile", vectorized=True, axis=-1, random_state=np.random.default_rng(seed))
     return point, res.confidence_interval.low, res.confidence_interval.high
 
@@ -64,12 +83,19 @@ def iqm_with_ci(scores: Mapping[str, Sequence[float]], level: float = 0.95, num_
     """(IQM, low, high): the interquartile mean of every (task, seed) score and its stratified-bootstrap interval.
 
     The IQM is ``scipy.stats.trim_mean(x, 0.25)`` of all scores pooled (rliable's
-    ``metrics.aggregate_iqm``); tasks with the same number of seeds weigh alike.
+    ``metrics.aggregate_iqm``): every run counts once, so a task with more seeds weighs more.
+    The interval resamples each task's runs within the task, each task with its own number of
+    runs (a task with one run is the same in every resample).
+
+    Examples:
+        >>> from pref_torchrl.metrics.across_tasks import iqm_with_ci
+        >>> [round(v, 3) for v in iqm_with_ci({"p1": [0.9], "p2": [0.2, 0.2, 0.2, 0.2]})]  # the five runs' IQM
+        [0.2, 0.2, 0.2]
     """
     samples = _tasks(scores, "iqm_with_ci")
 
     def statistic(*xs, axis=-1):
-        return stats.trim_mean(np.concatenate(np.broadcast_arrays(*_batch(xs)), axis=-1), 0.25, axis=-1)
+        return stats.trim_mean(np.concatenate(_batch(xs), axis=-1), 0.25, axis=-1)
 
     point, lo, hi = _interval(samples, statistic, level, num_resamples, seed)
     return float(point), float(lo), float(hi)
@@ -101,7 +127,9 @@ def iqm_difference_with_ci(x: Mapping[str, Sequence[float]], y: Mapping[str, Seq
     ys = _tasks({t: y[t] for t in tasks}, "iqm_difference_with_ci")
     for t, a, b in zip(tasks, xs, ys, strict=True):
         if a.size != b.size:
-            raise ValueError(f"iqm_difference_with_ci: task {t!r} has {a.size} and {b.size} seeds: pair them")
+            raise ValueError(f"iqm_difference_with_ci: task {t!r} has {a.size} seeds of x and {b.size} of y; the "
+                             "difference is paired by seed (run i of both shares seed i): pair them, the same seeds "
+                             "of both methods on every task")
     point = stats.trim_mean(np.concatenate(xs), 0.25) - stats.trim_mean(np.concatenate(ys), 0.25)
     rng = np.random.default_rng(seed)
     idx = [rng.integers(0, a.size, (num_resamples, a.size)) for a in xs]  # one draw per task, both methods
@@ -130,7 +158,9 @@ def probability_of_improvement(x: Mapping[str, Sequence[float]], y: Mapping[str,
     """(P(X > Y), low, high): the mean over tasks of the chance that a run of ``x`` beats one of ``y``.
 
     Both must score the same tasks. Per task, P(X > Y) counts every pair of a run of ``x`` and a
-    run of ``y`` (ties one half); the interval resamples each method's seeds within each task.
+    run of ``y`` (ties one half), whatever their numbers of runs; each task weighs alike (the
+    mean over tasks is the statistic's definition). The interval resamples each method's seeds
+    within each task, with their own sizes.
     0.5 is "no better"; an interval above 0.5 is an improvement (rliable's
     ``metrics.probability_of_improvement``).
     """
@@ -151,15 +181,28 @@ def probability_of_improvement(x: Mapping[str, Sequence[float]], y: Mapping[str,
 
 def performance_profile(scores: Mapping[str, Sequence[float]], taus: Sequence[float], level: float = 0.95,
                         num_resamples: int = 2000, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(share, low, high) per ``tau``: the share of runs scoring above ``tau`` (the mean over tasks
-    of each task's share), with stratified-bootstrap intervals (rliable's ``create_performance_profile``)."""
+    """(share, low, high) per ``tau``: the share of all runs scoring above ``tau``, with
+    stratified-bootstrap intervals (rliable's ``create_performance_profile``).
+
+    Every run counts once, as in :func:`iqm_with_ci`: with as many runs in every task, that is
+    the mean over tasks of each task's share.
+
+    Examples:
+        >>> from pref_torchrl.metrics.across_tasks import performance_profile
+        >>> performance_profile({"p1": [0.9, 0.8], "p2": [0.2, 0.3, 0.4, 0.5]}, [0.25], num_resamples=100)[0]
+        array([0.83333333])
+    """
     samples = _tasks(scores, "performance_profile")
     taus = np.asarray(taus, dtype=np.float64)
+    alike = len({s.size for s in samples}) == 1
     share, low, high = [], [], []
     for tau in taus:
 
         def statistic(*xs, axis=-1, tau=tau):
-            return np.mean([(x > tau).mean(axis=-1) for x in _batch(xs)], axis=0)
+            xs = _batch(xs)
+            if alike:  # the same share; this order of the sums keeps the figures of equal seeds as they were
+                return np.mean([(x > tau).mean(axis=-1) for x in xs], axis=0)
+            return (np.concatenate(xs, axis=-1) > tau).mean(axis=-1)
 
         point, lo, hi = _interval(samples, statistic, level, num_resamples, seed)
         share.append(point), low.append(lo), high.append(hi)

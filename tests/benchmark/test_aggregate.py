@@ -8,10 +8,12 @@ import json
 import re
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from pref_torchrl.benchmark import aggregate, report, tables
 from pref_torchrl.benchmark.experiments import SCALES, Experiment
@@ -297,6 +299,11 @@ def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
         tables.main([str(base), "--only", "ties_x"])
     err = capsys.readouterr().err.replace("\n", " ")
     assert "no results.csv" in err and "ties_x" in err
+    with pytest.raises(SystemExit):  # a directory that is not there: one line, no FileNotFoundError traceback
+        tables.main([str(base / "nonexist")])
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"pref-torchrl-tables: error: {base / 'nonexist'}: no such directory (the feedback scale's output, e.g. "
+        "results/feedback)")
     assert tables.tables_markdown(base, tables.experiments(base)) == out.stdout  # what report writes to tables.md
 
 
@@ -369,3 +376,157 @@ def test_launch_scripts_call_the_package():
                  "pref_torchrl.benchmark.label_structure", "pref_torchrl.benchmark.pendulum",
                  "pref_torchrl.benchmark.checkpoints"):
         assert f"usage: {prog}" in out.stdout or f"usage: python -m {prog}" in out.stdout, prog
+
+
+# ------------------------------------------------------------------------------------------------ issue 35
+def _job(d: Path, method: str, seed: int, rhos: list[float], step: int = 10, **summary) -> Path:
+    """A reward-benchmark job's files in ``d``: an evaluation every ``step`` queries, ``summary`` merged in."""
+    d.mkdir(parents=True)
+    with open(d / "curve.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["queries", "rho"])
+        w.writeheader()
+        w.writerows({"queries": step * (i + 1), "rho": r} for i, r in enumerate(rhos))
+    human = step * len(rhos)
+    (d / "summary.json").write_text(json.dumps({
+        "method": method, "seed": seed, "pool_label": "cartpole", "teacher": "oracle", "final_rho": rhos[-1],
+        "queries": human, "human": human, "auto": 0, "transitive": 0, "r_aug": 1.0, "auto_precision": None,
+        "config": {"seed": seed, "method": {"name": method}, "budget": human, "teacher": {"preset": "oracle"}},
+        **summary}))
+    return d
+
+
+def _online(d: Path, seed: int, frames: int, queries: int, total_frames=200, budget=4) -> Path:
+    """An online run's files as the trainer writes them (summary.json with frames and config, history.csv)."""
+    d.mkdir(parents=True)
+    evals = [(f, round(queries * f / frames)) for f in range(100, frames + 1, 100)]
+    (d / "history.csv").write_text("frames,queries,rho,true_return\n"
+                                   + "".join(f"{f},{q},0.5,{10 + f / 100}\n" for f, q in evals))
+    config = {"seed": seed, "method": {"name": "hybrid"}, "total_frames": total_frames, "feedback": {"budget": budget},
+              "teacher": {"preset": "oracle"}}
+    (d / "summary.json").write_text(json.dumps({
+        "env": "cartpole", "method": "hybrid", "teacher": "oracle", "seed": seed, "frames": frames,
+        "queries": queries, "final_true_return": 12.0, "final_rho": 0.5, "human": queries, "auto": 0,
+        "transitive": 0, "r_aug": 1.0, "contradictions": 0, "auto_precision": None, "config": config}))
+    return d
+
+
+def test_a_run_stopped_before_its_frames_is_listed_as_incomplete_never_tabled(tmp_path, caplog):
+    """A stop_after_checkpoint run (frames 100 of 200, queries 2 of 4) was tabled in the full runs' row."""
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        _online(runs / "hybrid" / f"seed{seed}", seed, frames=200, queries=4)
+    stopped = _online(runs / "hybrid" / "seed2", 2, frames=100, queries=2)
+    # all frames run, the budget not reached (the sessions' spacing), or a bound asking nothing: complete runs
+    _online(runs / "hybrid" / "seed3", 3, frames=200, queries=2)
+    _online(runs / "hybrid" / "seed4", 4, frames=200, queries=0)
+    # a benchmark job whose query rounds ran out before its budget: complete, named
+    short = _job(tmp_path / "bench" / "hybrid" / "seed0", "hybrid", 0, [0.5, 0.6])
+    summary = json.loads((short / "summary.json").read_text())
+    (short / "summary.json").write_text(json.dumps({**summary, "config": {**summary["config"], "budget": 30}}))
+    with caplog.at_level("WARNING", logger="pref_torchrl.benchmark.aggregate"):
+        found, skipped = aggregate.load_runs([runs, tmp_path / "bench"])
+    assert sorted((r["dir"].split("/")[-3], r["seed"]) for r in found) == [
+        ("bench", 0), ("runs", 0), ("runs", 1), ("runs", 3), ("runs", 4)]
+    assert skipped == [f"{stopped}: incomplete (frames 100 of total_frames=200, queries 2 of feedback.budget=4): "
+                       "the run stopped before its end (stop_after_checkpoint); resume=true in its directory "
+                       "finishes it"]
+    assert caplog.messages == [f"{short}: asked 20 of its budget=30 queries (its query rounds ran out: the pairs "
+                               "drawn were pseudo-labelled); tabled as it ran"]
+    out = tmp_path / "out"
+    assert aggregate.main([str(runs), "--out", str(out), "--no-figure"]) == 0
+    (row,) = csv.DictReader(open(out / "results.csv"))
+    assert row["seeds"] == "4"  # seeds 0, 1, 3, 4
+    assert "seed2: incomplete (frames 100 of total_frames=200" in (out / "skipped.txt").read_text()
+
+
+def test_runs_on_another_pool_never_share_a_row_or_a_comparison(tmp_path, capsys):
+    """A 32-episode pool copied under the 64-episode name: its runs were tabled with the real 64-episode runs."""
+    real = {"pool": "/root/.cache/pref_torchrl/pools/cartpole-e64-p3", "pool_returns_hist": [12.0, 30.0, 9.0]}
+    moved = {**real, "pool": "/scratch/pools/cartpole-e64-p3"}  # another machine's pool.cache_dir: the same pool
+    copied = {**real, "pool": "/tmp/pools/cartpole-e64-p3", "pool_returns_hist": [6.0, 15.0, 5.0]}
+    sweep = tmp_path / "sweep"
+    for seed in range(3):
+        _job(sweep / "hybrid" / f"seed{seed}", "hybrid", seed, [0.5, 0.9 + 0.01 * seed], **(moved if seed else real))
+        _job(sweep / "pebble_uniform" / f"seed{seed}", "pebble_uniform", seed, [0.4, 0.8 - 0.01 * seed], **real)
+    out = tmp_path / "out"
+    assert aggregate.main([str(sweep), "--out", str(out), "--no-figure"]) == 0  # one pool on two machines
+    # seed 1 of hybrid on the copy: a row never mixes pools, named
+    _job(tmp_path / "copy" / "hybrid" / "seed1", "hybrid", 1, [0.5, 0.95], **copied)
+    runs, skipped = aggregate.load_runs([sweep, tmp_path / "copy"])
+    assert not any("duplicate" in s for s in skipped) and len(runs) == 7  # another pool is no repeat
+    assert aggregate.incomparable(runs) == ["pool"]
+    capsys.readouterr()
+    assert aggregate.main([str(sweep), str(tmp_path / "copy"), "--out", str(tmp_path / "o2"), "--no-figure"]) == 2
+    err = capsys.readouterr().err
+    assert "runs differ in settings other than their method and seed (pool), so they are not compared" in err
+    assert "pool='cartpole-e64-p3 (true-return histogram 12 30 9)': 6 runs (hybrid, pebble_uniform)" in err
+    assert "pool='cartpole-e64-p3 (true-return histogram 6 15 5)': 1 runs (hybrid)" in err
+    # a whole method on the copy: two rows on two pools are not compared either
+    (tmp_path / "copy" / "hybrid" / "seed1" / "summary.json").unlink()
+    for seed in range(3):
+        (sweep / "hybrid" / f"seed{seed}" / "summary.json").write_text(json.dumps(
+            {**json.loads((sweep / "hybrid" / f"seed{seed}" / "summary.json").read_text()), **copied}))
+    assert aggregate.main([str(sweep), "--out", str(tmp_path / "o3"), "--no-figure"]) == 2
+    assert "(pool)" in capsys.readouterr().err
+
+
+def test_a_variant_of_another_budget_is_not_compared_with_the_reference(tmp_path):
+    """hybrid at budget=10 beside PEBBLE uniform at budget=20: the row was named hybrid[budget=10] but still had
+    p-values and a queries ratio against the budget-20 reference."""
+    sweep = tmp_path / "sweep"
+    for seed in range(3):
+        _job(sweep / "hybrid" / "budget=10" / f"seed{seed}", "hybrid", seed, [0.6 + 0.1 * seed])
+        _job(sweep / "pebble_uniform" / f"seed{seed}", "pebble_uniform", seed, [0.4, 0.9 + 0.01 * seed])
+        _job(sweep / "seqrank_root" / f"seed{seed}", "seqrank_root", seed, [0.5, 0.95 - 0.02 * seed])
+    out = tmp_path / "out"
+    assert aggregate.main([str(sweep), "--out", str(out), "--reference", "pebble_uniform", "--no-figure"]) == 0
+    rows = {r["method"]: r for r in csv.DictReader(open(out / "results.csv"))}
+    variant, same = rows["hybrid[budget=10]"], rows["seqrank_root"]
+    for key in ("p_final_rho_vs_pebble_uniform", "p_queries_vs_pebble_uniform", "queries_ratio_vs_pebble_uniform"):
+        assert variant[key] == "n/a", key
+    assert variant["not_compared_vs_pebble_uniform"] == "other settings than pebble_uniform's: budget=10 (20)"
+    # a row run under the reference's settings keeps its comparison
+    a, b = [0.90, 0.91, 0.92], [0.95, 0.93, 0.91]
+    assert float(same["p_final_rho_vs_pebble_uniform"]) == pytest.approx(stats.ttest_rel(a, b).pvalue)
+    assert float(same["queries_ratio_vs_pebble_uniform"]) == 1.0 and same["not_compared_vs_pebble_uniform"] == ""
+    compact = tables.table(out / "results.csv").splitlines()
+    assert next(line for line in compact if line.startswith("| hybrid[budget=10]")).endswith("| n/a | n/a | n/a |")
+
+
+def test_nan_evaluations_are_named_and_the_run_kept(tmp_path, caplog):
+    """A curve with NaN rho values was tabled on its other evaluations without a word."""
+    sweep = tmp_path / "sweep"
+    for seed in range(2):
+        _job(sweep / "hybrid" / f"seed{seed}", "hybrid", seed, [0.5, 0.6, 0.7, 0.8], auc=None)
+    odd = _job(sweep / "hybrid" / "seed2", "hybrid", 2, [0.5, float("nan"), float("nan"), 0.9], auc=None)
+    with caplog.at_level("WARNING", logger="pref_torchrl.benchmark.aggregate"):
+        runs, skipped = aggregate.load_runs([sweep])
+    assert skipped == [] and len(runs) == 3  # a collapsed model is no reason to leave its run out
+    assert caplog.messages == [f"{odd}: rho is NaN at 2 of its 4 evaluations (queries 20, 30): undefined, as the "
+                               "reward model's predictions (or the true returns) on the held-out set were all equal "
+                               "there; the run is tabled on its other 2 evaluations"]
+    run = next(r for r in runs if r["seed"] == 2)
+    assert run["nan_rho_at"] == [20.0, 30.0]
+    # its AUC over its defined evaluations: 0.5 from 10 to 40 queries, then 0.9 (which ends the budget)
+    assert aggregate.run_auc(run, 40) == pytest.approx(30 * 0.5 / 40)
+
+
+def test_small_budgets_table_without_warnings(tmp_path, capsys):
+    """A budget below 10 (and below 25, 50) gave numpy's "Mean of empty slice" for rho at 10, 25, 50 queries."""
+    sweep = tmp_path / "sweep"
+    for seed in range(3):
+        _job(sweep / "hybrid" / f"seed{seed}", "hybrid", seed, [0.5, 0.7 + 0.1 * seed], step=4, auc=0.4,
+             final_rho_top=None)
+        _job(sweep / "pebble_uniform" / f"seed{seed}", "pebble_uniform", seed, [0.4, 0.6], step=4, auc=0.3,
+             final_rho_top=None)
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert aggregate.main([str(sweep), "--out", str(out), "--no-figure"]) == 0
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [(r["method"], r["budget"], r["rho_at_10"], r["rho_at_25"]) for r in rows] == [
+        ("hybrid", "8", "nan", "nan"), ("pebble_uniform", "8", "nan", "nan")]
+    # a directory that does not exist is named as given
+    capsys.readouterr()
+    assert aggregate.main([str(tmp_path / "nonexist"), "--out", str(out)]) == 1
+    assert capsys.readouterr().err.splitlines()[0] == f"warning: skipped {tmp_path / 'nonexist'}: no such directory"
