@@ -26,6 +26,38 @@ that end alike but learn at different speeds), and paired t-tests by seed of the
 AUC against each baseline. Its first line states the bounds and
 their margin, which decides whether the task separates anything.
 
+The bounds normalize a row only where they were run as the row was (:func:`run_scores`): in every
+setting but those of the query loop (:data:`QUERY_LOOP_SETTINGS`), which only the preference learner
+reads, since a bound asks no query and never trains its ensemble:
+
+* ``feedback.*``: when, how many and from which candidates queries are asked (budget,
+  ``query_every``, ``queries_per_session``, ``num_candidates``, ``min_labels_for_auto``,
+  ``calibration``, QPA's ``recent_episodes``; ``segment_length`` also cuts the held-out segments,
+  which only rho reads, never a score);
+* ``teacher.*``: the teacher is never asked;
+* ``graph.*``: the preference graph gets no answer;
+* ``reward_model.lr``, ``batch_size``, ``max_steps``, ``target_accuracy`` and ``weight_decay``: how
+  an update trains the ensemble, which a bound never updates (``reward_model.num_cells`` must match:
+  ``no_feedback`` trains SAC on the untrained ensemble of that shape);
+* ``agent.recent_share``: QPA's share of each SAC batch is drawn from the recent episodes only while
+  query budget is left, and a bound has none;
+* ``checkpoint_every_queries``: query sessions between checkpoints (a bound checkpoints at its end).
+
+Every other setting must agree, the env (``env.name`` from the summary where a run records no
+config), ``total_frames``, the warm-up, the agent, ``relabel``, the entropy reward and the
+evaluation (``eval.episodes``) among them. Rows of settings no bound was run under are left out of
+the scores, each listed with the settings that differ; runs whose settings hold no pair of bounds
+(a ``true_reward`` run at ``total_frames=5000`` beside ``no_feedback`` and the methods at 15000), or
+hold two pairs (Pendulum's bounds beside CartPole's), are refused. So is a margin that does not
+separate the bounds: a normalized score divides by ``upper - lower``, and a margin that is noise
+or next to nothing turns any difference into a huge score. The bounds must bound (``upper >
+lower``), have two or more seeds each, differ by a Welch t-test on their per-seed scores at ``p <``
+:data:`MARGIN_ALPHA` (0.05), and their margin must be at least :data:`MIN_MARGIN_SHARE` (1%) of the
+bounds' scale, ``max(|upper|, |lower|)``: a margin that is significant but tiny (seeds that agree to
+the last digit, 500.0 against 499.5) says that the env's reward teaches the agent next to nothing
+more than none, and a score 0.1% above the upper bound would read as 2.0. Each refusal names the
+bounds' runs, their seeds and scores and the p.
+
 :func:`evaluations_table` (``--evaluations``) gives every evaluation's raw score, seed by seed.
 
 Runs that differ in a setting other than their method and seed (another teacher, budget or
@@ -33,6 +65,10 @@ schedule; :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`) never r
 or share a row: each group of settings gets rows of its own, named by the settings that tell the
 groups apart (``hybrid (teacher.preset='mistake')``), and is compared with the reference's row of
 the same group.
+
+A run that cannot be tabled (a broken summary, a history without one evaluation, an unfinished run)
+never hides the others: each table ends with a "Left out" list naming it and why. A method asked
+for (``--methods``) that has no run is refused, in every table.
 
 Examples:
     >>> import json, tempfile
@@ -62,29 +98,44 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .aggregate import differing_settings, group_by_settings, load_runs
+from .aggregate import comparison_settings, differing_settings, group_by_settings, load_runs
 
-__all__ = ["BOUNDS_OF", "evaluations_table", "load_online_runs", "main", "online_table", "plot_online_curves",
-           "run_scores", "scores_table"]
+__all__ = ["BOUNDS_OF", "MARGIN_ALPHA", "MIN_MARGIN_SHARE", "QUERY_LOOP_SETTINGS", "bound_settings",
+           "evaluations_table", "load_online_runs", "main", "online_table", "plot_online_curves", "run_scores",
+           "scores_table"]
 
 LAST = 3  # evaluations averaged in the "last 3" column
+
+#: the settings of the query loop, as dotted keys or groups: the bounds need not share them with the rows
+#: they normalize (the module docstring says why each is here)
+QUERY_LOOP_SETTINGS = ("feedback", "teacher", "graph", "reward_model.lr", "reward_model.batch_size",
+                       "reward_model.max_steps", "reward_model.target_accuracy", "reward_model.weight_decay",
+                       "agent.recent_share", "checkpoint_every_queries")
+
+#: the bounds' margin must be significant: Welch's t-test of their per-seed scores below this p
+MARGIN_ALPHA = 0.05
+
+#: ... and at least this share of the bounds' scale, max(|upper|, |lower|)
+MIN_MARGIN_SHARE = 0.01
 
 logger = logging.getLogger(__name__)
 
 
-def load_online_runs(runs: Path | list[Path]) -> dict[str, dict[int, dict]]:
+def load_online_runs(runs: Path | list[Path], left_out: list[str] | None = None) -> dict[str, dict[int, dict]]:
     """``{row: {seed: run + {"last_mean": ..., "group": ...}}}`` for every complete run under ``runs``.
 
     A row is a method, or, when the runs differ in settings other than method and seed, a method
     and the settings of its group (``"hybrid (teacher.preset='mistake')"``; ``group`` holds the
     part in brackets). The runs are read by :func:`~pref_torchrl.benchmark.aggregate.load_runs`
-    (summary plus ``history.csv``; a broken or failed run is logged and left out, as in the
-    results table).
+    (summary plus ``history.csv``); a broken or incomplete run, or one whose history holds no
+    evaluation (no ``true_return``), is logged and left out, its line (``"<dir>: <why>"``) appended
+    to ``left_out``.
+
+    Raises:
+        FileNotFoundError: no run is left to table (naming those left out).
     """
     dirs = [Path(r) for r in runs] if isinstance(runs, (list, tuple)) else [Path(runs)]
     found, skipped = load_runs(dirs)
-    for line in skipped:
-        logger.warning("run left out: %s", line)
     groups = group_by_settings(found)
     keys = differing_settings(groups)
     out: dict[str, dict[int, dict]] = {}
@@ -92,19 +143,65 @@ def load_online_runs(runs: Path | list[Path]) -> dict[str, dict[int, dict]]:
         group = ", ".join(f"{k}={settings.get(k, '(unset)')!r}" for k in keys)
         for run in members:
             evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
-            if not evals:
-                raise ValueError(f"{run['dir']} holds no evaluation (column true_return of history.csv)")
+            if not evals:  # one run without an evaluation must not hide the others
+                skipped.append(f"{run['dir']}: holds no evaluation (column true_return of history.csv)")
+                continue
             out.setdefault(_row_name(run["method"], group), {})[int(run["seed"])] = {
                 **run, "group": group, "settings": {k: json.dumps(settings.get(k, "(unset)"), default=str)
                                                     for k in keys},
-                "last_mean": float(np.mean(evals[-LAST:]))}
+                "bound_settings": bound_settings(run), "last_mean": float(np.mean(evals[-LAST:]))}
+    for line in skipped:
+        logger.warning("run left out: %s", line)
+    if left_out is not None:
+        left_out.extend(skipped)
     if not out:
-        raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {runs}")
+        raise FileNotFoundError(f"no complete run (summary.json and history.csv) under {_where(dirs)}"
+                                + (f"; left out: {'; '.join(skipped)}" if skipped else ""))
     for seeds in out.values():
         for run in seeds.values():
             run["score_curve"] = _score_curve(run)
             run["score"] = float(np.mean([v for _, _, v in run["score_curve"][-LAST:]]))
     return out
+
+
+def bound_settings(run: dict) -> dict:
+    """The settings a bound must share with ``run`` to normalize it: its
+    :func:`~pref_torchrl.benchmark.aggregate.comparison_settings` but those of the query loop
+    (:data:`QUERY_LOOP_SETTINGS`), and its env (the summary's where the run records no config).
+
+    Examples:
+        >>> from pref_torchrl.benchmark.online import bound_settings
+        >>> bound_settings({"env": "cartpole", "config": {"total_frames": 15000, "feedback": {"budget": 20},
+        ...                                               "reward_model": {"lr": 0.001, "num_cells": [64]}}})
+        {'total_frames': 15000, 'reward_model.num_cells': [64], 'env.name': 'cartpole'}
+    """
+    out = {k: v for k, v in comparison_settings(run).items()
+           if not any(k == q or k.startswith(q + ".") for q in QUERY_LOOP_SETTINGS)}
+    out.setdefault("env.name", run.get("env", "(unset)"))
+    return out
+
+
+def _where(runs) -> str:
+    """``runs`` (a directory or several) as a message names them."""
+    dirs = runs if isinstance(runs, (list, tuple)) else [runs]
+    return ", ".join(str(d) for d in dirs)
+
+
+def _check_methods(found: dict[str, dict[int, dict]], methods: list[str] | None, runs) -> list[str]:
+    """``methods`` (default: every method found, sorted), each of which must have runs."""
+    have = set(_method_of(found).values())
+    methods = methods or sorted(have)
+    missing = [m for m in methods if m not in have]
+    if missing:
+        raise ValueError(f"no runs under {_where(runs)} for method(s) {missing}; found {sorted(have)}")
+    return methods
+
+
+def _left_out_lines(left_out: list[str]) -> str:
+    """The lines a table ends with: each run (or row) that was not tabled, and why; none if none was."""
+    if not left_out:
+        return ""
+    return "\n\nLeft out:\n" + "\n".join(f"- {line}" for line in left_out)
 
 
 #: the online bounds, (upper, lower): SAC on the env's reward, and on a frozen untrained ensemble
@@ -143,38 +240,101 @@ def _score_curve(run: dict) -> list[tuple[float, float, float]]:
 
 def run_scores(found: dict[str, dict[int, dict]], upper: str = BOUNDS_OF[0], lower: str = BOUNDS_OF[1]
                ) -> tuple[dict[str, dict[int, float]], dict]:
-    """``({row: {seed: normalized score}}, bounds)`` for the rows of :func:`load_online_runs`.
+    """``({row: {seed: normalized score}}, bounds)`` for the rows of :func:`load_online_runs` that share the
+    bounds' settings.
 
-    ``bounds`` holds ``upper`` and ``lower`` (the mean score over each bound's seeds), their
-    per-seed scores and the margin ``upper - lower``. The bounds are one pair per task: their runs
-    ask no query, so settings of the query loop (QPA's options, the budget) do not change them, and
-    every row is normalized by the same pair.
+    A bound normalizes the rows run as it was, in every setting but those of the query loop
+    (:func:`bound_settings`); the runs must hold exactly one such set of settings with both bounds. The
+    rows of other settings get no score: ``bounds["left_out"]`` holds ``{row: why}``. ``bounds`` also
+    holds ``upper`` and ``lower`` (the mean score over each bound's seeds), their per-seed scores
+    (merged over the bound's rows, which differ only in settings of the query loop), their rows, the
+    margin ``upper - lower`` and the Welch t-test ``p`` of the per-seed scores.
 
     Raises:
-        ValueError: a bound has no runs, or runs in more than one group of settings that matter to it,
-            or the bounds do not bound (upper <= lower).
+        ValueError: a bound has no runs; no settings hold both bounds, or several do; the bounds do not
+            bound (upper <= lower), have fewer than two seeds each, or their margin is not significant
+            (Welch p >= :data:`MARGIN_ALPHA`) or tiny (below :data:`MIN_MARGIN_SHARE` of max(|upper|, |lower|)).
     """
-    def bound(name: str) -> dict[int, float]:
-        rows = _rows_in_order(found, [name])
-        if not rows:
+    method_of = _method_of(found)
+    for name in (upper, lower):
+        if name not in method_of.values():
             raise ValueError(f"no runs of the bound {name!r}; the rows found: {sorted(found)}")
+    # the rows by the settings a bound must share with them, in the order found
+    parts: dict[str, list[str]] = {}
+    settings_of: dict[str, dict] = {}
+    for row, seeds in found.items():
+        settings = next(iter(seeds.values()))["bound_settings"]
+        key = json.dumps(settings, sort_keys=True, default=str)
+        parts.setdefault(key, []).append(row)
+        settings_of[key] = settings
+    complete = [k for k, rows in parts.items() if {upper, lower} <= {method_of[r] for r in rows}]
+    keys = differing_settings([(settings_of[k], []) for k in parts])
+
+    def describe(k: str) -> str:
+        return ", ".join(f"{key}={settings_of[k].get(key, '(unset)')!r}" for key in keys)
+
+    where = _where(sorted({str(Path(run["dir"]).parent.parent) for seeds in found.values() for run in seeds.values()}))
+    if len(complete) != 1:
+        groups = "; ".join(f"{describe(k)}: {', '.join(parts[k])}" for k in parts)
+        if not complete:
+            raise ValueError(f"no settings hold both bounds {upper!r} and {lower!r} among the runs under {where}: "
+                             "a bound normalizes only rows run as it was, in every setting but those of the query "
+                             f"loop, and these runs differ in {', '.join(keys)} ({groups}); run the missing bound "
+                             "under the rows' settings")
+        raise ValueError(f"the runs under {where} hold the bounds {upper!r} and {lower!r} under {len(complete)} "
+                         f"settings ({groups}): one scores table normalizes by one pair of bounds, table each "
+                         "settings' runs apart")
+    main = complete[0]
+    rows = parts[main]
+
+    def bound(name: str) -> dict[int, float]:
+        names = [r for r in rows if method_of[r] == name]
         merged: dict[int, float] = {}
-        for row in rows:
+        for row in names:
             for seed, run in found[row].items():
                 if seed in merged and merged[seed] != run["score"]:
                     raise ValueError(f"the bound {name!r} has runs of seed {seed} in several settings groups with "
-                                     f"different scores ({rows}): table each group's runs apart")
+                                     f"different scores ({names}): table each group's runs apart")
                 merged[seed] = run["score"]
         return merged
 
     up, low = bound(upper), bound(lower)
     u, lo = float(np.mean(list(up.values()))), float(np.mean(list(low.values())))
+
+    def seen(name: str, scores: dict[int, float]) -> str:
+        return (f"{name} {np.mean(list(scores.values())):.6g} (seed{'s' * (len(scores) > 1)} {_seeds(scores)}: "
+                f"{', '.join(f'{scores[s]:.6g}' for s in sorted(scores))})")
+
+    bounds = f"{seen(upper, up)} and {seen(lower, low)}, runs under {where}"
     if not u > lo:
-        raise ValueError(f"the bounds do not bound: {upper} scores {u:g} on average, {lower} {lo:g}")
-    scores = {row: {seed: (run["score"] - lo) / (u - lo) for seed, run in seeds.items()}
-              for row, seeds in found.items()}
+        raise ValueError(f"the bounds do not bound: {upper} scores {u:g} on average, {lower} {lo:g} ({bounds})")
+    if len(up) < 2 or len(low) < 2:
+        raise ValueError(f"the bounds' margin cannot be tested with fewer than two seeds of each bound ({bounds}): "
+                         "a normalized score divides by it, so run two or more seeds of each")
+    if np.ptp(list(up.values())) == 0 and np.ptp(list(low.values())) == 0:
+        p = 0.0  # every seed alike on both sides: the margin is exact (Welch's test has no variance to use)
+    else:
+        p = float(stats.ttest_ind(list(up.values()), list(low.values()), equal_var=False).pvalue)
+    if not p < MARGIN_ALPHA:
+        raise ValueError(f"the bounds do not separate: {bounds}; margin {u - lo:.3g}, Welch p {p:.2g} >= "
+                         f"{MARGIN_ALPHA:g}: a normalized score would divide by noise")
+    scale = max(abs(u), abs(lo))
+    if u - lo < MIN_MARGIN_SHARE * scale:
+        raise ValueError(f"the bounds' margin is tiny: {bounds}; margin {u - lo:.3g} (Welch p {p:.2g}) is below "
+                         f"{MIN_MARGIN_SHARE:.0%} of their scale max(|upper|, |lower|) = {scale:.4g}: the env's reward "
+                         "teaches next to nothing more than none, and a normalized score would blow up any difference")
+    scores = {row: {seed: (run["score"] - lo) / (u - lo) for seed, run in found[row].items()} for row in rows}
+    left_out = {}
+    for k, others in parts.items():
+        if k != main:
+            diff = [key for key in keys if settings_of[k].get(key, "(unset)") != settings_of[main].get(key, "(unset)")]
+            why = ", ".join(f"{key}={settings_of[k].get(key, '(unset)')!r} (the bounds': "
+                            f"{settings_of[main].get(key, '(unset)')!r})" for key in diff)
+            for row in others:
+                left_out[row] = f"no bounds were run under its settings: {why}"
     return scores, {"upper": u, "lower": lo, "margin": u - lo, "upper_scores": up, "lower_scores": low,
-                    "upper_name": upper, "lower_name": lower}
+                    "upper_name": upper, "lower_name": lower, "p": p, "rows": rows,
+                    "upper_rows": [r for r in rows if method_of[r] == upper], "left_out": left_out}
 
 
 def _normalized_auc(run: dict, lo: float, hi: float) -> float:
@@ -208,21 +368,26 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     """
     from ..metrics.across_tasks import iqm_with_ci
 
-    found = load_online_runs(runs)
+    left_out: list[str] = []
+    found = load_online_runs(runs, left_out)
+    methods = _check_methods(found, methods, runs)
     scores, b = run_scores(found)
+    # the rows the bounds normalize; the others are listed at the end, with the settings that differ
+    left_out += [f"{row} ({len(found[row])} runs): {why}" for row, why in b["left_out"].items()
+                 if _method_of(found)[row] in methods]
+    found = {row: seeds for row, seeds in found.items() if row in scores}
     method_of = _method_of(found)
     group_of = _row_field(found, "group")
-    methods = methods or sorted(set(method_of.values()))
     rows = _rows_in_order(found, methods)
     baselines = tuple(x for x in baselines if x in method_of.values())  # no column for a baseline the task did not run
     settings_of = _settings_of(found)
     # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
     # another group is also tested against the same method in the nearest other group, the one whose settings
     # differ from the row's in the fewest keys (ties to the bounds' group, the settings the task runs under)
-    main_group = next(group_of[r] for r in found if method_of[r] == b["upper_name"])
+    main_group = group_of[b["upper_rows"][0]]
     groups = len(set(group_of.values())) > 1
     up, low = list(b["upper_scores"].values()), list(b["lower_scores"].values())
-    welch = stats.ttest_ind(up, low, equal_var=False).pvalue if len(up) > 1 and len(low) > 1 else math.nan
+    welch = b["p"]
     lines = [f"Bounds: {b['upper_name']} {b['upper']:.3g} (sd {np.std(up):.3g}, {len(up)} seeds), {b['lower_name']} "
              f"{b['lower']:.3g} (sd {np.std(low):.3g}, {len(low)} seeds); margin {b['margin']:.3g} "
              f"(Welch p {welch:.2g}). Score: the mean of the last {LAST} evaluations.", "",
@@ -265,7 +430,7 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
             f"{np.mean([found[row][s]['score'] for s in seeds]):.3g}",
             f"{np.mean([found[row][s].get('queries', 0) for s in seeds]):.0f}",
             f"{np.mean([auc[row][s] for s in seeds]):.2f}", *tests]) + " |")
-    return "\n".join(lines)
+    return "\n".join(lines) + _left_out_lines(left_out)
 
 
 def evaluations_table(runs: Path | list[Path], methods: list[str] | None = None) -> str:
@@ -277,8 +442,9 @@ def evaluations_table(runs: Path | list[Path], methods: list[str] | None = None)
         runs: sweep directories (``<runs>/<method>/seed<k>/``) of one task.
         methods: the rows, in order (each row of every settings group); default: every method found.
     """
-    found = load_online_runs(runs)
-    rows = _rows_in_order(found, methods or sorted(set(_method_of(found).values())))
+    left_out: list[str] = []
+    found = load_online_runs(runs, left_out)
+    rows = _rows_in_order(found, _check_methods(found, methods, runs))
     seeds = sorted({s for row in rows for s in found[row]})
     first = found[rows[0]][min(found[rows[0]])]["score_curve"]
     lines = [f"Score at each evaluation, at {', '.join(f'{f:,.0f}' for f, _, _ in first)} frames "
@@ -288,7 +454,7 @@ def evaluations_table(runs: Path | list[Path], methods: list[str] | None = None)
         cells = [", ".join(f"{v:.3g}" for _, _, v in found[row][s]["score_curve"]) if s in found[row] else ""
                  for s in seeds]
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return "\n".join(lines) + _left_out_lines(left_out)
 
 
 def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | None = None,
@@ -298,9 +464,12 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     from .. import viz
 
     found = load_online_runs(runs)
-    _, b = run_scores(found)
+    methods = _check_methods(found, methods, runs)
+    scores, b = run_scores(found)
+    for row, why in b["left_out"].items():
+        logger.warning("%s not drawn: %s", row, why)
+    found = {row: seeds for row, seeds in found.items() if row in scores}  # the rows the bounds normalize
     method_of = _method_of(found)
-    methods = methods or sorted(set(method_of.values()))
     import matplotlib
 
     matplotlib.use("Agg")
@@ -309,7 +478,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     # one colour per method, one line style per settings group (the bounds dashed); a legend label names only
     # the settings that differ from the bounds' group, so that a dozen rows stay readable in one legend
     settings_of = _settings_of(found)
-    main = settings_of[next(r for r in found if method_of[r] == b["upper_name"])]
+    main = settings_of[b["upper_rows"][0]]
     groups = list(dict.fromkeys(json.dumps(settings_of[r], sort_keys=True) for r in found))
     main_at = groups.index(json.dumps(main, sort_keys=True))
     colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
@@ -365,13 +534,12 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
         reference: the method the paired tests compare with, paired on the seeds both have (in
             the same group of settings; ``n/a`` where the group has no reference run).
     """
-    found = load_online_runs(runs)
+    left_out: list[str] = []
+    found = load_online_runs(runs, left_out)
     method_of = _method_of(found)
     group_of = _row_field(found, "group")
     methods = methods or sorted(set(method_of.values()))
-    missing = [m for m in [*methods, reference] if m not in method_of.values()]
-    if missing:
-        raise ValueError(f"no runs under {runs} for method(s) {missing}; found {sorted(set(method_of.values()))}")
+    _check_methods(found, [*methods, reference], runs)
     # group by group, in the order given within each
     rows_of = [row for group in dict.fromkeys(group_of.values()) for m in methods
                if (row := _row_name(m, group)) in found]
@@ -399,7 +567,7 @@ def online_table(runs: Path, methods: list[str] | None = None, reference: str = 
                 _p([rows[s]["final_true_return"] for s in paired], [ref[s]["final_true_return"] for s in paired]),
                 _p([rows[s]["last_mean"] for s in paired], [ref[s]["last_mean"] for s in paired]))),
         ]) + " |")
-    return "\n".join(lines)
+    return "\n".join(lines) + _left_out_lines(left_out)
 
 
 def _seeds(rows: dict[int, dict]) -> str:

@@ -90,7 +90,13 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
     (every evaluation's raw score, seed by seed) and, with ``figures``,
     ``<out>/online_<task>`` (the normalized learning curves; ``out`` defaults to ``results/figures``), for
     the tasks of ``experiments`` (the variants are found in ``scale``, the scale's experiments); returns
-    the tables (or figures) not written."""
+    the tables (or figures) not written.
+
+    A task's three tables are written together or not at all: where one is refused (bounds run under other
+    settings than the rows, a margin that does not separate them: :func:`~pref_torchrl.benchmark.online.run_scores`),
+    none of them is written, and the reason goes to stderr; the files of an earlier report stay as they were.
+    A method of the task's experiments that has no run yet is left out of its tables, named on stderr and in
+    a line below the tables' first."""
     from . import online
 
     failed = []
@@ -104,27 +110,44 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
         if main_name not in exps or not dirs:
             failed.append(f"{task}/scores.md")
             continue
-        methods = list(dict.fromkeys(m for e in exps.values() for m in e.methods))
+        listed = list(dict.fromkeys(m for e in exps.values() for m in e.methods))
+        # the methods with runs (the tables refuse a method asked for without any): those not run yet are named
+        methods = [m for m in listed if any(any((d / m).rglob("summary.json")) for d in dirs)]
+        not_run = [m for m in listed if m not in methods]
+        note = f"\nNo runs yet of {', '.join(not_run)} (methods of the task's experiments): left out." \
+            if not_run else ""
+        if not_run and tables:
+            print(f"online tables of {task}: no runs of method(s) {not_run} under {', '.join(map(str, dirs))}: "
+                  "left out", file=sys.stderr)
         tables_dir = results / task
-        try:
-            if tables:
-                tables_dir.mkdir(parents=True, exist_ok=True)
+        if tables:
+            try:
                 main_runs = exps[main_name].runs_dir(results, main_name)
                 done = [m for m in exps[main_name].methods if any((main_runs / m).glob("seed*/summary.json"))]
+                if not done:
+                    raise FileNotFoundError(f"no run of {main_name}'s methods under {main_runs}")
                 reference = exps[main_name].reference if exps[main_name].reference in done else done[0]
-                (tables_dir / "online.md").write_text(online.online_table(main_runs, done, reference=reference) + "\n")
-                (tables_dir / "scores.md").write_text(f"{exps[main_name].what}: normalized scores, runs of "
-                                                      f"{', '.join(d.name for d in dirs)}\n\n"
-                                                      + online.scores_table(dirs, methods) + "\n")
-                (tables_dir / "evaluations.md").write_text(f"{exps[main_name].what}: every evaluation, runs of "
-                                                           f"{', '.join(d.name for d in dirs)}\n\n"
-                                                           + online.evaluations_table(dirs, methods) + "\n")
-            if figures:
+                runs_of = ", ".join(d.name for d in dirs)
+                # every table made before any is written: a refused one leaves none of this report's
+                texts = {"online.md": online.online_table(main_runs, done, reference=reference) + "\n",
+                         "scores.md": f"{exps[main_name].what}: normalized scores, runs of {runs_of}{note}\n\n"
+                                      + online.scores_table(dirs, methods) + "\n",
+                         "evaluations.md": f"{exps[main_name].what}: every evaluation, runs of {runs_of}{note}\n\n"
+                                           + online.evaluations_table(dirs, methods) + "\n"}
+                tables_dir.mkdir(parents=True, exist_ok=True)
+                for name, text in texts.items():
+                    (tables_dir / name).write_text(text)
+            except (FileNotFoundError, ValueError) as err:
+                print(f"online tables of {task} not written (online.md, scores.md, evaluations.md): {err}",
+                      file=sys.stderr)
+                failed.append(f"{task}/scores.md")
+        if figures:
+            try:
                 online.plot_online_curves(dirs, (out or results / "figures") / f"online_{task}", methods,
                                           title=f"{task}: normalized score (mean over seeds, +- s.e.)")
-        except (FileNotFoundError, ValueError) as err:
-            print(f"online tables of {task} not written: {err}", file=sys.stderr)
-            failed.append(f"{task}/scores.md")
+            except (FileNotFoundError, ValueError) as err:
+                print(f"online figure of {task} not drawn: {err}", file=sys.stderr)
+                failed.append(f"figures/online_{task}")
     return failed
 
 
@@ -300,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"skipped {m}", file=sys.stderr)
         print("\n".join(str(p) for p in made))  # the CLI's own output
     if failed:
-        print(f"tables not written (no runs, or runs mixing pools/teachers): {failed}", file=sys.stderr)
+        print(f"tables not written (no runs, runs mixing pools, teachers or settings, or bounds that do not fit "
+              f"the runs: the reasons above): {failed}", file=sys.stderr)
     return 1 if failed else 0
 
 

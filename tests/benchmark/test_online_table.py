@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def test_missing_runs_and_methods_are_named(tmp_path, capsys):
         main([str(tmp_path), "--methods", "mine,nope", "--reference", "mine"])
     assert "['nope']" in capsys.readouterr().err
     (tmp_path / "mine" / "seed0" / "history.csv").write_text("frames,rho,true_return\n1000,0.5,\n")
-    with pytest.raises(ValueError, match="holds no evaluation"):
+    with pytest.raises(FileNotFoundError, match=r"no complete run .*; left out: .*mine/seed0: holds no evaluation"):
         load_online_runs(tmp_path)
 
 
@@ -156,10 +157,12 @@ def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
 def test_scores_need_both_bounds_and_normalize_every_settings_group_by_them(tmp_path):
     from pref_torchrl.benchmark.online import scores_table
 
-    write_online_run(tmp_path / "a", "true_reward", 0, [100])
+    for seed in (0, 1):
+        write_online_run(tmp_path / "a", "true_reward", seed, [100])
     with pytest.raises(ValueError, match=r"no runs of the bound 'no_feedback'"):
         scores_table(tmp_path / "a")
-    write_online_run(tmp_path / "a", "no_feedback", 0, [0])
+    for seed in (0, 1):
+        write_online_run(tmp_path / "a", "no_feedback", seed, [0])
     write_online_run(tmp_path / "a", "mine", 0, [40], config={"feedback": {"recent_episodes": None}})
     write_online_run(tmp_path / "b", "mine", 0, [70], config={"feedback": {"recent_episodes": 10}})
     rows = {r.split("|")[1].strip(): r for r in scores_table([tmp_path / "a", tmp_path / "b"], ["mine"],
@@ -257,3 +260,188 @@ def test_evaluations_table_gives_every_evaluation_seed_by_seed(tmp_path):
     out = tmp_path / "evaluations.md"
     assert main([str(tmp_path), "--evaluations", "--out", str(out)]) in (0, None)
     assert "| mine |  | 0, 106, 181 |" in out.read_text()
+
+
+# ------------------------------------------------------------------ the bounds must be those of the rows (issue 35)
+
+
+def _bounds(runs: Path, config: dict, upper=(180, 178, 182), lower=(10, 12, 8)) -> None:
+    """Three seeds of each bound under ``config`` (their last three evaluations all at the given score)."""
+    for seed, (up, low) in enumerate(zip(upper, lower, strict=True)):
+        write_online_run(runs, "true_reward", seed, [0, up, up, up], config=config)
+        write_online_run(runs, "no_feedback", seed, [0, low, low, low], config=config)
+
+
+def _mine(runs: Path, config: dict, score=100, method="mine") -> None:
+    for seed in range(3):
+        write_online_run(runs, method, seed, [0, score, score, score], [10, 20, 30, 40], config=config)
+
+
+def test_a_bound_run_under_other_frames_never_normalizes_the_rows(tmp_path):
+    """A true_reward run at total_frames=5000 used to normalize methods run at 15000 (0.9 instead of 0.53)."""
+    from pref_torchrl.benchmark.online import scores_table
+
+    long, short = {"total_frames": 15000}, {"total_frames": 5000}
+    _bounds(tmp_path / "short", short, upper=(110, 108, 112))
+    shutil.rmtree(tmp_path / "short" / "no_feedback")
+    _bounds(tmp_path / "long", long)
+    shutil.rmtree(tmp_path / "long" / "true_reward")  # the methods' own upper bound is missing
+    _mine(tmp_path / "long", long)
+    with pytest.raises(ValueError, match=r"no settings hold both bounds 'true_reward' and 'no_feedback' among the "
+                                         r"runs under .*: .* differ in total_frames \(total_frames=5000: "
+                                         r"true_reward.*; total_frames=15000: .*mine"):
+        scores_table([tmp_path / "short", tmp_path / "long"])
+    _bounds(tmp_path / "again", long)  # the bounds of the methods' settings: (100 - 10) / (180 - 10)
+    shutil.rmtree(tmp_path / "again" / "no_feedback")
+    text = scores_table([tmp_path / "short", tmp_path / "long", tmp_path / "again"], ["mine", "true_reward"])
+    rows = {r.split("|")[1].strip(): r for r in text.splitlines() if r.startswith("| ")}
+    assert "| 0.53 / 0.53 / 0.53 |" in rows["mine (total_frames=15000)"]
+    assert "true_reward (total_frames=5000)" not in rows
+    assert text.endswith("Left out:\n- true_reward (total_frames=5000) (3 runs): no bounds were run under its "
+                         "settings: total_frames=5000 (the bounds': 15000)")
+
+
+def test_bounds_of_another_env_are_refused(tmp_path):
+    """Pendulum's bounds used to normalize CartPole's methods (1.19)."""
+    from pref_torchrl.benchmark.online import scores_table
+
+    _bounds(tmp_path / "pendulum", {"env": {"name": "pendulum"}})
+    _mine(tmp_path / "cartpole", {"env": {"name": "cartpole"}})
+    text = scores_table([tmp_path / "pendulum", tmp_path / "cartpole"])
+    assert "| mine" not in text
+    assert text.endswith("Left out:\n- mine (env.name='cartpole') (3 runs): no bounds were run under its settings: "
+                         "env.name='cartpole' (the bounds': 'pendulum')")
+    _bounds(tmp_path / "cartpole", {"env": {"name": "cartpole"}})
+    with pytest.raises(ValueError, match=r"hold the bounds 'true_reward' and 'no_feedback' under 2 settings "
+                                         r"\(env.name='pendulum': .*; env.name='cartpole': .*\): one scores table "
+                                         r"normalizes by one pair of bounds"):
+        scores_table([tmp_path / "pendulum", tmp_path / "cartpole"])
+    # runs that record no config: the summary's env tells them apart
+    for seed in range(3):
+        write_online_run(tmp_path / "old", "true_reward", seed, [0, 100 + seed], env="pendulum", config=None)
+        write_online_run(tmp_path / "old", "no_feedback", seed, [0, seed], env="pendulum", config=None)
+        write_online_run(tmp_path / "old", "mine", seed, [0, 50], env="cartpole", config=None)
+    assert scores_table(tmp_path / "old").endswith("- mine (3 runs): no bounds were run under its settings: "
+                                                   "env.name='cartpole' (the bounds': 'pendulum')")
+
+
+def test_only_the_settings_of_the_query_loop_may_differ_between_the_bounds_and_a_row(tmp_path):
+    """Bounds evaluated on 1 episode used to normalize methods evaluated on 5; the query loop's settings may differ."""
+    from pref_torchrl.benchmark.online import QUERY_LOOP_SETTINGS, bound_settings, scores_table
+
+    base = {"total_frames": 15000, "eval": {"episodes": 5}, "reward_model": {"lr": 0.001, "num_cells": [64, 64]},
+            "agent": {"lr": 0.0003, "recent_share": 0.0}, "feedback": {"budget": 100, "recent_episodes": None},
+            "teacher": {"preset": "oracle"}, "graph": {"max_depth": None}, "checkpoint_every_queries": 10}
+    _bounds(tmp_path / "bounds", base)
+    query_loop = {"qpa": {"agent": {"lr": 0.0003, "recent_share": 0.5},
+                          "feedback": {"budget": 20, "recent_episodes": 10}},
+                  "mistake": {"teacher": {"preset": "mistake", "eps_mistake": 0.1}, "graph": {"max_depth": 2},
+                              "reward_model": {"lr": 0.01, "weight_decay": 0.1, "num_cells": [64, 64]},
+                              "checkpoint_every_queries": 5}}
+    not_query_loop = {"episodes": {"eval": {"episodes": 1}},
+                      "cells": {"reward_model": {"lr": 0.001, "num_cells": [256, 256]}},
+                      "agent": {"agent": {"lr": 0.001, "recent_share": 0.0}}, "relabel": {"relabel": "lazy"}}
+    for name, change in {**query_loop, **not_query_loop}.items():
+        _mine(tmp_path / name, {**base, **change}, method=f"mine_{name}")
+    text = scores_table(sorted(tmp_path.iterdir()), baselines=())
+    tabled = {r.split("|")[1].strip().split(" (")[0] for r in text.splitlines()[4:] if r.startswith("| ")}
+    assert tabled == {"true_reward", "no_feedback", "mine_qpa", "mine_mistake"}
+    left = text.split("Left out:\n")[1].splitlines()
+    assert len(left) == 4 and all("no bounds were run under its settings" in line for line in left)
+    assert any(line.startswith("- mine_episodes (") and "eval.episodes=1 (the bounds': 5)" in line for line in left)
+    assert any("reward_model.num_cells=[256, 256] (the bounds': [64, 64])" in line for line in left)
+    assert any("relabel='lazy' (the bounds': '(unset)')" in line for line in left)
+    assert "| 0.53 / 0.53 / 0.53 |" in next(r for r in text.splitlines() if r.startswith("| mine_qpa"))
+    assert QUERY_LOOP_SETTINGS == ("feedback", "teacher", "graph", "reward_model.lr", "reward_model.batch_size",
+                                   "reward_model.max_steps", "reward_model.target_accuracy",
+                                   "reward_model.weight_decay", "agent.recent_share", "checkpoint_every_queries")
+    assert not any(k.startswith(("feedback.", "teacher.", "graph.")) for k in bound_settings({"config": base}))
+
+
+@pytest.mark.parametrize("upper, lower, match", [
+    ((30, 12, 14), (11, 9, 25), r"the bounds do not separate: true_reward 18.6667 \(seeds 0-2: 30, 12, 14\) and "
+                                r"no_feedback 15 \(seeds 0-2: 11, 9, 25\), runs under .*; margin 3.67, Welch p 0.66 >= "
+                                r"0.05: a normalized score would divide by noise"),
+    ((10.001, 10.0011, 10.0009), (10.0, 10.0001, 9.9999),
+     r"the bounds' margin is tiny: true_reward 10.001 \(seeds 0-2: 10.001, 10.0011, 10.0009\) and no_feedback 10 "
+     r"\(seeds 0-2: 10, 10.0001, 9.9999\), runs under .*; margin 0.001 \(Welch p 0.00026\) is below 1% of their scale "
+     r"max\(\|upper\|, \|lower\|\) = 10"),
+    ((100,), (0,), r"the bounds' margin cannot be tested with fewer than two seeds of each bound \(true_reward 100 "
+                   r"\(seed 0: 100\) and no_feedback 0 \(seed 0: 0\)"),
+])
+def test_a_margin_that_is_noise_or_next_to_nothing_is_refused_not_divided_by(tmp_path, upper, lower, match):
+    """A margin of 0.001 used to give scores of 100000."""
+    from pref_torchrl.benchmark.online import scores_table
+
+    _bounds(tmp_path, {}, upper, lower)
+    write_online_run(tmp_path, "mine", 0, [0, 110, 110, 110])
+    with pytest.raises(ValueError, match=match):
+        scores_table(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main([str(tmp_path), "--scores"])
+    assert exit_.value.code == 2
+
+
+def test_a_run_without_an_evaluation_is_listed_and_the_others_tabled(tmp_path):
+    """One history without true_return used to abort every online table."""
+    from pref_torchrl.benchmark.online import evaluations_table, scores_table
+
+    _bounds(tmp_path, {})
+    _mine(tmp_path, {})
+    (tmp_path / "mine" / "seed1" / "history.csv").write_text("frames,queries,rho\n1000,40,0.5\n")
+    why = f"- {tmp_path / 'mine' / 'seed1'}: holds no evaluation (column true_return of history.csv)"
+    for text in (online_table(tmp_path, reference="true_reward"), scores_table(tmp_path), evaluations_table(tmp_path)):
+        assert text.endswith(f"\n\nLeft out:\n{why}")
+    assert "| mine | 0, 2 |" in online_table(tmp_path, reference="true_reward")
+
+
+def test_every_table_refuses_a_method_without_runs(tmp_path, capsys):
+    """``--scores --methods ...,bald_pairs`` used to leave out a method without runs without a word."""
+    _bounds(tmp_path, {})
+    _mine(tmp_path, {})
+    for what in (["--scores"], ["--evaluations"], []):
+        with pytest.raises(SystemExit) as exit_:
+            main([str(tmp_path), *what, "--methods", "mine,bald_pairs", "--reference", "mine"])
+        assert exit_.value.code == 2
+        assert (f"python -m pref_torchrl.benchmark.online: error: no runs under {tmp_path} for method(s) "
+                "['bald_pairs']; found ['mine', 'no_feedback', 'true_reward']") in capsys.readouterr().err
+    # directories that are not there are named as they were given (it printed [PosixPath('nonexist'), ...])
+    with pytest.raises(SystemExit) as exit_:
+        main([str(tmp_path / "nonexist"), str(tmp_path / "nonexist2")])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "PosixPath" not in err
+    assert f"under {tmp_path / 'nonexist'}, {tmp_path / 'nonexist2'}; left out: {tmp_path / 'nonexist'}: no such " \
+           "directory" in err
+
+
+def test_the_report_writes_no_online_table_of_a_task_whose_bounds_are_not_the_rows(tmp_path, capsys):
+    """The report used to write scores.md with a true_reward run at 5000 frames as the bound of runs at 15000,
+    while it refused the rho table of the same runs."""
+    from pref_torchrl.benchmark import report
+
+    results = tmp_path / "online"
+    runs = results / "runs_online_cartpole"
+    _bounds(runs, {"total_frames": 15000})
+    shutil.rmtree(runs / "true_reward")
+    _bounds(tmp_path / "short", {"total_frames": 5000}, upper=(110, 108, 112))
+    shutil.copytree(tmp_path / "short" / "true_reward", runs / "true_reward")
+    _mine(runs, {"total_frames": 15000}, method="pebble_disagreement")
+    assert report.main([str(results), "--tables-only"]) == 1
+    err = capsys.readouterr().err
+    assert not (results / "cartpole").exists()  # none of the task's three tables
+    assert ("online tables of cartpole not written (online.md, scores.md, evaluations.md): no settings hold both "
+            "bounds 'true_reward' and 'no_feedback'") in err
+    assert "differ in total_frames (" in err and "total_frames=5000: true_reward (total_frames=5000)" in err
+    assert "tables not written (no runs, runs mixing pools, teachers or settings, or bounds that do not fit the " \
+           "runs: the reasons above): [" in err
+    # the methods of the task without runs are named, on stderr and in the tables, once the task's bounds are right
+    shutil.rmtree(runs / "true_reward")
+    _bounds(tmp_path / "long", {"total_frames": 15000})
+    shutil.copytree(tmp_path / "long" / "true_reward", runs / "true_reward")
+    report.main([str(results), "--tables-only"])
+    assert "online tables of cartpole: no runs of method(s) ['pebble_uniform', 'bald_pairs', 'hybrid', " \
+           "'hybrid_sequential']" in capsys.readouterr().err
+    scores = (results / "cartpole" / "scores.md").read_text().splitlines()
+    assert scores[1] == ("No runs yet of pebble_uniform, bald_pairs, hybrid, hybrid_sequential (methods of the task's "
+                         "experiments): left out.")
+    assert "| 0.53 / 0.53 / 0.53 |" in next(r for r in scores if r.startswith("| pebble_disagreement"))
