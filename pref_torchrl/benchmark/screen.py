@@ -18,6 +18,14 @@ of the training candidates (true labels; the most any acquisition rule could get
 on this pool), over ``--ceiling-seeds`` seeds, and the held-out steps shared with candidates
 under the episode and the window split. Every pool is made (and cached) as the benchmark makes
 it; each figure is printed as it is measured, and the whole screen is written to ``--out``.
+
+Each row records what it was measured under: ``screen_settings`` (the ``--override`` list,
+``--seeds``, ``--queries``, the pool as a run records it in ``summary.json``: its source, ``pool``,
+and its true-return histogram, ``pool_returns_hist``,
+and the resolved benchmark settings as dotted keys, as :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`
+gives them for a run) and ``ceiling_settings`` (the same for the ceiling, with ``--ceiling-seeds``
+and ``--ceiling-steps``; ``--ceiling-only`` rewrites it). ``pref-torchrl-suite`` checks them
+against the runs it tables.
 """
 from __future__ import annotations
 
@@ -33,7 +41,7 @@ import torch
 
 from ..metrics import spearman_rho, strict_json
 
-__all__ = ["UNIFORM_MAX", "UNTRAINED_MAX", "ceiling_rho", "ceilings", "main", "screen_pool"]
+__all__ = ["UNIFORM_MAX", "UNTRAINED_MAX", "ceiling_rho", "ceilings", "main", "read_screen", "screen_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +50,56 @@ UNIFORM_MAX = 0.8  # PEBBLE uniform's median rho after 10 queries a suite pool m
 #: how the ceiling's training stops (recorded with every ceiling; a screen without it used the first
 #: rule, which read held-out rho, and is marked in the table)
 CEILING_RULE = "train accuracy gain < 0.002 per 250 steps"
+
+
+#: what every screen row holds (``passes`` a bool, ``pool`` the pool config's name)
+ROW_KEYS = ("pool", "passes")
+#: what a row needs to be shown as a line of the table (:func:`format_row`)
+SHOWN_KEYS = ("pool", "segments", "episodes", "untrained_median", "uniform_median", "shared_steps", "heldout_steps",
+              "window_shared_steps", "window_heldout_steps", "passes")
+
+
+def read_screen(path: Path, required: tuple[str, ...] = ROW_KEYS) -> dict[str, dict]:
+    """The rows of a screen JSON written by ``pref-torchrl-screen --out``, keyed by pool config.
+
+    Raises:
+        ValueError: one line naming ``path`` when it is not a screen: not JSON (a file cut short), not
+            an object of rows, or a row without one of ``required``.
+    """
+    try:
+        rows = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: cannot be read ({err})") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not a screen JSON (cut short or not JSON: {err})") from None
+    if not isinstance(rows, dict):
+        raise ValueError(f"{path}: not a screen JSON (a JSON {type(rows).__name__}, not an object of pool rows)")
+    for name, row in rows.items():
+        if not isinstance(row, dict):
+            raise ValueError(f"{path}: the row of {name!r} is a JSON {type(row).__name__}, not an object")
+        lacking = [k for k in required if k not in row]
+        if lacking:
+            raise ValueError(f"{path}: the row of {name!r} lacks {lacking}")
+        if "passes" in required and not isinstance(row["passes"], bool):
+            raise ValueError(f"{path}: the row of {name!r} has passes={row['passes']!r}, not true or false")
+        if "pool" in required and not isinstance(row["pool"], str):
+            raise ValueError(f"{path}: the row of {name!r} has pool={row['pool']!r}, not a pool config's name")
+    return rows
+
+
+def measured_settings(cfg, pool, source: str, overrides) -> dict:
+    """What a screen figure was measured under: the overrides, the pool as a run records it (its source,
+    ``summary.pool``, and the histogram of its true returns, ``summary.pool_returns_hist``) and the
+    resolved settings as dotted keys (a run's :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`)."""
+    from omegaconf import OmegaConf
+
+    from ..envs.pools import true_returns
+    from .aggregate import comparison_settings
+    from .job import job_settings
+
+    config = comparison_settings({"config": job_settings(OmegaConf.to_container(cfg, resolve=True))})
+    return {"overrides": list(overrides), "source": source,
+            "pool_returns_hist": torch.histc(true_returns(pool), bins=10).tolist(), "config": config}
 
 
 def _compose(pool: str, overrides: list[str]):
@@ -128,7 +186,8 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
         out["uniform_rho"].append(logs[-1].rho)
         log.info("%s seed %d: untrained |rho| %.3f, uniform@%d %.3f", name, seed, abs(untrained), queries,
                  logs[-1].rho)
-    out.update(ceilings(cfg, pool, source, ceiling_seeds, ceiling_steps))
+    out["screen_settings"] = {"seeds": seeds, "queries": queries, **measured_settings(cfg, pool, source, overrides)}
+    out.update(ceilings(cfg, pool, source, ceiling_seeds, ceiling_steps, overrides=overrides))
     out.update(split_figures(cfg, pool, source))
     out.update({
         "untrained_median": statistics.median(out["untrained_abs_rho"]),
@@ -150,8 +209,9 @@ def split_figures(cfg, pool, source: str) -> dict:
             "window_shared_steps": window.shared_steps, "window_heldout_steps": window.heldout_steps}
 
 
-def ceilings(cfg, pool, source: str, seeds: int, steps: int) -> dict:
-    """The ceiling on the splits of seeds ``0 .. seeds - 1``: ``ceiling``, ``ceiling_steps``, ``ceiling_mean``."""
+def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=()) -> dict:
+    """The ceiling on the splits of seeds ``0 .. seeds - 1``: ``ceiling``, ``ceiling_steps``, ``ceiling_mean``,
+    and ``ceiling_settings``, what it was measured under (``overrides``: those ``cfg`` was composed with)."""
     from ..trainers.reward_only import check_benchmark_pool
 
     out = {"ceiling": [], "ceiling_steps": []}
@@ -164,6 +224,8 @@ def ceilings(cfg, pool, source: str, seeds: int, steps: int) -> dict:
         log.info("%s seed %d: ceiling %.3f after %d steps", source, seed, rho, done)
     out["ceiling_mean"] = statistics.fmean(out["ceiling"]) if out["ceiling"] else None
     out["ceiling_rule"] = CEILING_RULE
+    out["ceiling_settings"] = {"ceiling_seeds": seeds, "ceiling_steps": steps,
+                               **measured_settings(cfg, pool, source, overrides)}
     return out
 
 
@@ -202,22 +264,30 @@ def main(argv: list[str] | None = None) -> int:
                    help="benchmark settings for every pool, e.g. eval_size=50")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    try:
+        return _run(p, args)
+    except ValueError as err:  # refused input (a screen JSON that is not one, a setting refused): one line
+        print(f"{p.prog}: {err}", file=sys.stderr)
+        return 2
+
+
+def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.show:
         rows = {}
         for path in args.show:
-            rows.update(json.loads(path.read_text()))
+            rows.update(read_screen(path, SHOWN_KEYS))
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.ceiling_only:
         from .job import get_pool
 
-        rows = json.loads(args.ceiling_only.read_text())
+        rows = read_screen(args.ceiling_only, SHOWN_KEYS)
         for name, row in rows.items():
             if args.pools and name not in args.pools:  # pools named: only those
                 continue
             cfg = _compose(name, list(args.override))
             pool, source = get_pool(cfg)
-            row.update(ceilings(cfg, pool, source, args.ceiling_seeds, args.ceiling_steps))
+            row.update(ceilings(cfg, pool, source, args.ceiling_seeds, args.ceiling_steps, overrides=args.override))
             tmp = args.ceiling_only.with_suffix(".tmp")
             tmp.write_text(strict_json(rows, indent=2))
             os.replace(tmp, args.ceiling_only)
@@ -226,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.splits_only:
         from .job import get_pool
 
-        rows = json.loads(args.splits_only.read_text())
+        rows = read_screen(args.splits_only, SHOWN_KEYS)
         for name, row in rows.items():
             cfg = _compose(name, list(args.override))
             pool, source = get_pool(cfg)
@@ -252,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         allowed = sorted(f.stem for f in conf_file("pool", "x").parent.glob("*.yaml"))
         p.error(f"unknown pool config(s) {unknown}; allowed: {allowed}")
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", torch.get_num_threads())))
-    done = json.loads(args.out.read_text()) if args.out is not None and args.out.exists() else {}
+    done = read_screen(args.out) if args.out is not None and args.out.exists() else {}
     print(HEADER, flush=True)  # the command's own output: the table, a line per pool as it is screened
     for name in args.pools:
         row = screen_pool(name, seeds=args.seeds, queries=args.queries, ceiling_seeds=args.ceiling_seeds,

@@ -17,7 +17,20 @@ each method gets (:mod:`pref_torchrl.metrics.across_tasks`, the rliable protocol
   difference of the IQMs with its paired (seed by seed) stratified-bootstrap interval;
 
 and ``performance_profile.pdf/.png`` draws the share of runs whose normalized AUC exceeds each
-tau, with bands. Only pools run by every method are used, and each method's seeds must match.
+tau, with bands.
+
+A table compares like with like, and says what it leaves out. Refused (exit 2, naming what
+differs): runs of one pool that differ in settings other than their method and seed
+(:func:`~pref_torchrl.benchmark.aggregate.incomparable`); pools run under other settings than one
+another, beside their own ``pool.*`` (:func:`settings_across_pools`: a budget, a teacher, a
+learning rate); a screen row measured on another pool or held-out split than its runs
+(:func:`screen_differences`; a row of an earlier screen, which records no settings, is checked by
+its pool's source only, with a warning); methods that ran other seeds of a pool; a method or
+baseline without runs. Pools may hold different numbers of seeds: the runs are pooled as they are
+(a pool of one seed is noted: its spread is not in the intervals). Left out, with a line on stderr
+and below the table: a listed method without runs of the table's pools, a pool not run by every
+method (for every method), runs of pools no screen lists. A pool whose ceiling is below what the
+methods reach (shares of it above 1) is named there too.
 """
 from __future__ import annotations
 
@@ -35,10 +48,11 @@ import numpy as np
 
 from ..metrics import largest_fall_after_best
 from ..metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, performance_profile, probability_of_improvement
-from .aggregate import _budget, incomparable, load_runs, queries_to
+from .aggregate import _budget, comparison_settings, incomparable, load_runs, queries_to
 from .aggregate import run_auc as auc_of
 
-__all__ = ["auc_of", "main", "plot_performance_profile", "suite_rows"]
+__all__ = ["SCREEN_KEYS", "auc_of", "main", "narrow", "plot_performance_profile", "screen_differences",
+           "settings_across_pools", "suite_rows"]
 
 
 #: how far below its best a run's rho may fall before it counts as unlearning (issue 22)
@@ -62,16 +76,26 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         runs: runs of :func:`~pref_torchrl.benchmark.aggregate.load_runs` (pool in ``pool_label``).
         methods: the methods, in table order. baselines: those the probability of improvement compares with.
         ceilings: each pool's ceiling rho (``screen.json``), for the final rho as a share of it.
+
+    Raises:
+        ValueError: naming what is missing or unlike: a method or baseline without runs, a pool not run
+            by every method (:func:`narrow` leaves such pools out, saying so), a pool whose methods ran
+            other seeds.
     """
     by = defaultdict(lambda: defaultdict(dict))  # method -> pool -> seed -> run
     for r in runs:
         by[r["method"]][r["pool_label"]][int(r["seed"])] = r
+    outside = [b for b in baselines if b not in methods]
+    if outside:
+        raise ValueError(f"baseline(s) {outside} are not among the methods {methods}")
     missing = [m for m in methods if m not in by]
     if missing:
         raise ValueError(f"no runs of method(s) {missing}; found {sorted(by)}")
-    pools = sorted(set.intersection(*(set(by[m]) for m in methods)))
-    if not pools:
-        raise ValueError("no pool was run by every method")
+    pools = sorted(set().union(*(set(by[m]) for m in methods)))
+    for pool in pools:
+        lacking = [m for m in methods if pool not in by[m]]
+        if lacking:
+            raise ValueError(f"pool {pool} has no runs of {lacking}: every method must run every pool of the table")
     for pool in pools:
         seeds = {m: sorted(by[m][pool]) for m in methods}
         if len({tuple(s) for s in seeds.values()}) > 1:
@@ -85,7 +109,7 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         row = {"method": m, "pools": len(pools), "runs": sum(len(v) for v in auc[m].values()), "budget": budget,
                "auc_iqm": _fmt(*iqm_with_ci(auc[m], seed=seed)),
                "final_rho_iqm": _fmt(*iqm_with_ci(final, seed=seed))}
-        if ceilings and all(ceilings.get(p) for p in pools):
+        if ceilings and all(_is_ceiling(ceilings.get(p)) for p in pools):
             row["share_of_ceiling_iqm"] = _fmt(*iqm_with_ci({p: final[p] / ceilings[p] for p in pools}, seed=seed))
         for t in (0.9, 0.95):
             med = [statistics.median(_queries(by[m][p][s], t, budget) for s in by[m][p]) for p in pools]
@@ -104,6 +128,126 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         row["falls_after_best_over_0.05"] = f"{sum(f > FALL for f in falls)}/{len(falls)}"
         rows.append(row)
     return rows, auc
+
+
+def _is_ceiling(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+
+
+def narrow(runs: list[dict], methods: list[str], baselines: list[str], what: str = "these"
+           ) -> tuple[list[dict], list[str], list[str], list[str]]:
+    """What a table over ``runs`` can hold: ``(runs, methods, baselines, notes)``, each note one line
+    naming what was left out and why: a listed method without runs of these pools, a pool not run by
+    every method that has runs (for every method), a baseline left without runs.
+
+    Raises:
+        ValueError: when no pool was run by every method that has runs (naming each method's pools).
+    """
+    notes = []
+    present = [m for m in methods if any(r["method"] == m for r in runs)]
+    absent = [m for m in methods if m not in present]
+    if absent:
+        notes.append(f"left out: method(s) {', '.join(absent)}, with no runs of the {what} pools")
+    pools_of = {m: {r["pool_label"] for r in runs if r["method"] == m} for m in present}
+    if not present:
+        return [], [], [], notes
+    common = set.intersection(*pools_of.values())
+    if not common:
+        raise ValueError("no pool was run by every method (" + "; ".join(f"{m}: {', '.join(sorted(pools_of[m]))}"
+                                                                        for m in present) + ")")
+    lacking: dict[tuple[str, ...], list[str]] = defaultdict(list)  # methods without runs -> pools
+    for pool in sorted(set().union(*pools_of.values()) - common):
+        lacking[tuple(m for m in present if pool not in pools_of[m])].append(pool)
+    for without, pools in lacking.items():
+        notes.append(f"left out: pool(s) {', '.join(pools)}, for every method: no runs of {', '.join(without)} there")
+    kept_baselines = [b for b in baselines if b in present]
+    if len(kept_baselines) < len(baselines):
+        gone = [b for b in baselines if b not in present]
+        notes.append(f"no comparison with baseline(s) {', '.join(gone)}: no runs of the {what} pools")
+    return [r for r in runs if r["pool_label"] in common], present, kept_baselines, notes
+
+
+def _own_setting(key: str) -> bool:
+    """A setting a pool has of its own (its config's ``pool.*``, its source): pools of a table may differ in it."""
+    return key == "pool" or key.startswith("pool.")
+
+
+def _value(v) -> str:
+    return json.dumps(v, sort_keys=True, default=str)
+
+
+def settings_across_pools(runs: list[dict]) -> list[str]:
+    """Each setting, other than the pools' own (``pool.*``), in which one method's runs differ between
+    pools, as ``"key=value on pools; key=other on pools (methods)"``; empty when the pools were run alike.
+
+    Runs of one pool are assumed alike (:func:`~pref_torchrl.benchmark.aggregate.incomparable`, checked first).
+    """
+    by: dict[str, dict[str, dict]] = defaultdict(dict)  # method -> pool -> one run's settings
+    for r in runs:
+        by[r["method"]].setdefault(r["pool_label"], comparison_settings(r))
+    found: dict[str, list[str]] = defaultdict(list)  # the differing values -> the methods that show them
+    for method, per_pool in by.items():
+        keys = sorted({k for s in per_pool.values() for k in s if not _own_setting(k)})
+        for k in keys:
+            values: dict[str, list[str]] = defaultdict(list)
+            for pool in sorted(per_pool):
+                values[_value(per_pool[pool].get(k, "(unset)"))].append(pool)
+            if len(values) > 1:
+                found["; ".join(f"{k}={v} on {', '.join(ps)}" for v, ps in values.items())].append(method)
+    return [f"{desc} ({', '.join(methods)})" for desc, methods in found.items()]
+
+
+#: the settings a screen row's figures depend on beside the pool's own: the held-out split and the candidates
+SCREEN_KEYS = ("eval_size", "eval_bins", "eval_split", "num_candidates")
+
+
+def _source_name(source) -> str:
+    """A pool's source as compared: a cache path by its directory's name (the cache may sit elsewhere)."""
+    return Path(source).name if isinstance(source, str) else _value(source)
+
+
+def _hist(counts: list) -> str:
+    return " ".join(f"{c:g}" if isinstance(c, (int, float)) else str(c) for c in counts)
+
+
+def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str]]:
+    """``(differences, unchecked)`` between a screen row and the runs of its pool.
+
+    A difference, ``"key=screen value in the screen's verdict, run value in the runs"``, is a pool
+    setting (``pool.*``, the pool's source, a run's ``summary.pool``, by its name, and its true-return
+    histogram, ``summary.pool_returns_hist``) or a :data:`SCREEN_KEYS` setting
+    in which the row's ``screen_settings`` or ``ceiling_settings`` (:mod:`~pref_torchrl.benchmark.screen`)
+    differ from a run's. ``unchecked`` names the figures whose row records no settings (a screen
+    written before they were recorded); its ``source`` alone is checked then.
+    """
+    diffs, unchecked = [], []
+    for key, what in (("screen_settings", "verdict"), ("ceiling_settings", "ceiling")):
+        recorded = row.get(key)
+        if not isinstance(recorded, dict):
+            unchecked.append(what)
+            recorded = {"source": row.get("source"), "config": None}
+        config, source = recorded.get("config"), recorded.get("source")
+        seen = set()
+        for r in runs:
+            settings = comparison_settings(r)
+            if isinstance(config, dict):
+                for k in sorted({k for k in (*config, *settings) if k != "pool"
+                                 and (_own_setting(k) or k in SCREEN_KEYS)}):
+                    a, b = config.get(k, "(unset)"), settings.get(k, "(unset)")
+                    if _value(a) != _value(b) and (k, _value(b)) not in seen:
+                        seen.add((k, _value(b)))
+                        diffs.append(f"{k}={_value(a)} in the screen's {what}, {_value(b)} in runs of {r['method']}")
+            if source is not None and r.get("pool") is not None and _source_name(source) != _source_name(r["pool"]):
+                if ("pool", _source_name(r["pool"])) not in seen:
+                    seen.add(("pool", _source_name(r["pool"])))
+                    diffs.append(f"source {_source_name(source)} in the screen's {what}, {_source_name(r['pool'])} "
+                                 f"in runs of {r['method']}")
+            hist, theirs = recorded.get("pool_returns_hist"), r.get("pool_returns_hist")
+            if isinstance(hist, list) and isinstance(theirs, list) and hist != theirs and ("hist", what) not in seen:
+                seen.add(("hist", what))  # one name, another pool (a pool copied under another's name)
+                diffs.append(f"true-return histogram {_hist(hist)} in the screen's {what}, {_hist(theirs)} in runs "
+                             f"of {r['method']}")
+    return list(dict.fromkeys(diffs)), unchecked
 
 
 def plot_performance_profile(auc: dict[str, dict[str, np.ndarray]], title: str = "", seed: int = 0):
@@ -127,17 +271,31 @@ def plot_performance_profile(auc: dict[str, dict[str, np.ndarray]], title: str =
     return fig
 
 
-def _markdown(rows: list[dict], note: str) -> str:
+def _markdown(rows: list[dict], heading: str, notes: list[str] = ()) -> str:
     keys = list(dict.fromkeys(k for row in rows for k in row))
     lines = ["| " + " | ".join(keys) + " |", "|" + " --- |" * len(keys)]
     lines += ["| " + " | ".join(f"{row.get(k, ''):.3g}" if isinstance(row.get(k), float) else str(row.get(k, ''))
                                 for k in keys) + " |" for row in rows]
-    return (note + "\n\n" if note else "") + "\n".join(lines) + "\n"
+    text = (heading + "\n\n" if heading else "") + "\n".join(lines) + "\n"
+    return text + ("\n" + "\n".join(f"- {n}" for n in notes) + "\n" if notes else "")
+
+
+PROG = "pref-torchrl-suite"
+
+
+def _refuse(message: str) -> int:
+    print(f"{PROG}: {message}", file=sys.stderr)
+    return 2
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``pref-torchrl-suite``: 0 when the table was written, 1 without runs or screen, 2 for unlike runs."""
-    p = argparse.ArgumentParser(prog="pref-torchrl-suite", description=__doc__.splitlines()[0])
+    """``pref-torchrl-suite``: 0 when the table was written, 1 without runs or screen, 2 for refused input
+    (unlike runs, a screen row of another pool, a screen file that is not one, a method or baseline without runs).
+
+    What a table leaves out (a method without runs of its pools, a pool not run by every method, runs
+    of pools no screen lists) is printed to stderr and noted below the table.
+    """
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("dirs", nargs="+", type=Path)
     p.add_argument("--screen", type=Path, nargs="+", required=True,
                    help="the screen(s) of pref-torchrl-screen (JSON files, merged)")
@@ -148,42 +306,104 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--title", default="the benchmark suite")
     args = p.parse_args(argv)
-    screen = {}
+    methods, baselines = args.methods.split(","), args.baselines.split(",")
+    from .screen import read_screen
+
+    screen, origin = {}, {}
     for path in args.screen:
         if not path.exists():
             print(f"{path}: no such file (run pref-torchrl-screen first)", file=sys.stderr)
             return 1
-        screen.update(json.loads(path.read_text()))
-    methods, baselines = args.methods.split(","), args.baselines.split(",")
+        try:
+            rows = read_screen(path)
+        except ValueError as err:
+            return _refuse(str(err))
+        for name, row in rows.items():
+            if name in screen and screen[name] != row:
+                print(f"warning: pool {name} is screened in {origin[name]} and in {path}; {path}'s row is used",
+                      file=sys.stderr)
+            screen[name], origin[name] = row, path
+    outside = [b for b in baselines if b not in methods]
+    if outside:
+        return _refuse(f"baseline(s) {', '.join(outside)} (--baselines) not in --methods {args.methods}: list each "
+                       "baseline among the methods, or pass --baselines")
     runs, skipped = load_runs(args.dirs)
     for s in skipped:
         print(f"warning: skipped {s}", file=sys.stderr)
     runs = [r for r in runs if r.get("teacher") == args.teacher and r["method"] in methods
             and (args.seeds is None or int(r["seed"]) < args.seeds)]
+    none = [m + (" (a baseline)" if m in baselines else "") for m in methods if not any(r["method"] == m for r in runs)]
+    if none:
+        return _refuse(f"no runs of {', '.join(none)} (teacher {args.teacher}"
+                       + ("" if args.seeds is None else f", seeds < {args.seeds}") + f") below "
+                       f"{', '.join(map(str, args.dirs))}; runs found of {sorted({r['method'] for r in runs})}")
     labels = {row["pool"]: row for row in screen.values()}  # a pool config's label is its name
+    origin = {row["pool"]: origin[name] for name, row in screen.items()}
+    unscreened = defaultdict(int)
+    for r in runs:
+        if r.get("pool_label") not in labels:
+            unscreened[str(r.get("pool_label"))] += 1
+    common_notes = [f"left out: {n} runs of pool {pool}, which no --screen file lists" for pool, n in
+                    sorted(unscreened.items())]
+    for note in common_notes:
+        print(note, file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)
     written = []
     for part, keep in (("suite", True), ("easy", False)):
         chosen = [r for r in runs if r.get("pool_label") in labels and labels[r["pool_label"]]["passes"] is keep]
         if not chosen:
             continue
-        keys = sorted({k for pool in {r["pool_label"] for r in chosen}
-                       for k in incomparable([r for r in chosen if r["pool_label"] == pool])})
-        if keys:
-            print(f"{part}: runs of a pool differ in settings other than method and seed ({', '.join(keys)})",
-                  file=sys.stderr)
-            return 2
+        try:
+            chosen, part_methods, part_baselines, notes = narrow(chosen, methods, baselines, part)
+        except ValueError as err:
+            return _refuse(f"{part} table: {err}")
+        pools = sorted({r["pool_label"] for r in chosen})
+        unlike = [f"{pool} ({', '.join(keys)})" for pool in pools
+                  if (keys := incomparable([r for r in chosen if r["pool_label"] == pool]))]
+        if unlike:
+            return _refuse(f"{part} table: runs of a pool differ in settings other than method and seed: "
+                           f"{'; '.join(unlike)}")
+        across = settings_across_pools(chosen)
+        if across:
+            return _refuse(f"{part} table: the pools were run under other settings (only a pool's own, pool.*, may "
+                           f"differ between pools): {' | '.join(across)}; table each group of pools apart")
+        for pool in pools:
+            diffs, unchecked = screen_differences(labels[pool], [r for r in chosen if r["pool_label"] == pool])
+            if diffs:
+                return _refuse(f"{part} table: the screen row of pool {pool} ({origin[pool]}) was measured on another "
+                               f"pool or split than its runs: {'; '.join(diffs)}; screen it again with the runs' "
+                               "settings (pref-torchrl-screen --override)")
+            if unchecked:
+                print(f"warning: the screen row of pool {pool} ({origin[pool]}) records no settings of its "
+                      f"{' or '.join(unchecked)} (an earlier screen): unchecked against the runs but for its pool's "
+                      "source", file=sys.stderr)
         ceilings = {pool: row.get("ceiling_mean") for pool, row in labels.items()}
         try:
-            rows, auc = suite_rows(chosen, [m for m in methods if any(r["method"] == m for r in chosen)],
-                                   baselines, ceilings)
+            rows, auc = suite_rows(chosen, part_methods, part_baselines, ceilings)
         except ValueError as err:
-            print(f"{part}: {err}", file=sys.stderr)
-            continue
-        pools = sorted(next(iter(auc.values())))
-        note = (f"#### {args.title}: {part} pools ({', '.join(pools)}), teacher {args.teacher}; IQM over (pool, seed) "
-                "runs with 95% stratified-bootstrap intervals")
-        text = _markdown(rows, note)
+            return _refuse(f"{part} table: {err}")
+        single = sorted(pool for pool in pools if len({r["seed"] for r in chosen if r["pool_label"] == pool}) == 1)
+        if single:  # pools of unequal seed counts are pooled as they are; a pool of one run is never resampled
+            notes.append(f"one seed of pool(s) {', '.join(single)} per method: the same in every bootstrap resample, "
+                         "so its seed-to-seed spread is not in the intervals")
+        no_ceiling = [pool for pool in pools if not _is_ceiling(ceilings.get(pool))]
+        if no_ceiling:
+            notes.append(f"no share_of_ceiling_iqm: the screen gives no ceiling of {', '.join(no_ceiling)}")
+        for pool in pools:  # a ceiling below what methods reach: the share of it is no share (say so)
+            of_pool = [r for r in chosen if r["pool_label"] == pool]
+            medians = {m: statistics.median(r["final_rho"] for r in of_pool if r["method"] == m) for m in part_methods}
+            top = max(medians, key=medians.get)
+            if _is_ceiling(ceilings.get(pool)) and medians[top] > ceilings[pool]:
+                best = max(of_pool, key=lambda r: r["final_rho"])
+                notes.append(f"{pool}: its ceiling, {ceilings[pool]:.3f}, is below what the methods reach (median "
+                             f"final rho {medians[top]:.3f}, {top}; best run {best['final_rho']:.3f}, {best['method']} "
+                             f"seed {best['seed']}): its shares of the ceiling exceed 1")
+        notes = common_notes + notes
+        for note in notes[len(common_notes):]:
+            print(f"{part}: {note}", file=sys.stderr)
+        heading = (f"#### {args.title}: {part} pools ({', '.join(pools)}), teacher {args.teacher}; IQM over (pool, "
+                   "seed) runs with 95% stratified-bootstrap intervals")
+        text = _markdown(rows, heading, notes)
         print(text)  # the CLI's own output
         (args.out / f"{part}.md").write_text(text)
         with open(args.out / f"{part}.csv", "w", newline="") as f:

@@ -390,7 +390,9 @@ def test_the_screen_prints_each_pools_figures(tmp_path, capsys):
     assert "unknown pool config(s) ['no_such_pool']" in capsys.readouterr().err
 
 
-def _fake_run(root, pool, method, seed, rhos, budget=20):
+def _fake_run(root, pool, method, seed, rhos, budget=20, settings=None, source=None, hist=None):
+    """A finished run's directory; ``settings``: dotted config keys set on top (``{"reward_model.lr": 0.01}``),
+    ``source`` and ``hist``: the pool a run records (``summary.pool``, ``summary.pool_returns_hist``)."""
     d = root / pool / "oracle" / method / f"seed{seed}"
     d.mkdir(parents=True)
     queries = [5, 10, 20]
@@ -402,6 +404,16 @@ def _fake_run(root, pool, method, seed, rhos, budget=20):
                "queries": 20, "human": 20, "auto": 0, "transitive": 0, "auc": normalized_auc(queries, rhos, budget),
                "config": {"budget": budget, "teacher": {"preset": "oracle"}, "eval_split": "episode",
                           "method": {"name": method}, "seed": seed}}
+    for key, value in (settings or {}).items():
+        *groups, leaf = key.split(".")
+        node = summary["config"]
+        for g in groups:
+            node = node.setdefault(g, {})
+        node[leaf] = value
+    if source is not None:
+        summary["pool"] = source
+    if hist is not None:
+        summary["pool_returns_hist"] = hist
     (d / "summary.json").write_text(json.dumps(summary))
 
 
@@ -487,3 +499,243 @@ def test_the_suite_report_draws_each_pools_curves_of_the_methods_it_ran(tmp_path
         # a run with its own settings is named by them ("hybrid[budget=200]") and drawn under its method
         exp = by_title[title]
         assert order == list(exp.methods) and {m.split("[")[0] for m in drawn_methods} == set(exp.methods)
+
+
+# ------------------------------------------------------------------------------------------ what the suite refuses
+def _suite(tmp_path, runs, screen, *args):
+    """``pref-torchrl-suite`` over ``runs`` and the screen rows ``screen`` (a dict, or the text of the file)."""
+    from pref_torchrl.benchmark import suite
+
+    path = tmp_path / "screen.json"
+    path.write_text(screen if isinstance(screen, str) else json.dumps(screen))
+    return suite.main([str(runs), "--screen", str(path), "--out", str(tmp_path / "out"), *args])
+
+
+def _screened(*pools, passes=True, ceiling=0.95, **row):
+    return {p: {"pool": p, "passes": passes, "ceiling_mean": ceiling, **row} for p in pools}
+
+
+RHOS = ([0.5, 0.8, 0.9], [0.4, 0.7, 0.8])  # one method's curve, the other's
+
+
+@pytest.mark.parametrize("key, usual, other, expected", [
+    ("budget", 20, 200, "budget=20 on p1, p2; budget=200 on p3 (a, b)"),
+    ("reward_model.lr", 0.001, 0.01, "reward_model.lr=0.001 on p1, p2; reward_model.lr=0.01 on p3 (a, b)"),
+    ("teacher.eps_mistake", None, 0.1, 'teacher.eps_mistake="(unset)" on p1, p2; teacher.eps_mistake=0.1 on p3 (a, b)'),
+])
+def test_the_suite_refuses_pools_run_under_other_settings(tmp_path, capsys, key, usual, other, expected):
+    """Budget-20 runs of two pools beside budget-200 runs of a third, or another learning rate or teacher
+    on one pool, are not one table (within each pool the runs agree)."""
+    runs = tmp_path / "runs"
+    for pool in ("p1", "p2", "p3"):
+        value = other if pool == "p3" else usual
+        for i, method in enumerate("ab"):
+            for seed in range(3):
+                _fake_run(runs, pool, method, seed, RHOS[i], budget=value if key == "budget" else 20,
+                          settings={} if key == "budget" or value is None else {key: value})
+    assert _suite(tmp_path, runs, _screened("p1", "p2", "p3"), "--methods", "a,b", "--baselines", "b") == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "pref-torchrl-suite: suite table: the pools were run under other settings (only a pool's own, pool.*, may "
+        f"differ between pools): {expected}; table each group of pools apart")
+    assert not (tmp_path / "out" / "suite.md").exists()
+
+
+def test_pools_may_differ_in_their_own_settings(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    for pool, episodes in (("p1", 64), ("p2", 128)):
+        for i, method in enumerate("ab"):
+            for seed in range(3):
+                _fake_run(runs, pool, method, seed, RHOS[i], settings={"pool.episodes": episodes, "pool.label": pool})
+    assert _suite(tmp_path, runs, _screened("p1", "p2"), "--methods", "a,b", "--baselines", "b") == 0
+    assert "suite pools (p1, p2)" in (tmp_path / "out" / "suite.md").read_text()
+
+
+def _pool_runs(runs, pool="p1", episodes=64, source="/cache/cartpole-graded-e64-p3", methods="ab", hist=None):
+    for i, method in enumerate(methods):
+        for seed in range(3):
+            _fake_run(runs, pool, method, seed, RHOS[i], source=source, hist=hist,
+                      settings={"pool.name": "cartpole", "pool.episodes": episodes, "pool.label": pool,
+                                "eval_size": 100})
+
+
+def _measured(pool="p1", episodes=64, source="/elsewhere/cartpole-graded-e64-p3", eval_size=100, **extra):
+    """What pref-torchrl-screen records of its figures (pref_torchrl.benchmark.screen.measured_settings)."""
+    config = {"pool.name": "cartpole", "pool.episodes": episodes, "pool.label": pool, "eval_size": eval_size,
+              "eval_split": "episode", "budget": 10, "teacher.preset": "oracle"}
+    return {"overrides": [], "source": source, "config": config, **extra}
+
+
+def test_the_suite_refuses_a_screen_row_measured_on_another_pool(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    _pool_runs(runs)
+    args = ("--methods", "a,b", "--baselines", "b")
+    same = {"screen_settings": _measured(seeds=10, queries=10),
+            "ceiling_settings": _measured(ceiling_seeds=3, ceiling_steps=2000)}
+    # the screen's cache sat elsewhere: the pool is the same (its source is compared by name)
+    assert _suite(tmp_path, runs, _screened("p1", **same), *args) == 0
+    assert "warning" not in capsys.readouterr().err
+    fewer = {**same, "screen_settings": _measured(episodes=32, source="/c/cartpole-graded-e32-p3", seeds=10,
+                                                   queries=10)}
+    assert _suite(tmp_path, runs, _screened("p1", **fewer), *args) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"pref-torchrl-suite: suite table: the screen row of pool p1 ({tmp_path / 'screen.json'}) was measured on "
+        "another pool or split than its runs: pool.episodes=32 in the screen's verdict, 64 in runs of a; source "
+        "cartpole-graded-e32-p3 in the screen's verdict, cartpole-graded-e64-p3 in runs of a; screen it again with "
+        "the runs' settings (pref-torchrl-screen --override)")
+    smaller = {**same, "ceiling_settings": _measured(eval_size=50, ceiling_seeds=3, ceiling_steps=2000)}
+    assert _suite(tmp_path, runs, _screened("p1", **smaller), *args) == 2
+    assert "eval_size=50 in the screen's ceiling, 100 in runs of a;" in capsys.readouterr().err
+
+
+def test_a_screen_row_of_another_pool_under_the_same_name_is_refused(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    _pool_runs(runs, hist=[3.0, 0.0, 5.0])
+    args = ("--methods", "a,b", "--baselines", "b")
+    row = {"screen_settings": _measured(pool_returns_hist=[3.0, 0.0, 5.0]),
+           "ceiling_settings": _measured(pool_returns_hist=[3.0, 0.0, 5.0])}
+    assert _suite(tmp_path, runs, _screened("p1", **row), *args) == 0
+    copied = {**row, "ceiling_settings": _measured(pool_returns_hist=[4.0, 1.0, 3.0])}  # a pool copied under its name
+    assert _suite(tmp_path, runs, _screened("p1", **copied), *args) == 2
+    assert capsys.readouterr().err.splitlines()[-1].endswith(
+        "than its runs: true-return histogram 4 1 3 in the screen's ceiling, 3 0 5 in runs of a; screen it again "
+        "with the runs' settings (pref-torchrl-screen --override)")
+
+
+def test_an_earlier_screen_row_is_read_unchecked_but_for_its_source(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    _pool_runs(runs)
+    args = ("--methods", "a,b", "--baselines", "b")
+    assert _suite(tmp_path, runs, _screened("p1", source="/c/cartpole-graded-e64-p3"), *args) == 0
+    assert capsys.readouterr().err.splitlines() == [
+        f"warning: the screen row of pool p1 ({tmp_path / 'screen.json'}) records no settings of its verdict or "
+        "ceiling (an earlier screen): unchecked against the runs but for its pool's source"]
+    assert _suite(tmp_path, runs, _screened("p1", source="/c/cartpole-graded-e32-p3"), *args) == 2
+    assert ("pool or split than its runs: source cartpole-graded-e32-p3 in the screen's verdict, "
+            "cartpole-graded-e64-p3 in runs of a; source cartpole-graded-e32-p3 in the screen's ceiling"
+            in capsys.readouterr().err)
+
+
+def test_the_suite_says_what_it_leaves_out(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    for pool in ("p1", "p2", "p3", "unscreened", "easy1"):
+        for i, method in enumerate("abc"):
+            if (pool, method) in {("p2", "b"), ("p1", "c"), ("p2", "c"), ("p3", "c")}:
+                continue  # p2 lacks b; c ran the easy pools only
+            for seed in range(2):
+                _fake_run(runs, pool, method, seed, RHOS[i % 2])
+    screen = {**_screened("p1", "p2", "p3"), **_screened("easy1", passes=False)}
+    assert _suite(tmp_path, runs, screen, "--methods", "a,b,c", "--baselines", "b,c") == 0
+    err = capsys.readouterr().err
+    notes = ["left out: 6 runs of pool unscreened, which no --screen file lists",
+             "left out: method(s) c, with no runs of the suite pools",
+             "left out: pool(s) p2, for every method: no runs of b there",
+             "no comparison with baseline(s) c: no runs of the suite pools"]
+    assert [ln for ln in err.splitlines() if not ln.startswith("warning")] == [notes[0]] + [f"suite: {n}"
+                                                                                          for n in notes[1:]]
+    table = (tmp_path / "out" / "suite.md").read_text()
+    assert "suite pools (p1, p3)" in table and table.endswith("\n\n" + "".join(f"- {n}\n" for n in notes))
+    rows = list(__import__("csv").DictReader(open(tmp_path / "out" / "suite.csv")))
+    assert [r["method"] for r in rows] == ["a", "b"] and rows[0]["pools"] == "2"
+    easy = (tmp_path / "out" / "easy.md").read_text()
+    assert "easy pools (easy1)" in easy and easy.endswith("\n\n- " + notes[0] + "\n")
+
+
+def test_the_suite_refuses_a_method_or_baseline_without_runs(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    _pool_runs(runs)
+    screen = _screened("p1")
+    assert _suite(tmp_path, runs, screen, "--methods", "a,b,z", "--baselines", "b") == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"pref-torchrl-suite: no runs of z (teacher oracle) below {runs}; runs found of ['a', 'b']")
+    assert _suite(tmp_path, runs, screen, "--methods", "a,b,z", "--baselines", "z", "--seeds", "2") == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"pref-torchrl-suite: no runs of z (a baseline) (teacher oracle, seeds < 2) below {runs}; runs found of "
+        "['a', 'b']")
+    assert _suite(tmp_path, runs, screen, "--methods", "a,b") == 2  # the default baselines
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "pref-torchrl-suite: baseline(s) pebble_uniform, pebble_disagreement (--baselines) not in --methods a,b: "
+        "list each baseline among the methods, or pass --baselines")
+
+
+def test_the_suite_pools_unequal_seed_counts_as_they_are(tmp_path, capsys):
+    from scipy import stats
+
+    from pref_torchrl.metrics import normalized_auc
+
+    runs = tmp_path / "runs"
+    curves = {}
+    for pool, seeds in (("p1", 5), ("p2", 10)):
+        for i, method in enumerate("ab"):
+            for seed in range(seeds):
+                rhos = [0.3 + 0.1 * i, 0.5 + 0.02 * seed, 0.6 + 0.03 * seed - 0.1 * i]
+                _fake_run(runs, pool, method, seed, rhos)
+                curves.setdefault(method, []).append(normalized_auc([5, 10, 20], rhos, 20))
+    assert _suite(tmp_path, runs, _screened("p1", "p2"), "--methods", "a,b", "--baselines", "b") == 0
+    rows = {r["method"]: r for r in __import__("csv").DictReader(open(tmp_path / "out" / "suite.csv"))}
+    assert rows["a"]["runs"] == "15" and rows["b"]["runs"] == "15"
+    # the IQM of the 15 runs as they are, not of p1's five broadcast to ten
+    point, lo, hi = (float(v) for v in rows["a"]["auc_iqm"].replace("[", "").replace("]", "").replace(",", "")
+                     .split())
+    assert point == pytest.approx(stats.trim_mean(curves["a"], 0.25), abs=5e-4) and lo <= point <= hi
+    one = tmp_path / "one"
+    aucs = []
+    for pool, seeds in (("p1", 1), ("p2", 10)):
+        for method in "ab":
+            for seed in range(seeds):
+                rhos = [0.3, 0.5 + 0.02 * seed + 0.3 * (pool == "p1"), 0.6]
+                _fake_run(one, pool, method, seed, rhos)
+                aucs += [normalized_auc([5, 10, 20], rhos, 20)] if method == "a" else []
+    assert _suite(tmp_path, one, _screened("p1", "p2"), "--methods", "a,b", "--baselines", "b") == 0
+    note = ("one seed of pool(s) p1 per method: the same in every bootstrap resample, so its seed-to-seed spread is "
+            "not in the intervals")
+    assert f"suite: {note}" in capsys.readouterr().err.splitlines()
+    assert (tmp_path / "out" / "suite.md").read_text().endswith(f"\n\n- {note}\n")
+    row = next(__import__("csv").DictReader(open(tmp_path / "out" / "suite.csv")))
+    # the 11 runs as they are (p1's single run is not repeated ten times)
+    assert row["runs"] == "11" and row["auc_iqm"].startswith(f"{stats.trim_mean(aucs, 0.25):.3f} [")
+    other = tmp_path / "other"
+    for i, method in enumerate("ab"):
+        for seed in (range(3) if method == "a" else range(1, 4)):
+            _fake_run(other, "p1", method, seed, RHOS[i])
+    assert _suite(tmp_path, other, _screened("p1"), "--methods", "a,b", "--baselines", "b") == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "pref-torchrl-suite: suite table: pool p1: the methods ran different seeds ({'a': [0, 1, 2], 'b': [1, 2, "
+        "3]}); run the same seeds of each")
+
+
+def test_a_cut_screen_json_is_one_line_naming_it(tmp_path, capsys):
+    from pref_torchrl.benchmark import screen
+
+    runs = tmp_path / "runs"
+    _pool_runs(runs)
+    cut = '{"p1": {"pool": "p1", "pa'
+    assert _suite(tmp_path, runs, cut, "--methods", "a,b", "--baselines", "b") == 2
+    err = capsys.readouterr().err
+    assert err == (f"pref-torchrl-suite: {tmp_path / 'screen.json'}: not a screen JSON (cut short or not JSON: "
+                   "Unterminated string starting at: line 1 column 23 (char 22))\n")
+    assert screen.main(["--show", str(tmp_path / "screen.json")]) == 2
+    assert capsys.readouterr().err == err.replace("pref-torchrl-suite", "pref-torchrl-screen")
+    (tmp_path / "screen.json").write_text(json.dumps({"p1": {"pool": "p1"}}))
+    assert screen.main(["--show", str(tmp_path / "screen.json")]) == 2
+    assert capsys.readouterr().err == (
+        f"pref-torchrl-screen: {tmp_path / 'screen.json'}: the row of 'p1' lacks ['segments', 'episodes', "
+        "'untrained_median', 'uniform_median', 'shared_steps', 'heldout_steps', 'window_shared_steps', "
+        "'window_heldout_steps', 'passes']\n")
+    assert _suite(tmp_path, runs, json.dumps({"p1": {"pool": "p1", "passes": "yes"}}), "--methods", "a,b",
+                  "--baselines", "b") == 2
+    assert capsys.readouterr().err == (f"pref-torchrl-suite: {tmp_path / 'screen.json'}: the row of 'p1' has "
+                                       "passes='yes', not true or false\n")
+
+
+def test_a_ceiling_below_what_the_methods_reach_is_named(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    for pool in ("p1", "p2"):
+        for i, method in enumerate("ab"):
+            for seed in range(3):
+                _fake_run(runs, pool, method, seed, [0.5, 0.8, [0.9, 0.85, 0.95][seed] - 0.1 * i])
+    screen = {**_screened("p1", ceiling=0.87), **_screened("p2", ceiling=0.99)}
+    assert _suite(tmp_path, runs, screen, "--methods", "a,b", "--baselines", "b") == 0
+    note = ("p1: its ceiling, 0.870, is below what the methods reach (median final rho 0.900, a; best run 0.950, a "
+            "seed 2): its shares of the ceiling exceed 1")
+    assert f"suite: {note}" in capsys.readouterr().err.splitlines()
+    assert (tmp_path / "out" / "suite.md").read_text().endswith(f"\n\n- {note}\n")
