@@ -11,6 +11,24 @@ defaults:
   - _self_
 
 hydra:
+  help:   # pref-torchrl-benchmark --help: the groups this job composes, not every group of conf/ (env, agent and preset
+          # are the training job's, which the benchmark refuses)
+    app_name: pref-torchrl-benchmark
+    header: |
+      ${hydra.help.app_name}: one reward-learning benchmark job (one method, one seed, one segment pool; no RL).
+    template: |
+      ${hydra.help.header}
+      == Configuration groups ==
+      Compose your configuration from those groups (group=option)
+
+      ${pref_torchrl_config_groups:graph,method,pool,teacher}
+
+      == Config ==
+      Override anything in the config (foo.bar=value)
+
+      $CONFIG
+
+      ${hydra.help.footer}
   callbacks:
     job_status:   # job_status.json per job, <sweep dir>/jobs.jsonl per sweep: failed jobs are listed
       _target_: pref_torchrl.hydra_callbacks.JobStatusCallback

@@ -80,6 +80,16 @@ def test_unknown_key_is_refused_by_hydra():
     ({"agent": {"hidden": [64, 0]}}, "agent.hidden=[64, 0] is not allowed: must be a non-empty list of hidden-layer "
                                      "widths >= 1"),
     ({"agent": {"gamma": 1.0}}, "agent.gamma=1.0 is not allowed: must be in (0, 1)"),
+    # issue 35: infinity passed the checks written "> 0" and failed mid-run; no number may be NaN or infinite
+    ({"agent": {"lr": float("inf")}}, "agent.lr=inf is not allowed: must be a finite number"),
+    ({"agent": {"target_entropy_weight": float("-inf")}},
+     "agent.target_entropy_weight=-inf is not allowed: must be a finite number"),
+    ({"reward_model": {"weight_decay": float("inf")}},
+     "reward_model.weight_decay=inf is not allowed: must be a finite number"),
+    ({"method": {"beta": float("inf")}}, "method.beta=inf is not allowed: must be a finite number"),
+    ({"graph": {"rating_prior": float("inf")}}, "graph.rating_prior=inf is not allowed: must be a finite number"),
+    ({"teacher": {"preset": "human", "timeout": float("inf")}},
+     "teacher.timeout=inf is not allowed: must be a finite number"),
 ])
 def test_training_config_errors_name_the_key(over, message):
     with pytest.raises(ValueError) as err:
@@ -113,6 +123,47 @@ def test_training_config_errors_name_the_key(over, message):
     ({"bugdet": 10}, "unknown setting(s) ['bugdet']; allowed: ['budget', "),
     ({"reward_model": {"layers": 3}},
      "unknown setting(s) ['reward_model.layers']; allowed: ['reward_model.batch_size', "),
+    # issue 35: these failed only once the pool was being made ("Unknown format code 'g'"), or mid-run
+    ({"pool": {"name": "cartpole", "behaviour": "graded", "max_level": "abc"}},
+     "pool.max_level='abc' is not allowed: must be a number"),
+    *[({"pool": {"name": "cartpole", "behaviour": "graded", "max_level": level}},
+       f"pool.max_level={level} is not allowed: must be in (0, 1] (the most degraded level of the graded ladder; "
+       "1: the whole ladder)") for level in (-1, 0, 5)],
+    *[({"pool": {"name": "cartpole", "max_per_bin": cap}},
+       f"pool.max_per_bin={cap} is not allowed: must be >= 1 (segments per tenth of the return range), or null to "
+       "keep them all") for cap in (0, -3)],
+    ({"pool": {"name": "metaworld", "task": "door-open-v3", "horizon": 150, "random_episodes": -1}},
+     "pool.random_episodes=-1 is not allowed: must be >= 0"),
+    ({"pool": {"name": "pendulum"}}, "pool.behaviour='noise_ladder' is not allowed: pool.name=pendulum is made with "
+                                     "pool.behaviour=graded"),
+    ({"reward_model": {"weight_decay": float("inf")}},
+     "reward_model.weight_decay=inf is not allowed: must be a finite number"),
+    ({"reward_model": {"lr": float("nan")}}, "reward_model.lr=nan is not allowed: must be a finite number"),
+    ({"method": {"name": "hybrid_balanced", "label_weights": {"transitive": float("inf")}}},
+     "method.label_weights.transitive=inf is not allowed: must be a finite number"),
+    ({"graph": {"transitive_weight": float("nan")}},
+     "graph.transitive_weight=nan is not allowed: must be a finite number"),
+    ({"update_at": [2, float("inf")]}, "update_at[1]=inf is not allowed: must be a finite number"),
+    # issue 35, case 6: a pool setting the pool does not read was recorded as if it had made the pool
+    ({"pool": {"name": "navigation", "min_return_quantile": 0.5, "behaviour": "graded", "max_level": 0.5}},
+     "pool.behaviour='graded', pool.max_level=0.5 are not allowed: pool.name='navigation' does not read them "
+     "(pool.behaviour: read by pool.name cartpole, metaworld, pendulum; pool.max_level: read by pool.name cartpole, "
+     "metaworld, pendulum with pool.behaviour=graded); remove them, or use a pool that reads them (the run would "
+     "record a setting that changed nothing)"),
+    ({"pool": {"name": "path", "path": CONF, "episodes": 32, "horizon": 150}},
+     "pool.episodes=32, pool.horizon=150 are not allowed: pool.name='path' does not read them"),
+    ({"pool": {"name": "cartpole", "task": "door-open-v3"}},
+     "pool.task='door-open-v3' is not allowed: pool.name='cartpole' with pool.behaviour='noise_ladder' does not "
+     "read it (pool.task: read by pool.name metaworld); remove it"),
+    ({"pool": {"name": "cartpole", "max_level": 0.5}},
+     "pool.max_level=0.5 is not allowed: pool.name='cartpole' with pool.behaviour='noise_ladder' does not read it "
+     "(pool.max_level: read by pool.name cartpole, metaworld, pendulum with pool.behaviour=graded)"),
+    ({"pool": {"name": "metaworld", "task": "door-open-v3", "behaviour": "graded", "random_episodes": 4}},
+     "pool.random_episodes=4 is not allowed: pool.name='metaworld' with pool.behaviour='graded' does not read it "
+     "(pool.random_episodes: read by pool.name metaworld with pool.behaviour=noise_ladder)"),
+    ({"pool": {"name": "navigation", "path": "/data/pool"}},
+     "pool.path='/data/pool' is not allowed: pool.name='navigation' does not read it (pool.path: read by pool.name "
+     "path)"),
 ])
 def test_benchmark_config_errors_name_the_key(over, message):
     with pytest.raises(ValueError) as err:
@@ -125,8 +176,34 @@ def test_the_shipped_configs_pass_the_checks():
         for graph in ("hard", "soft", "depth2", "ratings", "reask"):
             assert parse_config(compose("config", overrides=[f"graph={graph}"])).graph["transitive_weight"] > 0
             check_benchmark_config(compose("reward_benchmark", overrides=[f"graph={graph}"]))
-        for pool in ("cartpole", "door_open", "drawer_open", "button_press", "navigation"):
-            check_benchmark_config(compose("reward_benchmark", overrides=[f"pool={pool}"]))
+        for pool in sorted(p.stem for p in (Path(CONF) / "pool").glob("*.yaml")):
+            where = [f"pool.path={CONF}"] if pool == "path" else []  # (a directory; it is not read here)
+            check_benchmark_config(compose("reward_benchmark", overrides=[f"pool={pool}", *where]))
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["pool=graded_cartpole", "pool.max_level=abc"], "pool.max_level='abc' is not allowed: must be a number"),
+    (["pool=cartpole", "pool.max_per_bin=0"], "pool.max_per_bin=0 is not allowed: must be >= 1"),
+    (["pool=navigation", "pool.min_return_quantile=0.5", "pool.behaviour=graded", "pool.max_level=0.5"],
+     "pool.behaviour='graded', pool.max_level=0.5 are not allowed: pool.name='navigation' does not read them"),
+    (["pool=door_open", "pool.behaviour=graded"],
+     "pool.random_episodes=4 is not allowed: pool.name='metaworld' with pool.behaviour='graded' does not read it"),
+    (["reward_model.weight_decay=inf"], "reward_model.weight_decay=inf is not allowed: must be a finite number"),
+    (["method=hybrid_balanced", "+method.label_weights.transitive=inf"],
+     "method.label_weights.transitive=inf is not allowed: must be a finite number"),
+])
+def test_the_benchmark_refuses_bad_pool_and_number_overrides_at_start_up(tmp_path, monkeypatch, overrides, message):
+    """Issue 35: as typed on the command line, the benchmark job refuses them before any pool is made."""
+    from pref_torchrl.benchmark import job
+
+    with initialize_config_dir(config_dir=CONF, version_base=None):
+        cfg = compose("reward_benchmark", overrides=[*overrides, f"pool.cache_dir={tmp_path / 'pools'}"])
+    monkeypatch.setattr(job, "get_pool", lambda c: pytest.fail("the pool was made"))
+    monkeypatch.chdir(tmp_path)  # Hydra's job directory
+    with pytest.raises(ValueError) as err:
+        job.main(cfg)
+    assert str(err.value).startswith(message)
+    assert not (tmp_path / "pools").exists() and not (tmp_path / "preferences.jsonl").exists()
 
 
 # ------------------------------------------------------------------ pools the benchmark cannot use (issue 14)

@@ -51,6 +51,23 @@ def test_cli_help_names_the_app_and_its_main_groups(tmp_path):
     assert not list(tmp_path.iterdir())  # no job ran
 
 
+def test_benchmark_help_lists_only_the_groups_it_takes(tmp_path):
+    """Issue 35: Hydra listed every group of conf/, the training job's env, agent and preset too, which the
+    benchmark refuses; and the online bounds, which ask no query."""
+    out = subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark", "--help"], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("pref-torchrl-benchmark: one reward-learning benchmark job"), lines[:2]
+    listing = lines[lines.index("== Configuration groups ==") + 2:lines.index("== Config ==")]
+    groups = {line.split(": ")[0]: line.split(": ")[1].split(", ") for line in listing if line}
+    assert sorted(groups) == ["graph", "method", "pool", "teacher"]
+    assert "pebble_uniform" in groups["method"] and not {"true_reward", "no_feedback"} & set(groups["method"])
+    assert "graded_cartpole" in groups["pool"] and "oracle" in groups["teacher"]
+    assert "budget: 100" in lines  # the config follows, as Hydra's help gives it
+    assert not list(tmp_path.iterdir())  # no job ran
+
+
 @pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_cli_metaworld_by_config_group(tmp_path):
     out = _run([*[o for o in TINY_OVERRIDES if not o.startswith(("env.", "total_frames", "frames_per_batch"))],

@@ -55,13 +55,13 @@ from typing import Any, ClassVar
 from ..added_settings import ADDED_SETTINGS, with_added_settings
 from ..dictdiff import differences, dotted_parent, flatten
 from .paths import conf_file
-from .validate import check_known, int_at_least, is_bool, number, require, widths
+from .validate import check_finite, check_known, int_at_least, is_bool, number, require, widths
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
            "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "ADDED_SETTINGS",
            "DEFAULTS", "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config",
-           "check_benchmark_config", "check_graph", "check_reward_model", "make_graph", "result_settings",
-           "settings_diff", "flatten"]
+           "check_benchmark_config", "check_finite", "check_graph", "check_pool_config", "MADE_POOLS",
+           "pool_defaults", "check_reward_model", "make_graph", "result_settings", "settings_diff", "flatten"]
 
 #: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
 MAX_CANDIDATES = 5000
@@ -202,6 +202,7 @@ class AgentConfig(_Group):
     compile: bool = False
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         w = self._where
         require(widths(self.hidden), f"{w}hidden", self.hidden,
                  "must be a non-empty list of hidden-layer widths >= 1, e.g. [256, 256]")
@@ -255,6 +256,7 @@ class RewardModelConfig(_Group):
     weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         w, g = self._where, vars(self)
         require(number(g, "lr", w) > 0, f"{w}lr", self.lr, "must be > 0")
         require(number(g, "weight_decay", w) >= 0, f"{w}weight_decay", self.weight_decay, "must be >= 0")
@@ -296,6 +298,7 @@ class FeedbackConfig(_Group):
     recent_episodes: int | None = None
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         from ..collectors import CALIBRATIONS
 
         w, g = self._where, vars(self)
@@ -324,6 +327,7 @@ class EntropyConfig(_Group):
     reference_size: int = 10_000
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         self.k = int_at_least(vars(self), "k", self._where, 1)
         self.reference_size = int_at_least(vars(self), "reference_size", self._where, 1)
 
@@ -335,7 +339,8 @@ class EvalConfig(_Group):
     Attributes:
         every: env frames between evaluations (true return, success, rho).
         heldout_segments: segments of the held-out set rho is measured on, at most (a spread subset of
-            what the held-out episodes give).
+            what the held-out episodes give). The default, 48, is what the default ``heldout_episodes``
+            give at the default episode and segment length (12 x 200 // 50).
         episodes: deterministic-policy episodes per evaluation (each from its own seeded start); the
             true return and success of an evaluation are their means.
         heldout_episodes: episodes of varied behaviour rolled out once for the held-out set; they give
@@ -345,11 +350,12 @@ class EvalConfig(_Group):
     _where: ClassVar[str] = "eval."
 
     every: int = 2_000
-    heldout_segments: int = 200
+    heldout_segments: int = 48
     episodes: int = 5
     heldout_episodes: int = 12
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         self.every = int_at_least(vars(self), "every", self._where, 1)
         self.episodes = int_at_least(vars(self), "episodes", self._where, 1)
         self.heldout_segments = int_at_least(vars(self), "heldout_segments", self._where, 10)
@@ -383,6 +389,7 @@ class GraphConfig(_Group):
     equal_closure: bool = True
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         from ..graph import PROPAGATIONS
 
         w, g = self._where, vars(self)
@@ -481,6 +488,7 @@ class TrainConfig(_FromDict):
     graph: GraphConfig = _group(GraphConfig)
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         g = vars(self)
         self.seed = number(g, "seed", "", int)
         for key in ("total_frames", "buffer_size", "checkpoint_every_queries"):
@@ -567,6 +575,123 @@ def _pool_keys() -> list[str]:
     return sorted(keys)
 
 
+#: pools made from an env's rollouts (and cached under ``pool.cache_dir``); navigation is drawn, path is read
+MADE_POOLS = ("cartpole", "metaworld", "pendulum")
+
+#: which pools read each pool setting: (the ``pool.name`` values, the ``pool.behaviour`` or None for any).
+#: ``name``, ``label`` (the results' name) and ``cache_dir`` (where a made pool is cached, not a result setting:
+#: a sweep over pools shares it) are read by every pool
+_POOL_READERS: dict[str, tuple[tuple[str, ...], str | None]] = {
+    "path": (("path",), None),
+    "task": (("metaworld",), None),
+    "behaviour": (MADE_POOLS, None),
+    "episodes": (MADE_POOLS, None),
+    "horizon": (MADE_POOLS, None),
+    "stride": (MADE_POOLS, None),
+    "segment_length": (MADE_POOLS + ("navigation",), None),  # navigation: the length of its walks
+    "random_episodes": (("metaworld",), "noise_ladder"),
+    "max_level": (MADE_POOLS, "graded"),
+    "kinds": (MADE_POOLS, "graded"),
+    # applied to every pool, the one read from disk and the navigation pool too: the upper returns, then balanced
+    "min_return_quantile": (_POOL_NAMES, None),
+    "max_per_bin": (_POOL_NAMES, None),
+}
+
+
+def pool_defaults() -> dict:
+    """The pool settings every ``conf/pool/`` option starts from (``cartpole.yaml``'s, which the others
+    inherit): the values of the settings a pool does not read, which mean "not set"."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(OmegaConf.load(conf_file("pool", "cartpole")), resolve=True)
+
+
+def _readers(key: str) -> str:
+    names, behaviour = _POOL_READERS[key]
+    where = "every pool" if names == _POOL_NAMES else f"pool.name {', '.join(names)}"
+    return where + (f" with pool.behaviour={behaviour}" if behaviour else "")
+
+
+def check_pool_config(p: dict) -> dict:
+    """Checks a benchmark's pool group (``conf/pool/``) before any pool is made; returns it, whole numbers as ints.
+
+    Every key is known, every value in its range, and every key the pool does not read keeps the
+    value it has in ``conf/pool/cartpole.yaml`` (what each option starts from): a setting that
+    changes nothing (``pool=navigation pool.max_level=0.5``) is refused, naming each such key and
+    the pools that read it, instead of being recorded in the run's config as if it had made the pool.
+
+    Examples:
+        >>> from pref_torchrl.config.schema import check_pool_config
+        >>> check_pool_config({"name": "navigation", "segment_length": 10, "max_level": 0.5})
+        Traceback (most recent call last):
+        ...
+        ValueError: pool.max_level=0.5 is not allowed: pool.name='navigation' does not read it (pool.max_level: ...
+    """
+    p = dict(p)
+    name = p.get("name")
+    require(name in _POOL_NAMES, "pool.name", name, f"one of {list(_POOL_NAMES)}")
+    check_known(p, _pool_keys(), "pool.")  # +pool.bugdet=3 or a typo in a dict: named, not ignored
+    behaviour = p.get("behaviour", "noise_ladder")
+    if name in MADE_POOLS:
+        require(behaviour in _POOL_BEHAVIOURS, "pool.behaviour", behaviour, f"one of {list(_POOL_BEHAVIOURS)}")
+    base = pool_defaults()
+    ignored = []
+    for key, (names, only) in _POOL_READERS.items():
+        if key in p and p[key] != base.get(key) and (name not in names or only not in (None, behaviour)):
+            ignored.append(key)
+    if ignored:
+        what = f"pool.name={name!r}" + (f" with pool.behaviour={behaviour!r}" if name in MADE_POOLS else "")
+        given = ", ".join(f"pool.{k}={p[k]!r}" for k in ignored)
+        readers = "; ".join(f"pool.{k}: read by {_readers(k)}" for k in ignored)
+        one = len(ignored) == 1
+        raise ValueError(f"{given} {'is' if one else 'are'} not allowed: {what} does not read "
+                         f"{'it' if one else 'them'} ({readers}); remove {'it' if one else 'them'}, or use a pool "
+                         f"that reads {'it' if one else 'them'} (the run would record a setting that changed nothing)")
+    if p.get("max_per_bin") is not None:
+        p["max_per_bin"] = int_at_least(p, "max_per_bin", "pool.", 1, " (segments per tenth of the return range), "
+                                                                      "or null to keep them all")
+    if "min_return_quantile" in p:
+        require(0 <= number(p, "min_return_quantile", "pool.") < 1, "pool.min_return_quantile",
+                p["min_return_quantile"], "a number in [0, 1) (0 keeps every segment)")
+    if name == "path":
+        require(isinstance(p.get("path"), (str, Path)) and bool(str(p["path"])), "pool.path", p.get("path"),
+                "pool.name=path needs a directory written by save_pool")
+        require(Path(p["path"]).is_dir(), "pool.path", p["path"], "no such directory")
+        return p
+    p["segment_length"] = int_at_least(p, "segment_length", "pool.", 1)
+    if name == "navigation":
+        return p
+    p["horizon"] = int_at_least(p, "horizon", "pool.", 1)
+    require(p["segment_length"] <= p["horizon"], "pool.segment_length", p["segment_length"],
+            f"must be in [1, pool.horizon={p['horizon']}] (a segment lies within one episode)")
+    for key in ("episodes", "stride"):
+        if key in p:
+            p[key] = int_at_least(p, key, "pool.", 1)
+    if "random_episodes" in p:
+        p["random_episodes"] = int_at_least(p, "random_episodes", "pool.", 0)
+    require(name != "pendulum" or behaviour == "graded", "pool.behaviour", behaviour,
+            "pool.name=pendulum is made with pool.behaviour=graded (the noise-ladder Pendulum pool is python -m "
+            "pref_torchrl.benchmark.pendulum, read with pool=path)")
+    if "max_level" in p:
+        require(0 < number(p, "max_level", "pool.") <= 1, "pool.max_level", p["max_level"],
+                "must be in (0, 1] (the most degraded level of the graded ladder; 1: the whole ladder)")
+    if p.get("kinds") is not None:
+        from ..envs.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
+
+        require(isinstance(p["kinds"], (list, tuple)), "pool.kinds", p["kinds"], "a list, e.g. [offset, lag]")
+        check_kinds(p["kinds"])
+    if "cache_dir" in p:
+        require(isinstance(p["cache_dir"], (str, Path)) and bool(str(p["cache_dir"])), "pool.cache_dir",
+                p["cache_dir"], "a directory to cache the made pool in")
+    if name == "metaworld":
+        from ..envs.metaworld import normalize_task_name
+
+        require(isinstance(p.get("task"), str) and bool(p["task"]), "pool.task", p.get("task"),
+                "a MetaWorld task name, e.g. door-open-v3")
+        normalize_task_name(p["task"])  # names the unknown task and where the allowed ones are listed
+    return p
+
+
 @dataclass
 class BenchmarkConfig(_FromDict):
     """The settings of one reward-learning benchmark job (``pref-torchrl-benchmark``; no RL).
@@ -624,6 +749,7 @@ class BenchmarkConfig(_FromDict):
     pool: dict = _open(_BENCHMARK_POOL)
 
     def __post_init__(self) -> None:
+        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         from ..collectors import CALIBRATIONS
 
         g = vars(self)
@@ -661,44 +787,14 @@ class BenchmarkConfig(_FromDict):
                 "python -m pref_torchrl)")
         self.teacher = check_teacher(_plain(self.teacher))
         _coerce_groups(self)
-        self.pool = p = {**_BENCHMARK_POOL, **_plain(self.pool)}
-        self._check_pool(p)
+        given = _plain(self.pool)
+        # a pool read from disk has its own segments: the default's length would be recorded as if it were theirs
+        default = {k: v for k, v in _BENCHMARK_POOL.items() if given.get("name") != "path" or k == "name"}
+        self.pool = check_pool_config({**default, **given})
 
     @staticmethod
     def _check_pool(p: dict) -> None:
-        require(p.get("name") in _POOL_NAMES, "pool.name", p.get("name"), f"one of {list(_POOL_NAMES)}")
-        check_known(p, _pool_keys(), "pool.")  # +pool.bugdet=3 or a typo in a dict: named, not ignored
-        if p["name"] == "path":
-            require(bool(p.get("path")), "pool.path", p.get("path"), "pool.name=path needs a directory written by "
-                                                                      "save_pool")
-            require(Path(str(p["path"])).is_dir(), "pool.path", p["path"], "no such directory")
-        else:
-            int_at_least(p, "horizon", "pool.", 1)
-            int_at_least(p, "segment_length", "pool.", 1)
-            require(int(p["segment_length"]) <= int(p["horizon"]), "pool.segment_length", p["segment_length"],
-                     f"must be in [1, pool.horizon={p['horizon']}] (a segment lies within one episode)")
-            for key in ("episodes", "stride"):
-                if key in p:
-                    int_at_least(p, key, "pool.", 1)
-            if "min_return_quantile" in p:
-                q = p["min_return_quantile"]
-                require(isinstance(q, (int, float)) and not isinstance(q, bool) and 0 <= q < 1,
-                        "pool.min_return_quantile", q, "a number in [0, 1) (0 keeps every segment)")
-            if p.get("kinds") is not None:
-                from ..envs.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
-
-                require(isinstance(p["kinds"], (list, tuple)), "pool.kinds", p["kinds"], "a list, e.g. [offset, lag]")
-                require(p.get("behaviour") == "graded", "pool.kinds", p["kinds"],
-                        "the kinds of a graded pool's ladder: set with pool.behaviour=graded")
-                check_kinds(p["kinds"])
-            if "behaviour" in p:
-                require(p["behaviour"] in _POOL_BEHAVIOURS, "pool.behaviour", p["behaviour"],
-                        f"one of {list(_POOL_BEHAVIOURS)}")
-        if p["name"] == "metaworld":
-            from ..envs.metaworld import normalize_task_name
-
-            require(bool(p.get("task")), "pool.task", p.get("task"), "a MetaWorld task name, e.g. door-open-v3")
-            normalize_task_name(p["task"])  # names the unknown task and where the allowed ones are listed
+        check_pool_config(p)
 
 
 # ------------------------------------------------------------------------------------ what changes results

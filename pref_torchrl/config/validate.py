@@ -10,10 +10,11 @@ Standard library only: the schema, the method and teacher checks all sit on top 
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["check_known", "is_bool", "number", "int_at_least", "require", "widths"]
+__all__ = ["check_finite", "check_known", "is_bool", "number", "int_at_least", "require", "widths"]
 
 
 def require(cond: bool, key: str, value: Any, allowed: str) -> None:
@@ -57,3 +58,28 @@ def check_known(given: Mapping, allowed: list[str], where: str) -> None:
     if unknown:
         raise ValueError(f"unknown setting(s) {sorted(f'{where}{k}' for k in unknown)}; "
                          f"allowed: {sorted(f'{where}{k}' for k in allowed)}")
+
+
+def check_finite(values: Any, where: str = "") -> None:
+    """Refuses a NaN or infinite number anywhere in ``values`` (settings, their groups and lists), naming its key.
+
+    No setting means anything at NaN or infinity, and a range check written ``x > 0`` or ``x >= 0``
+    lets infinity through (``reward_model.weight_decay=inf``, a label weight of inf): such a run
+    started and failed mid-run. So every number of every group is checked here, once, whatever its
+    own range.
+
+    Examples:
+        >>> from pref_torchrl.config.validate import check_finite
+        >>> check_finite({"method": {"label_weights": {"transitive": float("inf")}}})
+        Traceback (most recent call last):
+        ...
+        ValueError: method.label_weights.transitive=inf is not allowed: must be a finite number
+    """
+    if isinstance(values, float):
+        require(math.isfinite(values), where, values, "must be a finite number")
+    elif isinstance(values, Mapping):
+        for key, value in values.items():
+            check_finite(value, f"{where}.{key}" if where else str(key))
+    elif isinstance(values, (list, tuple)):
+        for i, value in enumerate(values):
+            check_finite(value, f"{where}[{i}]")

@@ -1,6 +1,8 @@
 """Helpers for fixed segment pools: true returns and a return-stratified held-out split."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
@@ -11,6 +13,7 @@ __all__ = [
     "balance_pool",
     "cartpole_controller",
     "check_pool",
+    "check_pool_settings",
     "episode_split",
     "keep_upper_returns",
     "load_pool",
@@ -292,8 +295,12 @@ def check_pool(pool: TensorDictBase, *, env: str | None = None, meta: dict | Non
         raise ValueError(f"pool was made for env {meta.get('env')!r}, not {env!r}")
 
 
-def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
+def save_pool(pool: TensorDictBase, path, *, env: str, settings: Mapping | None = None, **meta) -> None:
     """Saves a pool as a TensorDict memory-mapped directory plus ``pool.json`` (format, version, env).
+
+    ``settings``: what the pool was made with (the benchmark's pool settings), recorded as
+    ``pool.json``'s ``settings`` and checked by :func:`load_pool` (``settings=``) before the pool
+    is used again. ``meta``: more entries of ``pool.json`` (a description of its controller...).
 
     The format: ``path/`` is ``TensorDict.memmap`` output (one ``.memmap`` file per entry and
     tensordict's ``meta.json``) with batch ``[N, H]`` and at least ``observation``, ``action``,
@@ -330,6 +337,8 @@ def save_pool(pool: TensorDictBase, path, *, env: str, **meta) -> None:
     pool.to_tensordict().memmap(tmp / "data")
     info = {"format": POOL_FORMAT, "version": POOL_VERSION, "env": env, "num_segments": pool.batch_size[0],
             "segment_length": pool.batch_size[1], **meta}
+    if settings is not None:
+        info["settings"] = dict(settings)
     (tmp / "pool.json").write_text(json.dumps(info, indent=2, default=str))
     if path.exists() and not any(path.iterdir()):
         path.rmdir()
@@ -391,13 +400,52 @@ def _check_memmap_files(prefix) -> None:
             raise ValueError(f"{f} holds {size} bytes; {where} (the file is damaged or was cut short)")
 
 
-def load_pool(path, *, env: str | None = None, observation_dim: int | None = None) -> TensorDictBase:
-    """Loads a pool written by :func:`save_pool`, checking format, version, env and contents.
+def check_pool_settings(info: Mapping, path, settings: Mapping, legacy: Mapping | None = None) -> None:
+    """Checks that the pool at ``path`` (its ``pool.json`` read as ``info``) was made with ``settings``.
+
+    A pool saved with ``settings`` (:func:`save_pool`) records them: each of ``settings`` must equal
+    its record. A ``pool.json`` without them (written before pools recorded their settings) is
+    checked on what it does record: each key of ``legacy`` it holds must equal its top-level entry
+    (without ``legacy``, such a pool is refused).
+
+    Raises:
+        ValueError: one line naming each setting that differs (recorded, then asked for), the pool's
+            directory, and that deleting it has the pool made again.
+
+    Examples:
+        >>> from pref_torchrl.envs.pools import check_pool_settings
+        >>> check_pool_settings({"settings": {"episodes": 32}}, "pools/p", {"episodes": 64})
+        Traceback (most recent call last):
+        ...
+        ValueError: pools/p was made with other settings (pool.episodes: 32 there, 64 asked for; ...
+    """
+    recorded = info.get("settings")
+    if isinstance(recorded, Mapping):
+        wanted = settings
+    elif legacy is not None:  # what it records (an entry added to pool.json later was not yet a setting)
+        recorded, wanted = info, {k: v for k, v in legacy.items() if k in info}
+    else:
+        raise ValueError(f"{path}/pool.json records no settings (a pool of an earlier version, or one not saved "
+                         f"with save_pool(settings=...)), so it cannot be checked against this run's; delete the "
+                         f"directory {path} to have the pool made again")
+    missing = object()
+    differ = [f"pool.{k}: {'(unset)' if recorded.get(k, missing) is missing else repr(recorded[k])} there, "
+              f"{v!r} asked for" for k, v in wanted.items() if recorded.get(k, missing) != v]
+    if differ:
+        raise ValueError(f"{path} was made with other settings ({'; '.join(differ)}; recorded in its pool.json): "
+                         f"a pool copied or left under this name; delete the directory {path} to have the pool "
+                         "made again, or set pool.cache_dir to another directory")
+
+
+def load_pool(path, *, env: str | None = None, observation_dim: int | None = None,
+              settings: Mapping | None = None, legacy: Mapping | None = None) -> TensorDictBase:
+    """Loads a pool written by :func:`save_pool`, checking format, version, env, settings and contents.
 
     Every file is checked before it is read: ``pool.json`` must be a JSON object of this format
     and version whose ``num_segments`` (>= 1) and ``segment_length`` match the data, and every
     data file must have the size its ``meta.json`` shape and dtype give. Each ``ValueError``
-    names the file.
+    names the file. With ``settings`` (and ``legacy``), the pool must have been made with them
+    (:func:`check_pool_settings`), checked before its data is read.
     """
     from pathlib import Path
 
@@ -417,6 +465,8 @@ def load_pool(path, *, env: str | None = None, observation_dim: int | None = Non
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
             empty = " (a pool with no segments cannot be benchmarked or labelled)" if value == 0 else ""
             raise ValueError(f"{info_path}: {key}={value!r} is not allowed: must be an integer >= 1{empty}")
+    if settings is not None:
+        check_pool_settings(info, path, settings, legacy)
     _check_memmap_files(path / "data")
     pool = TensorDict.load_memmap(path / "data").to_tensordict()
     if tuple(pool.batch_size[:2]) != (info["num_segments"], info["segment_length"]) or pool.batch_dims != 2:

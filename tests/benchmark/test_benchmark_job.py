@@ -100,3 +100,111 @@ def test_a_rerun_under_other_settings_never_replays_the_old_answers(tmp_path, mo
         tampered = _job(tmp_path)
     assert tampered["replayed"] == 10 and tampered["replay_mismatches"] == 1
     assert caplog.text.count("is not what the teacher answers now") == 1 and "query 10 (segments" in caplog.text
+
+
+def _compose(*overrides, hydra=False):
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[2] / "conf"), version_base=None):
+        return compose("reward_benchmark", overrides=list(overrides), return_hydra_config=hydra)
+
+
+#: a cartpole pool of seconds: 4 episodes of 20 steps, windows of 10 every 5 steps
+_TINY = ["pool=cartpole", "pool.episodes=4", "pool.horizon=20", "pool.segment_length=10", "pool.stride=5"]
+
+
+def test_a_cached_pool_made_with_other_settings_is_refused(tmp_path):
+    """Issue 35, case 7: a 4-episode pool copied under the 8-episode name loaded without a word."""
+    import json
+    import re
+    import shutil
+    from pathlib import Path
+
+    from pref_torchrl.benchmark.job import get_pool
+
+    pool, source = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
+    assert Path(source).name == "cartpole-e4-h20-l10-s5-b60-p3"  # the name earlier versions gave it
+    recorded = json.loads((Path(source) / "pool.json").read_text())["settings"]
+    assert recorded == {"name": "cartpole", "task": None, "behaviour": "noise_ladder", "episodes": 4,
+                        "random_episodes": 0, "horizon": 20, "segment_length": 10, "stride": 5, "max_level": None,
+                        "kinds": None, "min_return_quantile": 0.0, "max_per_bin": 60, "seed": 0}
+    again, _ = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))  # loaded: the same pool
+    assert again.batch_size == pool.batch_size and (again["observation"] == pool["observation"]).all()
+    copied = tmp_path / "cartpole-e8-h20-l10-s5-b60-p3"
+    shutil.copytree(source, copied)
+    with pytest.raises(ValueError, match=re.escape(f"{copied} was made with other settings (pool.episodes: 4 there, "
+                                                   f"8 asked for; recorded in its pool.json): a pool copied or left "
+                                                   f"under this name; delete the directory {copied} to have")):
+        get_pool(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
+
+    # a cache of an earlier version records no settings: checked on what its pool.json does record
+    for where in (Path(source), copied):
+        info = json.loads((where / "pool.json").read_text())
+        del info["settings"]
+        (where / "pool.json").write_text(json.dumps(info))
+    legacy, _ = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
+    assert (legacy["observation"] == pool["observation"]).all()
+    with pytest.raises(ValueError, match=re.escape("(pool.episodes: 4 there, 8 asked for; recorded in its pool.json)")):
+        get_pool(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
+
+
+def test_pool_cache_names_tell_every_setting_apart(tmp_path):
+    """Issue 35, case 7: min_return_quantile=0.5000001 and 0.5 shared a directory (a name written with :g)."""
+    from pathlib import Path
+
+    from pref_torchrl.benchmark.job import get_pool
+
+    sources = {q: get_pool(_compose(*_TINY, f"pool.min_return_quantile={q}", f"pool.cache_dir={tmp_path}"))[1]
+               for q in ("0.5", "0.5000001")}
+    assert Path(sources["0.5"]).name == "cartpole-q0.5-e4-h20-l10-s5-b60-p3"  # as before: existing caches are found
+    assert Path(sources["0.5000001"]).name == "cartpole-q0.5000001-e4-h20-l10-s5-b60-p3"
+
+
+def test_the_upper_returns_and_the_bin_cap_apply_to_the_path_and_navigation_pools(tmp_path):
+    """Issue 35, case 6: pool=path or pool=navigation with pool.min_return_quantile=0.5 gave the whole pool
+    while the config recorded the quantile; settings those pools do not read are refused."""
+    from pref_torchrl.benchmark.job import get_pool
+    from pref_torchrl.envs import make_navigation_pool
+    from pref_torchrl.envs.pools import save_pool, true_returns
+
+    whole = make_navigation_pool(num_segments=400, horizon=10, seed=0)
+    save_pool(whole, tmp_path / "mine", env="navigation")
+    median = true_returns(whole).quantile(0.5)
+    for pool_args in (["pool=path", f"pool.path={tmp_path / 'mine'}"], ["pool=navigation"]):
+        upper, _ = get_pool(_compose(*pool_args, "pool.min_return_quantile=0.5"))
+        assert upper.batch_size[0] == 200 and bool((true_returns(upper) >= median).all())
+        capped, _ = get_pool(_compose(*pool_args, "pool.max_per_bin=5"))
+        assert capped.batch_size[0] <= 50
+    with pytest.raises(ValueError, match=r"^pool.behaviour='graded', pool.max_level=0.5 are not allowed: "
+                                         r"pool.name='navigation' does not read them \(pool.behaviour: read by "
+                                         r"pool.name cartpole, metaworld, pendulum; pool.max_level: read by pool.name "
+                                         r"cartpole, metaworld, pendulum with pool.behaviour=graded\); remove them"):
+        get_pool(_compose("pool=navigation", "pool.min_return_quantile=0.5", "pool.behaviour=graded",
+                          "pool.max_level=0.5"))
+
+
+def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatch):
+    """Issue 35: Hydra runs each job in its own directory, so a relative pool.cache_dir made the pool again
+    in every job; it is read from where the command ran (and a cache path outside Hydra is made absolute)."""
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict
+
+    from pref_torchrl.benchmark import job
+
+    cfg = _compose(*_TINY, "pool.cache_dir=pools", hydra=True)
+    with open_dict(cfg):
+        cfg.hydra.runtime.cwd = str(tmp_path / "launch")
+    seen = {}
+    monkeypatch.setattr(job, "run_job", lambda c: seen.setdefault("cache_dir", c.pool.cache_dir))
+    (tmp_path / "job").mkdir()
+    monkeypatch.chdir(tmp_path / "job")  # Hydra's job directory
+    HydraConfig.instance().set_config(cfg)
+    try:
+        job.main(cfg)
+    finally:
+        HydraConfig.instance().cfg = None
+    assert seen["cache_dir"] == str(tmp_path / "launch" / "pools")
+    _, source = job.get_pool(_compose(*_TINY, "pool.cache_dir=pools"))
+    assert source == str(tmp_path / "job" / "pools" / "cartpole-e4-h20-l10-s5-b60-p3")

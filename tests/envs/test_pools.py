@@ -224,3 +224,29 @@ def test_float_segment_ids_are_refused_naming_the_value():
     whole = pool.clone().set("segment_id", pool["segment_id"].float())
     check_pool(whole)
     assert SegmentStore().add(whole).tolist() == [0, 1, 2, 3]
+
+
+def test_a_pool_saved_with_its_settings_is_loaded_only_under_them(tmp_path):
+    """Issue 35, case 7: pool.json records what the pool was made with; a load that asks for other settings is
+    refused, naming each setting, the directory and the remedy."""
+    from pref_torchrl.envs.pools import check_pool_settings
+
+    pool = make_navigation_pool(num_segments=12, horizon=5)
+    save_pool(pool, tmp_path / "p", env="navigation", settings={"episodes": 32, "max_level": 0.5})
+    assert json.loads((tmp_path / "p" / "pool.json").read_text())["settings"] == {"episodes": 32, "max_level": 0.5}
+    assert load_pool(tmp_path / "p", settings={"episodes": 32, "max_level": 0.5}).batch_size == (12, 5)
+    with pytest.raises(ValueError) as err:
+        load_pool(tmp_path / "p", settings={"episodes": 64, "max_level": 0.5, "kinds": ["lag"]})
+    assert str(err.value) == (
+        f"{tmp_path / 'p'} was made with other settings (pool.episodes: 32 there, 64 asked for; pool.kinds: (unset) "
+        f"there, ['lag'] asked for; recorded in its pool.json): a pool copied or left under this name; delete the "
+        f"directory {tmp_path / 'p'} to have the pool made again, or set pool.cache_dir to another directory")
+    # a pool.json of an earlier version records no settings: checked on what it records, or refused
+    save_pool(pool, tmp_path / "old", env="navigation", episodes=32)
+    check_pool_settings({"episodes": 32}, tmp_path / "old", {"episodes": 32, "kinds": None},
+                        legacy={"episodes": 32, "min_return_quantile": 0.0})  # (not recorded then: not checked)
+    with pytest.raises(ValueError, match=r"pool.episodes: 32 there, 64 asked for"):
+        load_pool(tmp_path / "old", settings={"episodes": 64}, legacy={"episodes": 64})
+    with pytest.raises(ValueError, match=re.escape(f"{tmp_path / 'old'}/pool.json records no settings (a pool of an "
+                                                   "earlier version")):
+        load_pool(tmp_path / "old", settings={"episodes": 32})

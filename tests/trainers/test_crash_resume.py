@@ -240,7 +240,9 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
         load_checkpoint(path)
     # a run resumed with another env: refused before anything is built from the checkpoint
     train(train_cfg(tmp_path / "run", stop_after_checkpoint=1))
-    with pytest.raises(ValueError, match=r"other settings \(env.horizon: 100 -> 50; checkpoint -> this run\)"):
+    # (shorter episodes give a smaller held-out set: 6 episodes of 2 windows of 20 steps, not the 20 segments asked)
+    with pytest.raises(ValueError, match=r"other settings \(env.horizon: 100 -> 50; eval.heldout_segments: 20 -> 12; "
+                                         r"checkpoint -> this run\)"):
         train(train_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
     # settings that cannot change the results may change on a resume (issue 20, case 9): the logger, progress
     done = train(train_cfg(tmp_path / "run", resume=True, logger="", progress=True))
