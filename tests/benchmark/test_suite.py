@@ -725,6 +725,9 @@ def test_a_cut_screen_json_is_one_line_naming_it(tmp_path, capsys):
                   "--baselines", "b") == 2
     assert capsys.readouterr().err == (f"pref-torchrl-suite: {tmp_path / 'screen.json'}: the row of 'p1' has "
                                        "passes='yes', not true or false\n")
+    assert screen.main(["--show", str(tmp_path / "nonexist.json")]) == 2  # a file that is not there: one line
+    assert capsys.readouterr().err == (f"pref-torchrl-screen: {tmp_path / 'nonexist.json'}: cannot be read ([Errno 2] "
+                                       f"No such file or directory: '{tmp_path / 'nonexist.json'}')\n")
 
 
 def test_a_ceiling_below_what_the_methods_reach_is_named(tmp_path, capsys):
