@@ -175,7 +175,7 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
                 curve = [row for row in rows if "rho" in row and row["rho"] == row["rho"]]  # rows with a rho
                 if not curve:
                     raise ValueError("empty curve")
-                last = curve[-1].get("queries")
+                last = rows[-1].get("queries")  # the file's last row: one whose rho is NaN counts too
                 if _is_number(summary.get("queries")) and last is not None and last < summary["queries"]:
                     raise ValueError(f"{curve_path.name} ends at {last:g} queries but summary.json counts "
                                      f"{summary['queries']:g}: the curve was cut short")
@@ -199,7 +199,9 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             variant = summary_path.parent.parent.name
             if variant != summary.get("method") and "=" in variant:
                 summary["method"] = f"{summary['method']}[{variant}]"
-            runs.append({**summary, "curve": curve, "dir": str(summary_path.parent)})
+            # "rows": every row of the curve file, those whose rho is NaN too (an online run's evaluations of
+            # the policy are scored on them all: a NaN reward rho does not make its true return missing)
+            runs.append({**summary, "curve": curve, "rows": rows, "dir": str(summary_path.parent)})
         failed = set()
         for status_path in sorted(d.rglob("job_status.json")):  # written by the Hydra JobStatusCallback
             try:

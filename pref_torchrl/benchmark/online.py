@@ -142,7 +142,7 @@ def load_online_runs(runs: Path | list[Path], left_out: list[str] | None = None)
     for settings, members in groups:
         group = ", ".join(f"{k}={settings.get(k, '(unset)')!r}" for k in keys)
         for run in members:
-            evals = [r["true_return"] for r in run["curve"] if not math.isnan(r.get("true_return", math.nan))]
+            evals = [r["true_return"] for r in _history(run) if not math.isnan(r.get("true_return", math.nan))]
             if not evals:  # one run without an evaluation must not hide the others
                 skipped.append(f"{run['dir']}: holds no evaluation (column true_return of history.csv)")
                 continue
@@ -230,11 +230,17 @@ def _rows_in_order(found: dict[str, dict[int, dict]], methods: list[str]) -> lis
     return [row for m in methods for row in found if method_of[row] == m]
 
 
+def _history(run: dict) -> list[dict]:
+    """Every row of a run's ``history.csv``: the policy's evaluations count where the reward's rho is NaN too
+    (:func:`~pref_torchrl.benchmark.aggregate.load_runs`' ``curve`` keeps the rows with a rho)."""
+    return run.get("rows", run["curve"])
+
+
 def _score_curve(run: dict) -> list[tuple[float, float, float]]:
     """``(frames, queries, score)`` of each evaluation: its success rate where the env reports one, else its
     true return."""
-    key = "success" if any("success" in r for r in run["curve"]) else "true_return"
-    return [(r["frames"], r.get("queries", 0.0), r[key]) for r in run["curve"]
+    key = "success" if any("success" in r for r in _history(run)) else "true_return"
+    return [(r["frames"], r.get("queries", 0.0), r[key]) for r in _history(run)
             if not math.isnan(r.get(key, math.nan))]
 
 
@@ -497,7 +503,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
             axis.plot(frames, mean, linestyle=style, color=colours[method_of[row]], label=label)
             axis.fill_between(frames, mean - se, mean + se, alpha=0.15, color=colours[method_of[row]])
     key = "success" if any("success" in r for seeds in found.values() for run in seeds.values()
-                           for r in run["curve"]) else "true_return"
+                           for r in _history(run)) else "true_return"
     raw_ax.set(xlabel="env frames", ylabel="success rate" if key == "success" else "true return",
                title="raw (mean of the evaluation's episodes)")
     ax.axhline(0.9, color="grey", lw=0.7, ls=":")

@@ -445,3 +445,22 @@ def test_the_report_writes_no_online_table_of_a_task_whose_bounds_are_not_the_ro
     assert scores[1] == ("No runs yet of pebble_uniform, bald_pairs, hybrid, hybrid_sequential (methods of the task's "
                          "experiments): left out.")
     assert "| 0.53 / 0.53 / 0.53 |" in next(r for r in scores if r.startswith("| pebble_disagreement"))
+
+
+def test_an_evaluation_whose_rho_is_nan_still_scores_the_policy(tmp_path):
+    """A NaN reward rho (the ensemble's predictions all equal) says nothing of the policy's return: such
+    evaluations count in the scores (load_runs' rho curve leaves their rows out; the scores read every row)."""
+    from pref_torchrl.benchmark.online import load_online_runs, run_scores
+
+    _bounds(tmp_path, {})
+    _mine(tmp_path, {})
+    history = tmp_path / "mine" / "seed0" / "history.csv"
+    rows = history.read_text().splitlines()
+    assert rows[-2:] == ["3000,30,0.5,100", "4000,40,0.5,100"]
+    rows[-2:] = ["3000,30,nan,180", "4000,40,nan,180"]  # the last two evaluations at the upper bound
+    history.write_text("\n".join(rows) + "\n")
+    scores, bounds = run_scores(load_online_runs(tmp_path))
+    last_three = (100 + 180 + 180) / 3  # it was (0 + 100) / 2 = 50: the NaN rows' returns were dropped
+    assert bounds["upper"] == 180 and bounds["lower"] == 10
+    assert scores["mine"][0] == pytest.approx((last_three - 10) / 170)
+    assert scores["mine"][1] == pytest.approx((100 - 10) / 170)
