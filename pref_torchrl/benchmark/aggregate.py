@@ -498,7 +498,9 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
             row[f"p_queries_vs_{base_method(reference)}"] = stats.ttest_rel(qa, qb).pvalue if np.any(qa != qb) else 1.0
             # queries to the threshold relative to the reference, median over paired seeds (censored runs count
             # at the censoring value): <= 0.5 is "at most half the reference's queries"
-            row[f"queries_ratio_vs_{base_method(reference)}"] = float(np.median(qb / qa))
+            # a reference at 0 queries (an online bound, which asks none) has no ratio: NaN, not numpy's warning
+            row[f"queries_ratio_vs_{base_method(reference)}"] = \
+                float(np.median(qb / qa)) if np.all(qa > 0) else math.nan
         rows.append(row)
     return rows
 

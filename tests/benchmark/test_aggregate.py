@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import subprocess
 import sys
@@ -530,3 +531,21 @@ def test_small_budgets_table_without_warnings(tmp_path, capsys):
     capsys.readouterr()
     assert aggregate.main([str(tmp_path / "nonexist"), "--out", str(out)]) == 1
     assert capsys.readouterr().err.splitlines()[0] == f"warning: skipped {tmp_path / 'nonexist'}: no such directory"
+
+
+def test_a_reference_that_needs_no_query_has_no_queries_ratio():
+    """An online bound reaches the threshold at 0 queries: the ratio to it is undefined (NaN), with no warning
+    (it was numpy's 'invalid value encountered in divide' and inf or NaN as it fell)."""
+    from pref_torchrl.benchmark.aggregate import summarize
+
+    def runs(method, firsts):  # the queries at which each seed first reaches rho 0.95
+        return [{"method": method, "seed": s, "final_rho": 0.9 + 0.01 * s + 0.001 * q, "r_aug": 1.0, "auto": 0,
+                 "curve": [{"queries": q, "rho": 0.95}, {"queries": 20, "rho": 0.96}], "human": 20,
+                 "transitive": 0, "contradictions": 0, "auto_precision": float("nan")} for s, q in enumerate(firsts)]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rows = summarize(runs("bound", [0, 0, 0]) + runs("mine", [10, 12, 15]), 0.9, "bound")
+        assert math.isnan(next(r for r in rows if r["method"] == "mine")["queries_ratio_vs_bound"])
+        rows = summarize(runs("ref", [20, 20, 20]) + runs("mine", [10, 12, 15]), 0.9, "ref")
+        assert next(r for r in rows if r["method"] == "mine")["queries_ratio_vs_ref"] == 0.6
