@@ -109,6 +109,11 @@ def test_the_gpu_table_is_one_command_that_runs_at_a_tiny_size_on_the_cpu(tmp_pa
         summary = json.loads((runs / method / "seed0" / "summary.json").read_text())
         assert summary["frames"] == 400
         assert summary["queries"] == (0 if method in ("true_reward", "no_feedback") else 4)
-    assert "| bald_pairs |" in (tmp_path / "online_gpu" / "button_press" / "online.md").read_text()
-    # 400 frames succeed at nothing, so the bounds do not bound: the scores table says so instead of dividing by 0
-    assert "online tables of button_press not written: the bounds do not bound" in out.stdout + out.stderr
+    from pref_torchrl.benchmark.online import online_table
+
+    assert "| bald_pairs |" in online_table(runs, reference="pebble_disagreement")  # the raw table, on its own
+    # 400 frames succeed at nothing, so the bounds do not bound: the report says so instead of dividing by 0, and
+    # writes none of the task's three tables (one set of runs, all of its tables or none)
+    assert ("online tables of button_press not written (online.md, scores.md, evaluations.md): the bounds do not "
+            "bound") in out.stdout + out.stderr
+    assert not (tmp_path / "online_gpu" / "button_press" / "online.md").exists()
