@@ -532,13 +532,27 @@ def write_table(rows: list[dict], out: Path, note: str = "") -> str:
     return text
 
 
+def _portable(path: str) -> str:
+    """``path`` relative to the working directory when it lies below it (a run directory given as an absolute
+    path): a tracked table never holds the path of the machine that made it, and a clone elsewhere writes the
+    same file."""
+    p = Path(path)
+    if p.is_absolute():
+        try:
+            return str(p.relative_to(Path.cwd()))
+        except ValueError:
+            return str(p)
+    return str(p)
+
+
 def write_runs(runs: list[dict], out: Path, threshold: float) -> None:
-    """``runs.csv`` in ``out``: one row per run (:data:`RUN_FIELDS`, queries to ``threshold``, its directory)."""
+    """``runs.csv`` in ``out``: one row per run (:data:`RUN_FIELDS`, queries to ``threshold``, its directory,
+    relative to the working directory where it lies below it)."""
     with open(out / "runs.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=[*RUN_FIELDS, "queries_to_threshold", "dir"], extrasaction="ignore")
         w.writeheader()
         for r in sorted(runs, key=lambda r: (r["method"], int(r["seed"]))):
-            w.writerow({**r, "queries_to_threshold": queries_to(r["curve"], threshold)})
+            w.writerow({**r, "queries_to_threshold": queries_to(r["curve"], threshold), "dir": _portable(r["dir"])})
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -549,3 +549,21 @@ def test_a_reference_that_needs_no_query_has_no_queries_ratio():
         assert math.isnan(next(r for r in rows if r["method"] == "mine")["queries_ratio_vs_bound"])
         rows = summarize(runs("ref", [20, 20, 20]) + runs("mine", [10, 12, 15]), 0.9, "ref")
         assert next(r for r in rows if r["method"] == "mine")["queries_ratio_vs_ref"] == 0.6
+
+
+def test_runs_csv_names_run_directories_portably(tmp_path, monkeypatch):
+    """A run directory given as an absolute path below the working directory is written relative to it (tracked
+    runs.csv files held /work/main/results/...: another clone rewrote them), and no tracked runs.csv names an
+    absolute path."""
+    monkeypatch.chdir(tmp_path)
+    curve = [{"queries": 10, "rho": 0.5}]
+    runs = [{"method": "m", "seed": 0, "final_rho": 0.5, "curve": curve, "dir": str(tmp_path / "runs" / "m" / "seed0")},
+            {"method": "m", "seed": 1, "final_rho": 0.5, "curve": curve, "dir": "/elsewhere/m/seed1"}]
+    aggregate.write_runs(runs, tmp_path, 0.9)
+    dirs = [row["dir"] for row in csv.DictReader(open(tmp_path / "runs.csv"))]
+    assert dirs == ["runs/m/seed0", "/elsewhere/m/seed1"]  # a directory outside it stays as it is
+    tracked = sorted((ROOT / "results").rglob("runs.csv"))
+    assert len(tracked) > 50
+    absolute = [f"{f.relative_to(ROOT)}: {row['dir']}" for f in tracked for row in csv.DictReader(open(f))
+                if row.get("dir", "").startswith("/")]
+    assert absolute == []
