@@ -82,6 +82,27 @@ def write_tables(results: Path, experiments: dict[str, Experiment], seeds: int |
     return failed
 
 
+def _without_screened_out(experiments: dict[str, Experiment], results: Path,
+                          screens: list[str]) -> dict[str, Experiment]:
+    """``experiments`` less those of pools the screen left out that were never run, which are named on stderr:
+    the suite runs only the pools that pass the screen, so their having no runs is the protocol, not a failure
+    (a screened-out pool that was run is tabled as before)."""
+    from .screen import read_screen
+
+    screened_out = set()
+    for path in screens:
+        try:
+            screened_out |= {row["pool"] for row in read_screen(Path(path)).values() if row["passes"] is False}
+        except (OSError, ValueError):  # the suite's own call names a missing or broken screen
+            continue
+    not_run = [n for n, e in experiments.items() if e.pool in screened_out and not (e.runs_dir(results, n)
+                                                                                   / (e.label or e.pool)).exists()]
+    if not_run:
+        print(f"not run, as the screen left their pools out ({', '.join(screens)}): {', '.join(not_run)}",
+              file=sys.stderr)
+    return {n: e for n, e in experiments.items() if n not in not_run}
+
+
 def write_online_tables(results: Path, experiments: dict[str, Experiment], scale: dict[str, Experiment],
                         figures: bool = True, tables: bool = True, out: Path | None = None) -> list[str]:
     """Per online task (``online_<task>`` and its variants ``online_<task>_<variant>``, whose runs sit
@@ -287,12 +308,14 @@ def main(argv: list[str] | None = None) -> int:
         if not experiments:
             print(f"no run_all scale named {scale!r} (pass --scale): no table regenerated", file=sys.stderr)
         chosen = {n: e for n, e in experiments.items() if args.only is None or n in args.only}
+        screens = sorted(str(f) for f in args.results.glob("screen*.json")) or [str(args.results / "screen.json")]
+        if scale == "suite":  # only the pools that pass the screen are run: the others have no tables to write
+            chosen = _without_screened_out(chosen, args.results, screens)
         failed = write_tables(args.results, chosen, args.seeds)
         if scale == "suite":  # the table across the screened pools and the performance profiles
             from . import suite
             from .experiments import LEAD_SEEDS, LEADS, STABILITY, SUITE_LEADS, SUITE_METHODS
 
-            screens = sorted(str(f) for f in args.results.glob("screen*.json")) or [str(args.results / "screen.json")]
             if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
                            ",".join([*SUITE_METHODS, *SUITE_LEADS]), "--out", str(args.results / "suite"),
                            *(["--seeds", str(args.seeds)] if args.seeds is not None else [])]):

@@ -567,3 +567,21 @@ def test_runs_csv_names_run_directories_portably(tmp_path, monkeypatch):
     absolute = [f"{f.relative_to(ROOT)}: {row['dir']}" for f in tracked for row in csv.DictReader(open(f))
                 if row.get("dir", "").startswith("/")]
     assert absolute == []
+
+
+def test_the_suite_report_does_not_count_pools_the_screen_left_out_as_failures(tmp_path, capsys):
+    """Only the pools that pass the screen are run: one left out by it that has no runs is named, not a table
+    'not written' (the documented pref-torchrl-report results/suite exited 1 for them); one that was run is tabled."""
+    from pref_torchrl.benchmark.experiments import _e
+
+    base = tmp_path / "suite"
+    (base / "runs" / "graded_b").mkdir(parents=True)  # screened out, but run: tabled as before
+    row = {"segments": 300, "episodes": 60, "untrained_median": 0.1, "uniform_median": 0.9, "shared_steps": 0,
+           "heldout_steps": 1, "window_shared_steps": 0, "window_heldout_steps": 1}
+    (base / "screen_a.json").write_text(json.dumps({p: {"pool": p, **row, "passes": p == "graded_c"}
+                                                    for p in ("graded_a", "graded_b", "graded_c")}))
+    exps = {f"suite_{p}": _e(f"graded_{p}", "oracle", ["m"], 2, 0.9, p) for p in "abcd"}
+    kept = report._without_screened_out(exps, base, [str(base / "screen_a.json")])
+    assert sorted(kept) == ["suite_b", "suite_c", "suite_d"]  # d: in no screen, so its missing runs are an error
+    assert capsys.readouterr().err == (f"not run, as the screen left their pools out ({base / 'screen_a.json'}): "
+                                       "suite_a\n")
