@@ -30,10 +30,10 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from pref_torchrl.acquisition import DefenderChallengerAcquisition
 from pref_torchrl.collectors import BufferSegmentSampler, PreferenceCollector
+from pref_torchrl.config import make_method
 from pref_torchrl.graph import PreferenceGraph
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
-from pref_torchrl.trainers import make_method
 
 TIMES: dict[str, float] = defaultdict(float)
 

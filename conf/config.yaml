@@ -1,8 +1,8 @@
 # pref_torchrl: one PbRL training job (python -m pref_torchrl). Every setting and its default is a
-# field of pref_torchrl.schema.TrainConfig (its docstring says what each does); `pref-torchrl --cfg job`
+# field of pref_torchrl.config.schema.TrainConfig (its docstring says what each does); `pref-torchrl --cfg job`
 # prints them all. Every key is checked at start-up.
 defaults:
-  - train_schema       # the settings and their defaults (Hydra's ConfigStore, from pref_torchrl.schema)
+  - train_schema       # the settings and their defaults (Hydra's ConfigStore, from pref_torchrl.config.schema)
   - env: cartpole
   - method: hybrid
   - teacher: oracle

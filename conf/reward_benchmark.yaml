@@ -1,9 +1,9 @@
 # The reward-learning benchmark (no RL): python launch/reward_benchmark.py [-m] method=...,... seed=...
-# Every setting and its default is a field of pref_torchrl.schema.BenchmarkConfig (its docstring
+# Every setting and its default is a field of pref_torchrl.config.schema.BenchmarkConfig (its docstring
 # says what each does, and why the reward model is 3 x 64 trained 100 steps per update);
 # `pref-torchrl-benchmark --cfg job` prints them all.
 defaults:
-  - benchmark_schema   # the settings and their defaults (Hydra's ConfigStore, from pref_torchrl.schema)
+  - benchmark_schema   # the settings and their defaults (Hydra's ConfigStore, from pref_torchrl.config.schema)
   - method: hybrid
   - teacher: oracle
   - pool: cartpole

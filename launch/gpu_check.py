@@ -75,10 +75,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
 
+    from pref_torchrl.config import parse_config
     from pref_torchrl.envs import env_dims, make_env
     from pref_torchrl.reward import RewardEnsemble
     from pref_torchrl.trainers.agent import AgentConfig
-    from pref_torchrl.trainers.config import parse_config
     from pref_torchrl.trainers.pbrl import resolve_device, train
     from pref_torchrl.trainers.throughput import collection_rate, ensemble_step_rate, relabel_seconds, sac_update_rate
 

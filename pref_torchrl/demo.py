@@ -15,10 +15,11 @@ import time
 
 import torch
 
+from .config import METHODS, make_method
 from .envs import make_navigation_pool
 from .reward import EnsembleTrainer, RewardEnsemble
 from .teachers import TEACHER_PRESETS, ScriptedTeacher
-from .trainers import CALIBRATIONS, METHODS, make_method, run_reward_learning
+from .trainers import CALIBRATIONS, run_reward_learning
 
 
 def build_parser() -> argparse.ArgumentParser:

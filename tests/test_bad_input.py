@@ -12,7 +12,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
 
-from pref_torchrl.trainers.config import check_benchmark_config, parse_config
+from pref_torchrl.config import check_benchmark_config, parse_config
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -296,7 +296,7 @@ def _rec(q, label=1.0, skipped=False):
     ({"device": "cuda:banana"}, "device='cuda:banana' is not allowed: 'auto', 'cpu' or 'cuda\\[:N\\]'"),
 ])
 def test_bad_run_settings_are_refused_at_start_up(over, message):
-    from pref_torchrl.trainers.config import parse_config
+    from pref_torchrl.config import parse_config
 
     with pytest.raises(ValueError, match=message):
         parse_config(over)
@@ -306,7 +306,7 @@ def test_a_logger_whose_package_is_missing_is_refused_at_start_up(monkeypatch):
     """Case 12: logger=tensorboard without tensorboard fails in parse_config, naming the extra."""
     import importlib.util
 
-    from pref_torchrl.trainers.config import parse_config
+    from pref_torchrl.config import parse_config
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
@@ -329,7 +329,7 @@ def test_cuda_on_a_machine_without_it_is_refused_before_the_env_is_built(tmp_pat
 
 def test_a_replay_log_with_a_bad_label_fails_at_start_up(tmp_path):
     """Case 12: a label of 7 in a replay log is refused by parse_config, naming the file and line."""
-    from pref_torchrl.trainers.config import parse_config
+    from pref_torchrl.config import parse_config
 
     path = tmp_path / "preferences.jsonl"
     path.write_text(json.dumps(_rec(1)) + "\n" + json.dumps({**_rec(2), "label": 7}) + "\n")
@@ -339,7 +339,7 @@ def test_a_replay_log_with_a_bad_label_fails_at_start_up(tmp_path):
 
 @pytest.mark.parametrize("key", ["skip_done", "save_model"])
 def test_benchmark_booleans_must_be_booleans(key):
-    from pref_torchrl.trainers.config import check_benchmark_config
+    from pref_torchrl.config import check_benchmark_config
 
     with pytest.raises(ValueError, match=f"{key}='maybe' is not allowed: must be true or false"):
         check_benchmark_config({key: "maybe"})

@@ -112,7 +112,7 @@ def test_cli_refuses_a_yaml_word_for_a_boolean_with_our_message(tmp_path, monkey
 def test_cli_cfg_job_prints_every_setting_with_its_schema_default(tmp_path):
     import yaml
 
-    from pref_torchrl.schema import TrainConfig, defaults_of
+    from pref_torchrl.config.schema import TrainConfig, defaults_of
 
     out = _run(["--cfg", "job"], tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]

@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pref_torchrl"
 
 #: what pref_torchrl.config may not import: the modules that use it
 ABOVE_CONFIG = ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo", "pref_torchrl.trainers",
-                "pref_torchrl.benchmark", "pref_torchrl.viz", "pref_torchrl.hydra_callbacks", "pref_torchrl.schema")
+                "pref_torchrl.benchmark", "pref_torchrl.viz", "pref_torchrl.hydra_callbacks")
 
 
 def _modules(root: Path) -> dict[str, tuple[Path, bool]]:

@@ -1,4 +1,5 @@
-"""One config schema: each default written once (in pref_torchrl.schema), Hydra composing it from the ConfigStore."""
+"""One config schema: each default written once (in pref_torchrl.config.schema), Hydra composing it from the
+ConfigStore."""
 from __future__ import annotations
 
 import pickle
@@ -14,8 +15,8 @@ from hydra.core.config_store import ConfigStore
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from pref_torchrl import schema
-from pref_torchrl.schema import (
+from pref_torchrl.config import check_benchmark_config, parse_config, schema
+from pref_torchrl.config.schema import (
     AgentConfig,
     BenchmarkConfig,
     GraphConfig,
@@ -23,7 +24,6 @@ from pref_torchrl.schema import (
     TrainConfig,
     defaults_of,
 )
-from pref_torchrl.trainers.config import check_benchmark_config, parse_config
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -44,7 +44,8 @@ def _open_groups(cls):
 def test_the_base_yaml_files_hold_no_setting(name):
     """The values are the dataclasses'; these files keep the defaults list, the hydra section and comments."""
     data = yaml.safe_load((CONF / name).read_text()) or {}
-    assert set(data) <= {"defaults", "hydra"}, f"conf/{name} repeats settings of pref_torchrl.schema: {set(data)}"
+    assert set(data) <= {"defaults", "hydra"}, \
+        f"conf/{name} repeats settings of pref_torchrl.config.schema: {set(data)}"
 
 
 def test_the_graph_options_hold_only_what_differs_from_the_schema():
@@ -194,7 +195,7 @@ def test_each_group_checks_itself_on_construction(cls, kwargs, message):
 
 def test_importing_the_schema_and_the_cli_is_light():
     """The CLI registers the schema before Hydra composes: --help and tab completion import no torch."""
-    code = "import sys, pref_torchrl.cli, pref_torchrl.schema; print('torch' in sys.modules)"
+    code = "import sys, pref_torchrl.cli, pref_torchrl.config.schema; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"

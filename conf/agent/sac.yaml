@@ -1,3 +1,3 @@
 # SAC (DiscreteSACLoss for discrete actions) with the sota-implementations defaults: the settings
-# and their defaults are pref_torchrl.schema.AgentConfig (hidden, lr, gamma, tau, alpha_init,
+# and their defaults are pref_torchrl.config.schema.AgentConfig (hidden, lr, gamma, tau, alpha_init,
 # target_entropy_weight, batch_size, utd_ratio); override them as agent.<key>=...

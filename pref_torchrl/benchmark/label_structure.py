@@ -166,11 +166,12 @@ def trace(pool_path: str, seed: int = 9, method_name: str = "hybrid", rule: str 
 
     import pref_torchrl
     from pref_torchrl.collectors import PreferenceCollector
+    from pref_torchrl.config import make_method
     from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
     from pref_torchrl.metrics import spearman_rho
     from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
     from pref_torchrl.teachers import ScriptedTeacher
-    from pref_torchrl.trainers import make_method, run_reward_learning
+    from pref_torchrl.trainers import run_reward_learning
 
     torch.manual_seed(seed)
     pool = load_pool(pool_path)

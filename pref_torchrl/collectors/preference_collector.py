@@ -78,7 +78,7 @@ class PreferenceCollector:
     """Runs query rounds for one method and turns answers into preference-graph labels.
 
     Args:
-        method: a :class:`~pref_torchrl.trainers.methods.Method` (acquisition, defender,
+        method: a :class:`~pref_torchrl.config.methods.Method` (acquisition, defender,
             whether transitive labels are trained on).
         ensemble (RewardEnsemble): scores the candidates.
         teacher (Teacher): answers queries.
@@ -98,7 +98,7 @@ class PreferenceCollector:
         >>> from pref_torchrl.envs import make_navigation_pool
         >>> from pref_torchrl.reward import RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher
-        >>> from pref_torchrl.trainers import make_method
+        >>> from pref_torchrl.config import make_method
         >>> pool = make_navigation_pool(num_segments=30, horizon=5)
         >>> ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=0)
         >>> collector = PreferenceCollector(make_method("hybrid"), ens, ScriptedTeacher("oracle"))

@@ -90,7 +90,7 @@ def query_and_update(
         >>> from pref_torchrl.envs import make_navigation_pool
         >>> from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher
-        >>> from pref_torchrl.trainers import make_method
+        >>> from pref_torchrl.config import make_method
         >>> pool = make_navigation_pool(num_segments=40, horizon=5)
         >>> ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=0)
         >>> collector = PreferenceCollector(make_method("hybrid"), ens, ScriptedTeacher("oracle"))

@@ -52,7 +52,7 @@ class GroundTruthEvaluator:
         >>> from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
         >>> from pref_torchrl.reward import RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher
-        >>> from pref_torchrl.trainers import make_method
+        >>> from pref_torchrl.config import make_method
         >>> pool = make_navigation_pool(num_segments=30, horizon=5)
         >>> ens = RewardEnsemble(2, 2, num_members=3, num_cells=[16], seed=0)
         >>> collector = PreferenceCollector(make_method("hybrid"), ens, ScriptedTeacher("oracle"))

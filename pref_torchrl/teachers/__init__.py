@@ -24,7 +24,7 @@ def make_teacher(cfg: dict, *, seed: int = 0, log_path=None, env_name: str = "ca
     """A teacher from its config group: a B-Pref preset (with knobs), ``human`` or ``replay``.
 
     Args:
-        cfg: ``{"preset": ..., **knobs}`` (already checked by ``trainers.config.check_teacher``).
+        cfg: ``{"preset": ..., **knobs}`` (already checked by ``config.check_teacher``).
         seed: scripted teachers' random stream.
         log_path: the run's preference log (the human labeler writes each answer there).
         env_name: what the human labeler renders (``cartpole`` or ``metaworld``, with ``task``).

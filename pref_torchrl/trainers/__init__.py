@@ -1,7 +1,7 @@
-"""Training loops: the reward-only loop on a fixed pool (and, later, the SAC trainer)."""
+"""Training loops: the reward-only loop on a fixed pool (:func:`run_reward_learning`) and the SAC trainer
+(:mod:`pref_torchrl.trainers.pbrl`). Methods and settings are :mod:`pref_torchrl.config`'s."""
 from __future__ import annotations
 
-from ..config.methods import METHODS, Method, build_method, make_method
 from .reward_only import CALIBRATIONS, RoundLog, run_reward_learning
 
-__all__ = ["METHODS", "CALIBRATIONS", "Method", "build_method", "make_method", "RoundLog", "run_reward_learning"]
+__all__ = ["CALIBRATIONS", "RoundLog", "run_reward_learning"]

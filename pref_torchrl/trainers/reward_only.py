@@ -232,7 +232,7 @@ def run_reward_learning(
     Args:
         pool: segments ``[N, H]`` with ``segment_id``, the ensemble's in_keys and the true
             reward ``("next", "reward")`` (read by the teacher and the metrics only).
-        method: from :func:`~pref_torchrl.trainers.methods.make_method`.
+        method: from :func:`~pref_torchrl.config.methods.make_method`.
         ensemble / trainer / teacher: the reward model, its trainer and the teacher.
         budget: teacher queries (a skipped query costs one).
         num_candidates: M, segments drawn per round.

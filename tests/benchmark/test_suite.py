@@ -40,11 +40,11 @@ def test_no_held_out_step_is_ever_a_candidate(graded_cartpole):
 
 
 def test_the_candidates_a_run_asks_about_never_come_from_held_out_episodes(graded_cartpole):
+    from pref_torchrl.config import make_method
     from pref_torchrl.envs.pools import pool_episodes
     from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
     from pref_torchrl.teachers import make_teacher
     from pref_torchrl.trainers import run_reward_learning
-    from pref_torchrl.trainers.methods import make_method
     from pref_torchrl.trainers.reward_only import split_pool
 
     pool = graded_cartpole

@@ -9,11 +9,11 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from pref_torchrl.collectors import BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
+from pref_torchrl.config import make_method
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, TrainResult
 from pref_torchrl.teachers import ScriptedTeacher
-from pref_torchrl.trainers import make_method
 
 
 def _transitions(start: int, n: int, episode_len: int = 20) -> TensorDict:

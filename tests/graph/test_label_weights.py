@@ -6,13 +6,13 @@ import torch
 from tensordict import TensorDict
 
 from pref_torchrl.collectors import PreferenceCollector
+from pref_torchrl.config import build_method, make_method
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import SOURCE_CODES, EdgeSource, PreferenceGraph, SourceWeights
 from pref_torchrl.metrics import label_coverage
 from pref_torchrl.reward import bradley_terry_loss
 from pref_torchrl.teachers import ScriptedTeacher
-from pref_torchrl.trainers import build_method, make_method
 
 HUMAN, AUTO, TRANSITIVE = (SOURCE_CODES[s] for s in (EdgeSource.HUMAN, EdgeSource.AUTO, EdgeSource.TRANSITIVE))
 

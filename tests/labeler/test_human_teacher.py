@@ -17,10 +17,10 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from pref_torchrl.config import parse_config
 from pref_torchrl.labeler import LabelServer, SegmentRenderer, render_cartpole_frames
 from pref_torchrl.teachers import PreferenceLog, ReplayTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import chromium, require_osmesa, train_cfg

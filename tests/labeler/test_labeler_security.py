@@ -16,8 +16,8 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from pref_torchrl.config import parse_config
 from pref_torchrl.labeler import LabelServer, SegmentRenderer
-from pref_torchrl.trainers.config import parse_config
 
 from conftest import PendingLabeler
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 import torch
 
+from pref_torchrl.config import parse_config
 from pref_torchrl.reward import RewardModelDiverged
 from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import make_segments, train_cfg

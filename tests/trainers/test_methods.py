@@ -27,15 +27,22 @@ from pref_torchrl.acquisition import (
     UCBLCBFilter,
 )
 from pref_torchrl.collectors import PreferenceCollector
+from pref_torchrl.config import (
+    METHODS,
+    Method,
+    build_method,
+    check_benchmark_config,
+    make_method,
+    method_config,
+    method_config_dir,
+    parse_config,
+)
 from pref_torchrl.config.methods import BOUNDS
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import SourceWeights, make_defender
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.teachers import ScriptedTeacher
-from pref_torchrl.trainers import METHODS, Method, build_method, make_method
-from pref_torchrl.trainers.config import check_benchmark_config, parse_config
-from pref_torchrl.trainers.methods import method_config, method_config_dir
 
 CONF = Path(__file__).parents[2] / "conf"
 HYPER = ("beta", "epsilon", "reset_every", "gamma", "queries_per_round", "oversample")

@@ -11,12 +11,11 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from pref_torchrl.collectors import BufferSegmentSampler
-from pref_torchrl.config import BenchmarkConfig, TrainConfig
+from pref_torchrl.config import BenchmarkConfig, TrainConfig, parse_config
 from pref_torchrl.envs import make_env
 from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.trainers import pbrl
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.heldout import make_heldout_segments
 from pref_torchrl.trainers.pbrl import evaluate_policy, recent_indices, sample_sac_batch, train
 

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
+from pref_torchrl.config import parse_config
 from pref_torchrl.trainers.checkpoint import load_checkpoint
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import train_cfg

@@ -6,10 +6,11 @@ import math
 
 import pytest
 
+from pref_torchrl.config import make_method
 from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
-from pref_torchrl.trainers import make_method, run_reward_learning
+from pref_torchrl.trainers import run_reward_learning
 
 
 def test_toy_2d_reward_learned_from_fewer_than_50_queries():

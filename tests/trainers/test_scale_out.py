@@ -16,8 +16,8 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from pref_torchrl.collectors import STEP_ID_KEY, BufferSegmentSampler
+from pref_torchrl.config import parse_config
 from pref_torchrl.envs import make_parallel_env
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import train
 
 from conftest import train_cfg

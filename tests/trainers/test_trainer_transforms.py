@@ -13,11 +13,11 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
+from pref_torchrl.config import parse_config
 from pref_torchrl.envs import env_dims, make_env
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.trainers.agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from pref_torchrl.trainers.checkpoint import load_checkpoint
-from pref_torchrl.trainers.config import parse_config
 from pref_torchrl.trainers.pbrl import _sac_update, train
 from pref_torchrl.transforms import PreferenceReward
 
