@@ -29,6 +29,7 @@ import logging
 import math
 import random
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -196,25 +197,46 @@ def train(cfg: Any) -> dict:
         return _train(c, device, cleanup)
 
 
-def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) -> dict:
-    run_dir = Path(c.run_dir)
-    if c.resume and not (run_dir / "checkpoint.pt").exists():
-        logged = len(PreferenceLog(run_dir / "preferences.jsonl").read())
-        if logged:
-            logger.warning("resume=true: %s holds no checkpoint.pt; starting from frame 0 and replaying the %d "
-                           "answers of its preference log", run_dir, logged)
-        else:
-            logger.warning("resume=true but %s holds no checkpoint.pt and no preference log: starting a fresh "
-                           "run (is run_dir the directory you meant?)", run_dir.resolve())
-    ckpt_path = run_dir / "checkpoint.pt"
-    # a checkpoint of other settings is refused before anything is built, and above all before the teacher's
-    # log is opened: LoggedTeacher sets aside a log of other settings, which would move the answers of the
-    # run this resume belongs to out of the way of the right resume
-    ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint()) if c.resume and ckpt_path.exists() else None
-    seed_everything(c.seed)
-    start_time = time.perf_counter()
+@dataclass
+class _Run:
+    """What one training run builds, built in this order (the RNG draws follow it), and what the loop changes:
+    the critic's ``loss``, ``target`` and ``optimizer`` are built anew at the end of the warm-up."""
 
-    # ---------------------------------------------------------------- build
+    env: Any
+    eval_env: Any
+    dims: dict
+    agent_cfg: AgentConfig
+    actor: Any
+    loss: Any
+    target: Any
+    optimizer: Any
+    compiled: Any
+    ensemble: RewardEnsemble
+    reward_trainer: EnsembleTrainer
+    teacher: LoggedTeacher
+    prefs: PreferenceCollector
+    truth: GroundTruthEvaluator
+    step_ids: StepIds
+    pref_reward: PreferenceReward
+    rb: TensorDictReplayBuffer
+    entropy_reward: StateEntropyReward
+    segments: BufferSegmentSampler
+    recent_frames: int
+    heldout: TensorDictBase
+    heldout_true: torch.Tensor
+    metrics_logger: Any
+
+    def reset_critic(self, sac_reward_key: str, device: torch.device) -> None:
+        """PEBBLE: a fresh critic (and its optimizer) on the reward SAC reads after the warm-up."""
+        self.loss, self.target = make_loss(self.agent_cfg, self.actor, make_qvalue(self.agent_cfg, self.dims, device),
+                                           self.dims, reward_key=sac_reward_key)
+        self.optimizer = make_optimizers(self.agent_cfg, self.loss)
+
+
+def make_sac(c: TrainConfig, device: torch.device) -> tuple:
+    """The envs (training, batched over ``num_envs``; evaluation), their dims, and SAC: actor, loss, target,
+    optimizer, and the loss's forward (``agent.compile``: through torch.compile, built once per loss module; the
+    checkpoint keeps the plain module's state, as an OptimizedModule renames its keys)."""
     env = make_parallel_env(c.env, c.num_envs, seed=c.seed, device=device)  # one env, or [num_envs] batches
     eval_env = make_env(c.env, seed=c.seed + 10_000, device=device)
     dims = env_dims(env)
@@ -222,27 +244,30 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
     actor = make_agent(agent_cfg, env.action_spec_unbatched, dims, device=device)
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
-    optimizer = make_optimizers(agent_cfg, loss)
-    # agent.compile: the loss's forward through torch.compile, built once per loss module (the warm-up's, then
-    # the reset critic's); the checkpoint keeps the plain module's state (an OptimizedModule renames its keys)
-    compiled = _compiler(agent_cfg.compile)
+    return env, eval_env, dims, agent_cfg, actor, loss, target, make_optimizers(agent_cfg, loss), \
+        _compiler(agent_cfg.compile)
 
-    agent_reward = c.method.get("agent_reward", "learned")  # the bounds: env, untrained (no query is asked)
-    sac_reward_key = SAC_REWARD_KEYS[agent_reward]
-    trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
+
+def make_reward_model(c: TrainConfig, dims: dict, device: torch.device) -> tuple[RewardEnsemble, EnsembleTrainer]:
+    """The reward ensemble and its trainer (``reward_model.*``)."""
     ensemble = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
                               num_cells=c.reward_model["num_cells"], num_actions=dims["num_actions"],
                               seed=c.seed).to(device)
-    reward_trainer = EnsembleTrainer(ensemble, seed=c.seed, **trainer_args)
+    trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
+    return ensemble, EnsembleTrainer(ensemble, seed=c.seed, **trainer_args)
+
+
+def make_feedback(c: TrainConfig, ensemble: RewardEnsemble, cleanup: contextlib.ExitStack) -> tuple:
+    """The teacher behind its log, the preference collector (method, graph, ensemble) and the ground-truth check
+    of its pseudo-labels. Every answer reaches preferences.jsonl before it is used, and a resume replays the ones
+    after the checkpoint (``teacher=human``: the web labeler writes each answer there before the browser hears
+    "saved"); a log written under other settings is set aside, not replayed (the same check as the checkpoint's)."""
     method = build_method(c.method, c.seed)
-    # every answer reaches preferences.jsonl before it is used; a resume replays the ones after the checkpoint
-    # (teacher=human: the web labeler writes each answer there before the browser hears "saved")
-    log_path = run_dir / "preferences.jsonl"
+    log_path = Path(c.run_dir) / "preferences.jsonl"
     answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
                             budget=c.feedback["budget"], task=c.env.get("task"))
     if hasattr(answerer, "close"):  # teacher=human: the labeler's web server
         cleanup.callback(answerer.close)
-    # a log written under other settings is set aside, not replayed (the same check as the checkpoint's)
     teacher = LoggedTeacher(answerer, log_path, resume=c.resume, settings=c.fingerprint())
     prefs = PreferenceCollector(method, ensemble, teacher, graph=make_graph(c.graph),
                                 min_labels_for_auto=c.feedback["min_labels_for_auto"],
@@ -252,57 +277,160 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         answerer.attach(prefs.counts)
     truth = GroundTruthEvaluator(prefs.graph)  # auto-label precision (evaluation: reads the true reward)
     truth.watch(prefs)
-    step_ids = StepIds()  # the collector's postproc: global frame ids, the segments' ids
+    return teacher, prefs, truth
 
-    # The rewards are the buffer's transforms. relabel=eager: extend labels each batch with the current
-    # ensemble and relabel(rb) rewrites the storage after each ensemble update; relabel=lazy: each sample is
-    # labelled at sample time. During the warm-up (Phase 1) samples also carry the kNN state entropy of the
-    # buffer's own storage; that transform leaves the buffer at the critic reset (_end_warmup).
+
+def make_replay_buffer(c: TrainConfig, agent_cfg: AgentConfig, ensemble: RewardEnsemble,
+                       device: torch.device) -> tuple:
+    """The replay buffer with the rewards as its transforms, and the sampler of query candidates from it.
+
+    relabel=eager: extend labels each batch with the current ensemble and relabel(rb) rewrites the storage
+    after each ensemble update; relabel=lazy: each sample is labelled at sample time. During the warm-up
+    (Phase 1) samples also carry the kNN state entropy of the buffer's own storage; that transform leaves
+    the buffer at the critic reset (_end_warmup). QPA's policy-aligned queries: candidates (and the hybrid
+    replay's share) from the last ``feedback.recent_episodes`` episodes.
+    """
     pref_reward = PreferenceReward(ensemble, mode=c.relabel)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(c.buffer_size, device=device),
                                 batch_size=agent_cfg.batch_size, transform=pref_reward)
     entropy_reward = StateEntropyReward(k=c.entropy["k"], reference="storage", reference_buffer=rb,
                                         reference_size=c.entropy["reference_size"], update_stats=True)
     rb.append_transform(entropy_reward)
-    # QPA's policy-aligned queries: candidates (and the hybrid replay's share) from the last N episodes
     recent_frames = (c.feedback["recent_episodes"] or 0) * c.episode_length
     segments = BufferSegmentSampler(rb.storage, segment_length=c.feedback["segment_length"],
                                     num_segments=c.feedback["num_candidates"], recent_frames=recent_frames or None)
+    return pref_reward, rb, entropy_reward, segments, recent_frames
+
+
+def make_heldout(c: TrainConfig, eval_env) -> tuple[TensorDictBase, torch.Tensor]:
+    """The held-out segments rho is measured on, and their true returns."""
     heldout = make_heldout_segments(eval_env, c.env["name"], num_segments=c.eval["heldout_segments"],
                                     segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                     max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
-    if heldout.batch_size[0] < c.eval["heldout_segments"]:
-        # the default (200) asks more than 12 episodes of most tasks give: say what rho is measured on
+    if heldout.batch_size[0] < c.eval["heldout_segments"]:  # say what rho is measured on
         logger.info("the held-out set holds %d segments (eval.heldout_segments=%d): eval.heldout_episodes=%d "
                     "episodes of up to %d steps give no more; raise eval.heldout_episodes for a larger set",
                     heldout.batch_size[0], c.eval["heldout_segments"], c.eval["heldout_episodes"], c.episode_length)
-    heldout_true = true_returns(heldout)
+    return heldout, true_returns(heldout)
 
+
+def make_run(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) -> _Run:
+    """Everything :func:`train` builds, in the order the RNG draws follow."""
+    env, eval_env, dims, agent_cfg, actor, loss, target, optimizer, compiled = make_sac(c, device)
+    ensemble, reward_trainer = make_reward_model(c, dims, device)
+    teacher, prefs, truth = make_feedback(c, ensemble, cleanup)
+    step_ids = StepIds()  # the collector's postproc: global frame ids, the segments' ids
+    pref_reward, rb, entropy_reward, segments, recent_frames = make_replay_buffer(c, agent_cfg, ensemble, device)
+    heldout, heldout_true = make_heldout(c, eval_env)
     from torchrl.record.loggers import get_logger
 
-    metrics_logger = get_logger(c.logger, logger_name=str(run_dir), experiment_name="pbrl") if c.logger else None
+    metrics_logger = get_logger(c.logger, logger_name=str(Path(c.run_dir)), experiment_name="pbrl") \
+        if c.logger else None
+    return _Run(env, eval_env, dims, agent_cfg, actor, loss, target, optimizer, compiled, ensemble, reward_trainer,
+                teacher, prefs, truth, step_ids, pref_reward, rb, entropy_reward, segments, recent_frames, heldout,
+                heldout_true, metrics_logger)
+
+
+def _restore(run: _Run, ckpt: dict, sac_reward_key: str, device: torch.device) -> None:
+    """A resume: every part as the checkpoint saved it (the phase-2 critic rebuilt first where it was reset)."""
+    if ckpt["state"]["critic_reset"]:
+        run.reset_critic(sac_reward_key, device)
+        _end_warmup(run.rb, run.entropy_reward)  # the buffer's transforms as they were saved
+    run.loss.load_state_dict(ckpt["loss"])
+    run.optimizer.load_state_dict(ckpt["optimizer"])
+    run.target.load_state_dict(ckpt["target"])
+    run.ensemble.load_state_dict(ckpt["ensemble"])
+    run.reward_trainer.load_state_dict(ckpt["reward_trainer"])
+    run.prefs.load_state_dict(ckpt["collector"])
+    run.truth.load_state_dict(ckpt["ground_truth"])
+    run.step_ids.load_state_dict(ckpt["step_ids"])
+    run.rb.load_state_dict(ckpt["replay_buffer"])  # storage, sampler, writer and the transforms' statistics
+
+
+def _checkpoint(c: TrainConfig, run: _Run, state: dict, history: list[dict]) -> dict:
+    return {"config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
+            "loss": run.loss.state_dict(), "target": run.target.state_dict(), "optimizer": run.optimizer.state_dict(),
+            "ensemble": run.ensemble.state_dict(), "reward_trainer": run.reward_trainer.state_dict(),
+            "collector": run.prefs.state_dict(), "ground_truth": run.truth.state_dict(),
+            "step_ids": run.step_ids.state_dict(), "replay_buffer": run.rb.state_dict()}
+
+
+def _query_session(c: TrainConfig, run: _Run, state: dict, budget_left: int) -> None:
+    """One query session: queries through the method's acquisition, an ensemble update, the relabel."""
+    frames = state["frames"]
+    if state["episode_returns"]:
+        run.teacher.set_return_scale(float(np.mean(state["episode_returns"])), c.feedback["segment_length"],
+                                     c.episode_length)
+    session = _session_log(run.prefs, query_and_update(
+        run.prefs, run.segments.sample, run.reward_trainer,
+        max_queries=min(c.feedback["queries_per_session"], budget_left)))
+    if c.relabel == "eager":
+        run.pref_reward.relabel(run.rb)
+    state["last_session"] = frames
+    state["sessions"] += 1
+    logger.info("query_session %s", json.dumps({"session": state["sessions"], "frames": frames, **session},
+                                               default=float))
+    if run.metrics_logger is not None:
+        for k, v in session.items():
+            run.metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
+
+
+def _train_step(c: TrainConfig, run: _Run, state: dict, n: int, agent_reward: str, sac_reward_key: str,
+                device: torch.device) -> dict:
+    """What follows a batch of ``n`` frames after the random steps: SAC on the entropy reward (Phase 1), or the
+    critic reset, a query session when one is due, and SAC on the reward (Phases 2 and 3)."""
+    frames, update_info = state["frames"], {}
+    num_updates = max(1, int(run.agent_cfg.utd_ratio * n))
+    if frames <= c.random_steps + c.warmup_steps:
+        # Phase 1: SAC on the kNN state entropy of the buffer (written by entropy_reward at sample time)
+        for _ in range(num_updates):
+            update_info = _sac_update(run.compiled(run.loss), run.optimizer, run.target, run.rb.sample())
+        return update_info
+    if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
+        run.reset_critic(sac_reward_key, device)
+        _end_warmup(run.rb, run.entropy_reward)
+        state["critic_reset"] = True
+    budget_left = c.feedback["budget"] - run.prefs.counters.queries if agent_reward == "learned" else 0
+    if budget_left > 0 and frames - state["last_session"] >= c.feedback["query_every"]:
+        _query_session(c, run, state, budget_left)
+    if run.prefs.ensemble_updates or agent_reward != "learned":
+        # QPA's hybrid replay while queries are left: a share of each batch from the recent episodes
+        recent = recent_indices(frames, run.recent_frames, c.buffer_size) \
+            if run.agent_cfg.recent_share > 0 and budget_left > 0 else None
+        for _ in range(num_updates):  # relabel=lazy: pref_reward labels each sample here
+            batch = sample_sac_batch(run.rb, run.agent_cfg.batch_size, run.agent_cfg.recent_share, recent)
+            update_info = _sac_update(run.compiled(run.loss), run.optimizer, run.target, batch)
+    return update_info
+
+
+def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) -> dict:
+    run_dir = Path(c.run_dir)
+    ckpt_path = run_dir / "checkpoint.pt"
+    if c.resume and not ckpt_path.exists():
+        logged = len(PreferenceLog(run_dir / "preferences.jsonl").read())
+        if logged:
+            logger.warning("resume=true: %s holds no checkpoint.pt; starting from frame 0 and replaying the %d "
+                           "answers of its preference log", run_dir, logged)
+        else:
+            logger.warning("resume=true but %s holds no checkpoint.pt and no preference log: starting a fresh "
+                           "run (is run_dir the directory you meant?)", run_dir.resolve())
+    # a checkpoint of other settings is refused before anything is built, and above all before the teacher's
+    # log is opened: LoggedTeacher sets aside a log of other settings, which would move the answers of the
+    # run this resume belongs to out of the way of the right resume
+    ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint()) if c.resume and ckpt_path.exists() else None
+    seed_everything(c.seed)
+    start_time = time.perf_counter()
+    agent_reward = c.method.get("agent_reward", "learned")  # the bounds: env, untrained (no query is asked)
+    sac_reward_key = SAC_REWARD_KEYS[agent_reward]
+
+    run = make_run(c, device, cleanup)
     history: list[dict] = []
     state = {"frames": 0, "iteration": 0, "critic_reset": False, "last_session": -math.inf,
              "sessions": 0, "next_checkpoint": c.checkpoint_every_queries, "episode_returns": []}
-
     if ckpt is not None:
-        state = ckpt["state"]
-        history = ckpt["history"]
-        if state["critic_reset"]:  # rebuild the phase-2 critic and loss before loading their weights
-            loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
-                                     reward_key=sac_reward_key)
-            optimizer = make_optimizers(agent_cfg, loss)
-            _end_warmup(rb, entropy_reward)  # the buffer's transforms as they were saved
-        loss.load_state_dict(ckpt["loss"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        target.load_state_dict(ckpt["target"])
-        ensemble.load_state_dict(ckpt["ensemble"])
-        reward_trainer.load_state_dict(ckpt["reward_trainer"])
-        prefs.load_state_dict(ckpt["collector"])
-        truth.load_state_dict(ckpt["ground_truth"])
-        step_ids.load_state_dict(ckpt["step_ids"])
-        rb.load_state_dict(ckpt["replay_buffer"])  # storage, sampler, writer and the transforms' statistics
-        logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], prefs.counters.queries)
+        state, history = ckpt["state"], ckpt["history"]
+        _restore(run, ckpt, sac_reward_key, device)
+        logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], run.prefs.counters.queries)
     # the run's wall time over all its sittings: each checkpoint saves the time so far, a resume adds to it
     prior_wall = state.get("wall_time_s", 0.0)
 
@@ -315,10 +443,10 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
             written = json.loads((run_dir / "summary.json").read_text())
             return {k: float("nan") if v is None else v for k, v in written.items()}
         # (it stopped between its last checkpoint and its summary: the checkpoint holds the run's time)
-        return _finish(c, run_dir, prefs, truth, history, state, state.get("wall_time_s", wall_time()))
-    collector = Collector(env, actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
+        return _finish(c, run_dir, run.prefs, run.truth, history, state, state.get("wall_time_s", wall_time()))
+    collector = Collector(run.env, run.actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
-                          device=device, postproc=step_ids)
+                          device=device, postproc=run.step_ids)
     collector.set_seed(c.seed + state["iteration"])  # each batch starts from a reset seeded by its index
     if ckpt is not None:
         _set_rng_state(ckpt["rng"])
@@ -332,7 +460,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
         batch = batch.reshape(-1)  # [num_envs, T] -> row by row: each env's episodes stay contiguous (and step ids)
         # a NaN that reaches the buffer poisons the entropy reward, the segments and the ensemble: stop here
         check_finite(batch, f"env {c.env['name']} (collected batch)", keys=_CHECKED_KEYS, index_key=STEP_ID_KEY)
-        rb.extend(batch)  # relabel=eager: labelled here by pref_reward
+        run.rb.extend(batch)  # relabel=eager: labelled here by pref_reward
         state["frames"] += n
         state["iteration"] += 1
         frames = state["frames"]
@@ -342,72 +470,31 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
 
         update_info: dict = {}
         if frames > c.random_steps:
-            num_updates = max(1, int(agent_cfg.utd_ratio * n))
-            if frames <= c.random_steps + c.warmup_steps:
-                # Phase 1: SAC on the kNN state entropy of the buffer (written by entropy_reward at sample time)
-                for _ in range(num_updates):
-                    update_info = _sac_update(compiled(loss), optimizer, target, rb.sample())
-            else:
-                if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
-                    loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
-                                             reward_key=sac_reward_key)
-                    optimizer = make_optimizers(agent_cfg, loss)
-                    _end_warmup(rb, entropy_reward)
-                    state["critic_reset"] = True
-                budget_left = c.feedback["budget"] - prefs.counters.queries if agent_reward == "learned" else 0
-                if budget_left > 0 and frames - state["last_session"] >= c.feedback["query_every"]:
-                    if state["episode_returns"]:
-                        teacher.set_return_scale(float(np.mean(state["episode_returns"])),
-                                                 c.feedback["segment_length"], c.episode_length)
-                    session = _session_log(prefs, query_and_update(
-                        prefs, segments.sample, reward_trainer,
-                        max_queries=min(c.feedback["queries_per_session"], budget_left)))
-                    if c.relabel == "eager":
-                        pref_reward.relabel(rb)
-                    state["last_session"] = frames
-                    state["sessions"] += 1
-                    logger.info("query_session %s", json.dumps({"session": state["sessions"], "frames": frames,
-                                                                 **session}, default=float))
-                    if metrics_logger is not None:
-                        for k, v in session.items():
-                            metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
-                if prefs.ensemble_updates or agent_reward != "learned":
-                    # QPA's hybrid replay while queries are left: a share of each batch from the recent episodes
-                    recent = recent_indices(frames, recent_frames, c.buffer_size) \
-                        if agent_cfg.recent_share > 0 and budget_left > 0 else None
-                    for _ in range(num_updates):  # relabel=lazy: pref_reward labels each sample here
-                        batch_td = sample_sac_batch(rb, agent_cfg.batch_size, agent_cfg.recent_share, recent)
-                        update_info = _sac_update(compiled(loss), optimizer, target, batch_td)
+            update_info = _train_step(c, run, state, n, agent_reward, sac_reward_key, device)
             collector.update_policy_weights_()
 
         if frames % c.eval["every"] < n or frames >= c.total_frames:
-            row = _evaluate(c, eval_env, actor, ensemble, heldout, heldout_true, prefs, truth, frames, update_info)
+            row = _evaluate(c, run.eval_env, run.actor, run.ensemble, run.heldout, run.heldout_true, run.prefs,
+                            run.truth, frames, update_info)
             history.append(row)
-            if metrics_logger is not None:
+            if run.metrics_logger is not None:
                 for k, v in row.items():
                     if isinstance(v, (int, float)) and math.isfinite(v):
-                        metrics_logger.log_scalar(f"eval/{k}", v, step=frames)
+                        run.metrics_logger.log_scalar(f"eval/{k}", v, step=frames)
             bar.set_postfix(ret=f"{row['true_return']:.1f}", rho=f"{row['rho']:.2f}", q=row["queries"])
 
         collector.set_seed(c.seed + state["iteration"])
-        if prefs.counters.queries >= state["next_checkpoint"] or frames >= c.total_frames:
+        if run.prefs.counters.queries >= state["next_checkpoint"] or frames >= c.total_frames:
             every = c.checkpoint_every_queries
-            state["next_checkpoint"] = (prefs.counters.queries // every + 1) * every
+            state["next_checkpoint"] = (run.prefs.counters.queries // every + 1) * every
             state["wall_time_s"] = wall_time()
-            save_checkpoint(ckpt_path, {
-                "config": c.fingerprint(), "state": state, "history": history, "rng": _rng_state(),
-                "loss": loss.state_dict(), "target": target.state_dict(),
-                "optimizer": optimizer.state_dict(),
-                "ensemble": ensemble.state_dict(), "reward_trainer": reward_trainer.state_dict(),
-                "collector": prefs.state_dict(), "ground_truth": truth.state_dict(),
-                "step_ids": step_ids.state_dict(), "replay_buffer": rb.state_dict(),
-            })
+            save_checkpoint(ckpt_path, _checkpoint(c, run, state, history))
             if c.stop_after_checkpoint is not None and state["sessions"] >= c.stop_after_checkpoint:
                 logger.warning("stopping after checkpoint as asked (stop_after_checkpoint=%d)", c.stop_after_checkpoint)
                 break
     bar.close()
     collector.shutdown()
-    return _finish(c, run_dir, prefs, truth, history, state, wall_time())
+    return _finish(c, run_dir, run.prefs, run.truth, history, state, wall_time())
 
 
 def _session_log(prefs: PreferenceCollector, session) -> dict:
