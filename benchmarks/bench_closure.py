@@ -1,4 +1,4 @@
-"""Benchmark 1 (issue 5): incremental transitive closure vs recomputing it after each insertion.
+"""Benchmark 1: incremental transitive closure vs recomputing it after each insertion.
 
     python benchmarks/bench_closure.py            # 100, 1,000, 3,000 and 10,000 nodes (~2 min)
     python benchmarks/bench_closure.py --sizes 100 1000

@@ -1,4 +1,4 @@
-"""Benchmark 2 (issue 5): one epoch of reward-ensemble training over a closure's edge set.
+"""Benchmark 2: one epoch of reward-ensemble training over a closure's edge set.
 
     python benchmarks/bench_ensemble_training.py        # ~2 min on 2 cores
 

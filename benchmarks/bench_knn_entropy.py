@@ -1,4 +1,4 @@
-"""Benchmark 4 (issue 5): kNN state-entropy reward for 1,024 states against a 100k-state reference.
+"""Benchmark 4: kNN state-entropy reward for 1,024 states against a 100k-state reference.
 
     python benchmarks/bench_knn_entropy.py        # ~1 min
 

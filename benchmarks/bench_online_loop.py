@@ -1,4 +1,4 @@
-"""Benchmark (issue 23): the whole online loop's frames per second, what each part of a frame costs,
+"""Benchmark: the whole online loop's frames per second, what each part of a frame costs,
 against a minimal plain-PyTorch SAC update on the same networks and batch.
 
     python benchmarks/bench_online_loop.py                       # CartPole, preset cartpole_online; ~3 min

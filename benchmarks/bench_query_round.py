@@ -1,4 +1,4 @@
-"""Benchmark 6 (issue 5): where the time of one query round goes (M = 50 candidates, K = 5).
+"""Benchmark 6: where the time of one query round goes (M = 50 candidates, K = 5).
 
     python benchmarks/bench_query_round.py        # ~1 min
 

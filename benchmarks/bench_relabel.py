@@ -1,4 +1,4 @@
-"""Benchmark 3 (issue 5): relabeling a replay buffer with the reward ensemble.
+"""Benchmark 3: relabeling a replay buffer with the reward ensemble.
 
     python benchmarks/bench_relabel.py                      # 1M transitions (~2.5 min on 2 cores)
     python benchmarks/bench_relabel.py --transitions 200000

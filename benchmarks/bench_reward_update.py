@@ -1,4 +1,4 @@
-"""The cost of one reward-ensemble update under the fair protocol (issue 13).
+"""The cost of one reward-ensemble update under the fair protocol.
 
     python benchmarks/bench_reward_update.py            # ~3 min on 2 cores
 

@@ -1,4 +1,4 @@
-"""Benchmark 5 (issue 5): SAC updates per second, our trainer's update step vs a plain TorchRL SAC loop.
+"""Benchmark 5: SAC updates per second, our trainer's update step vs a plain TorchRL SAC loop.
 
     python benchmarks/bench_trainer_overhead.py        # ~1.5 min on 2 cores
 

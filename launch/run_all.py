@@ -5,7 +5,7 @@
     python launch/run_all.py --scale full --launcher slurm --launcher-override hydra.launcher.partition=cpu
     python launch/run_all.py --scale quick --dry-run    # print the Hydra commands only
     python launch/run_all.py --scale quick --skip-runs  # redo the tables and figures from the runs there
-    python launch/run_all.py --scale online --jobs 2    # issue 23's online tables (CartPole, Pendulum; resumes)
+    python launch/run_all.py --scale online --jobs 2    # the online tables (CartPole, Pendulum, drawer-close; resumes)
     python launch/run_all.py --scale online_gpu --jobs 1  # the PEBBLE-scale MetaWorld table, on a CUDA machine
 
 Each experiment (``pref_torchrl.benchmark.experiments.SCALES``) is a Hydra multirun of
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         if any(not experiments[n].online for n in names):
             print("python " + " ".join(map(str, model_run[1:])))
         return 0
-    # (an online-only scale, issue 23's, has no reward-benchmark figure to feed)
+    # (an online-only scale has no reward-benchmark figure to feed)
     if not args.skip_runs and any(not experiments[n].online for n in names) and \
             subprocess.run(model_run, stdout=subprocess.DEVNULL).returncode:
         failed.append("model_run")  # the run behind figures 5 and 7

@@ -18,12 +18,12 @@ __all__ = ["ADDED_SETTINGS", "with_added_settings"]
 
 #: dotted key -> the value every run that does not record it ran with
 ADDED_SETTINGS = {
-    "reward_model.weight_decay": 0.0,  # issue 22: EnsembleTrainer's Adam had weight_decay=0 before
-    "eval.episodes": 1,  # issue 23: one rollout decided an evaluation before
-    "eval.heldout_episodes": 12,  # issue 23: the held-out set came from 12 episodes before it was a setting
-    "feedback.recent_episodes": None,  # issue 23 (QPA's options): candidates from the whole buffer before
-    "agent.recent_share": 0.0,  # issue 23: uniform SAC batches before
-    "agent.compile": False,  # issue 23: the SAC loss ran eagerly before
+    "reward_model.weight_decay": 0.0,  # EnsembleTrainer's Adam had weight_decay=0 before
+    "eval.episodes": 1,  # one rollout decided an evaluation before
+    "eval.heldout_episodes": 12,  # the held-out set came from 12 episodes before it was a setting
+    "feedback.recent_episodes": None,  # QPA's option: candidates came from the whole buffer before
+    "agent.recent_share": 0.0,  # QPA's option: uniform SAC batches before
+    "agent.compile": False,  # the SAC loss ran eagerly before
 }
 
 

@@ -1,4 +1,4 @@
-# bald_pairs (issue 22, lead 3): PEBBLE's free pairs (10 per round from 100 drawn), ranked by BALD, the
+# bald_pairs (a suite lead): PEBBLE's free pairs (10 per round from 100 drawn), ranked by BALD, the
 # mutual information between the answer and the reward under the ensemble's members,
 # H(mean_k P_k) - mean_k H(P_k), instead of PEBBLE's std of P_k; direct labels only, as PEBBLE
 name: bald_pairs

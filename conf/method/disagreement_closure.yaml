@@ -1,4 +1,4 @@
-# disagreement_closure (issue 22, lead 1): PEBBLE disagreement plus the graph. The same 10 pairs per
+# disagreement_closure (a suite lead): PEBBLE disagreement plus the graph. The same 10 pairs per
 # round with the largest member disagreement, drawn only among the candidates' pairs the graph has no
 # answer for yet (neither ordered by the closure nor tied; none twice in a round), and the reward model
 # trained on the closure's labels as well as the answers (include_transitive)

@@ -1,4 +1,4 @@
-# disagreement_diverse (issue 22, lead 3 in part: diversity across a session's queries): PEBBLE
+# disagreement_diverse (a suite lead: diversity across a session's queries): PEBBLE
 # disagreement plus the graph (disagreement_closure) whose 10 pairs of a round share no segment:
 # the pairs of largest member disagreement taken greedily, skipping one that reuses a segment
 name: disagreement_diverse

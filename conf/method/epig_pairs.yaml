@@ -1,4 +1,4 @@
-# epig_pairs (issue 22, lead 3): PEBBLE's free pairs ranked by EPIG, the information an answer is
+# epig_pairs (a suite lead): PEBBLE's free pairs ranked by EPIG, the information an answer is
 # expected to give about the answers to 200 random pairs of the round's candidates (the pool's
 # unlabelled segments) under the members' joint predictive; a round's 10 pairs share no segment
 # (diversity across a session's queries); direct labels only, as PEBBLE

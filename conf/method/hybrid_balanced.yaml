@@ -1,4 +1,4 @@
-# hybrid_balanced (issue 22, lead 4): the thesis's hybrid (hybrid.yaml) trained on balanced batches:
+# hybrid_balanced (a suite lead): the thesis's hybrid (hybrid.yaml) trained on balanced batches:
 # the teacher's answers hold half of the loss's weight and its pseudo-labels and closure labels the
 # other half however many they are (SourceWeights human_share 0.5), with SURF's down-weighting of
 # pseudo-labels (auto 0.5, against the closure's labels)

@@ -1,4 +1,4 @@
-# hybrid_sequential (issue 23): the thesis's hybrid (hybrid.yaml) with SeqRank's sequential defender
+# hybrid_sequential: the thesis's hybrid (hybrid.yaml) with SeqRank's sequential defender
 # instead of the root: each challenger becomes the next defender, so the teacher also compares two
 # ordinary segments, not only the best one against the rest. Why: online on drawer-close the hybrid's
 # reward ranked the segments that do not succeed against each other backwards (docs/online.md), which

@@ -1,4 +1,4 @@
-# insertion_disagreement (issue 22, lead 2): ranked_insertion whose search step compares the target
+# insertion_disagreement (a suite lead): ranked_insertion whose search step compares the target
 # with the group of its open span the ensemble's members disagree most about (the std over members of
 # P_k = sigmoid(R_k(target) - R_k(group)), PEBBLE's score), not the span's weighted median; the next
 # candidate is, as in ranked_insertion, the one whose rank the members disagree most about

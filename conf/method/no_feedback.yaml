@@ -1,4 +1,4 @@
-# The online lower bound (issue 23): no feedback at all. The same agent, schedule, seeds and
+# The online lower bound: no feedback at all. The same agent, schedule, seeds and
 # evaluation; after the entropy warm-up SAC trains on a frozen, untrained reward ensemble (its seeded
 # random initialisation, K = 5 members of 3 x 64, the mean over members), and no query is asked.
 # What a policy reaches with the warm-up's exploration and a reward that carries no task information.

@@ -1,4 +1,4 @@
-# The online upper bound (issue 23): the same agent, schedule, seeds and evaluation, but after the
+# The online upper bound: the same agent, schedule, seeds and evaluation, but after the
 # entropy warm-up SAC trains on the env's own reward, ("next", "reward"); no query is asked. The
 # ensemble and acquisition below are never trained or used (the held-out rho column stays that of
 # an untrained model). Not a reward-benchmark method: pref-torchrl-benchmark refuses it.

@@ -1,5 +1,5 @@
 # @package _global_
-# CartPole SAC from preferences under the reward benchmark's protocol (issue 13): the same reward
+# CartPole SAC from preferences under the reward benchmark's protocol: the same reward
 # model trained the same way for every method (3 x 64 members, exactly 100 gradient steps per
 # update, warm-started; no early stop), ties answered "equal" (the teacher presets' default),
 # 100 queries in 10 sessions of 10, an evaluation every 1,000 frames. The agent is sized for

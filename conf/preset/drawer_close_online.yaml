@@ -1,5 +1,5 @@
 # @package _global_
-# MetaWorld drawer-close SAC from preferences (issue 23), the MetaWorld task of the online tables, sized
+# MetaWorld drawer-close SAC from preferences, the MetaWorld task of the online tables, sized
 # for a 2-core machine: 12,000 frames (80 episodes of 150 steps; 1,000 random, 2,000 entropy warm-up),
 # 2 x 256 SAC networks with an initial entropy temperature of 0.1, 500 queries in sessions of 50 (one every
 # 1,000 frames from the end of the warm-up), an evaluation of 5 episodes every 2,000 frames; the reward

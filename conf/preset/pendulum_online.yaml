@@ -1,5 +1,5 @@
 # @package _global_
-# Pendulum swing-up SAC from preferences (issue 23), the online twin of cartpole_online: the
+# Pendulum swing-up SAC from preferences, the online twin of cartpole_online: the
 # benchmark's reward protocol (the trainer's defaults), 100 queries in 10 sessions of 10 (one every
 # 1,000 frames after the 1,000 random and 2,000 entropy warm-up steps), ties answered "equal", an
 # evaluation (5 episodes) every 1,000 frames. SAC with 2 x 64 networks, sized so one run takes about

@@ -1,5 +1,5 @@
 # @package _global_
-# MetaWorld reach SAC from preferences (issue 23), sized for a 2-core machine: 40,000 frames (80
+# MetaWorld reach SAC from preferences, sized for a 2-core machine: 40,000 frames (80
 # episodes of 500 steps; 1,000 random, 2,000 entropy warm-up), 2 x 256 SAC networks, up to 510
 # queries in sessions of 30 every 2,000 frames (the budget caps them at 500), an evaluation of 5
 # episodes every 5,000 frames; the reward model of the fair protocol (the trainer's defaults).

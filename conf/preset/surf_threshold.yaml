@@ -9,7 +9,7 @@ defaults:
   - _self_
 method:
   gamma: 2.944
-reward_model:   # the trainer's defaults before issue 23 (PEBBLE's network and early stop), as the thesis ran
+reward_model:   # the trainer's earlier defaults (PEBBLE's network and early stop), as the thesis ran
   lr: 3.0e-4
   max_steps: 300
   target_accuracy: 0.97

@@ -458,7 +458,7 @@ def summarize(runs: list[dict], threshold: float, reference: str, order: list[st
                "transitive_per_human": _mean([s["transitive"] / s["human"] for s in seeds.values() if s["human"]]),
                "auto_precision": float(np.mean(prec)) if prec else float("nan"),
                "contradictions_mean": np.mean([s.get("contradictions", np.nan) for s in seeds.values()])}
-        if any("auc" in s for s in seeds.values()):  # runs since issue 21: the metrics that do not saturate
+        if any("auc" in s for s in seeds.values()):  # runs since the episode split: the metrics that do not saturate
             auc = np.array([run_auc(s, budget) for s in seeds.values()])
             alo, ahi = bootstrap_ci(auc, "iqm")
             row.update({"auc_iqm": iqm(auc), "auc_iqm_ci95": f"[{alo:.3f}, {ahi:.3f}]",

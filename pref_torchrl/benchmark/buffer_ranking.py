@@ -1,4 +1,4 @@
-"""How an online run's final learned reward ranks what its agent actually did (issue 23).
+"""How an online run's final learned reward ranks what its agent actually did.
 
     python -m pref_torchrl.benchmark.buffer_ranking results/online/runs_online_drawer_close \
         --out results/online/drawer_close/buffer_ranking.md

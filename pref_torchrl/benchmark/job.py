@@ -198,7 +198,7 @@ def job_settings(config: dict) -> dict:
     summary.json records them, completed for runs of earlier versions: before the graph group
     existed a run used what is now its default, and before methods named their parts, a method
     had the parts its packaged yaml gives it."""
-    # before issue 21 every run held out windows of the candidates' episodes
+    # before the episode split every run held out windows of the candidates' episodes
     out = {"graph": dict(GRAPH_DEFAULTS), "eval_split": "window", **result_settings(config)}
     if isinstance(out.get("method"), dict) and "acquisition" not in out["method"]:
         try:

@@ -1,4 +1,4 @@
-"""Why a label set's shape matters: the experiments behind docs/feedback_efficiency.md (issue 13).
+"""Why a label set's shape matters: the experiments behind docs/feedback_efficiency.md.
 
     python -m pref_torchrl.benchmark.label_structure coverage --pool DIR [--seeds 3]  # order a few, or pair many?
     python -m pref_torchrl.benchmark.label_structure star --pool DIR [--seeds 10]     # a star as the first update

@@ -273,7 +273,7 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
             continue
         pool = load_pool(first["pool"])
         cfg = first.get("config") or {}
-        split = cfg.get("eval_split", "window")  # runs before issue 21 held out windows
+        split = cfg.get("eval_split", "window")  # runs made before the episode split held out windows
         eval_idx = split_pool(pool, eval_size=cfg.get("eval_size", 100), eval_bins=cfg.get("eval_bins", 10), seed=0,
                               split=split).eval
         save(viz.plot_return_histograms(true_returns(pool), eval_idx,
@@ -320,13 +320,13 @@ def main(argv: list[str] | None = None) -> int:
                            ",".join([*SUITE_METHODS, *SUITE_LEADS]), "--out", str(args.results / "suite"),
                            *(["--seeds", str(args.seeds)] if args.seeds is not None else [])]):
                 failed.append("suite")
-            # issue 22's lead screen: the pools every lead ran (seeds 0..LEAD_SEEDS-1), against PEBBLE disagreement
+            # the lead screen: the pools every lead ran (seeds 0..LEAD_SEEDS-1), against PEBBLE disagreement
             if suite.main([str(args.results / "runs"), "--screen", *screens, "--methods",
                            ",".join([*LEADS, *SUITE_METHODS]), "--baselines", "pebble_disagreement",
                            "--seeds", str(LEAD_SEEDS), "--out", str(args.results / "leads"),
                            "--title", "issue 22's lead screen"]):
                 failed.append("leads")
-            # issue 22's stability lead: PEBBLE disagreement under each setting of STABILITY, on the lead pools
+            # the stability lead: PEBBLE disagreement under each setting of STABILITY, on the lead pools
             stability = sorted(args.results.glob("runs_stability_*"))
             if stability:
                 variants = ["pebble_disagreement", *(f"pebble_disagreement[{o}]" for o in STABILITY.values())]
@@ -334,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
                                ",".join(variants), "--baselines", "pebble_disagreement", "--seeds", str(LEAD_SEEDS),
                                "--out", str(args.results / "stability"), "--title", "issue 22's stability lead"]):
                     failed.append("stability")
-        if online_scale:  # issue 23: each task's raw table and normalized scores
+        if online_scale:  # each task's raw table and normalized scores
             failed += write_online_tables(args.results, chosen, experiments, figures=False)
     if not args.tables_only and online_scale:  # an online scale's figures: its tasks' learning curves
         chosen = {n: e for n, e in experiments.items() if args.only is None or n in args.only}

@@ -55,7 +55,7 @@ __all__ = ["SCREEN_KEYS", "auc_of", "main", "narrow", "plot_performance_profile"
            "settings_across_pools", "suite_rows"]
 
 
-#: how far below its best a run's rho may fall before it counts as unlearning (issue 22)
+#: how far below its best a run's rho may fall before it counts as unlearning
 FALL = 0.05
 
 
@@ -117,9 +117,9 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         for b in baselines:
             if b != m:
                 row[f"p_improvement_vs_{b}"] = _fmt(*probability_of_improvement(auc[m], auc[b], seed=seed))
-                # issue 22's goal: the IQM AUC above the baseline's, the interval of the difference above 0
+                # a method ahead of a baseline: the IQM AUC above the baseline's, the interval of the difference above 0
                 row[f"auc_iqm_diff_vs_{b}"] = _fmt(*iqm_difference_with_ci(auc[m], auc[b], seed=seed))
-                # issue 22's goal: at most half the queries to 0.9, the paired per-seed ratio
+                # and how many queries it needs: the paired per-seed ratio to 0.9 (<= 0.5: at most half)
                 ratio = [statistics.median(_queries(by[m][p][s], 0.9, budget) / _queries(by[b][p][s], 0.9, budget)
                                            for s in by[m][p]) for p in pools]
                 row[f"queries_ratio_to_0.9_vs_{b}_median_over_pools"] = round(statistics.median(ratio), 3)

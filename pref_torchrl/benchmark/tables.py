@@ -1,4 +1,4 @@
-"""The feedback-efficiency tables of docs/feedback_efficiency.md (issue 13), from the sweeps.
+"""The feedback-efficiency tables of docs/feedback_efficiency.md, from the sweeps.
 
     pref-torchrl-tables results/feedback            # every feedback_* and ties_* table
     pref-torchrl-tables results/feedback --only feedback_cartpole

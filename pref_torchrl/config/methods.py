@@ -96,7 +96,7 @@ METHODS = (
     "hybrid_sequential",
 )
 
-#: the online bounds (issue 23), ``conf/method/<name>.yaml`` too: SAC on the env's reward, and on a frozen
+#: the online bounds, ``conf/method/<name>.yaml`` too: SAC on the env's reward, and on a frozen
 #: untrained ensemble; no query is asked, so the reward benchmark (which measures queries) refuses them
 BOUNDS = ("true_reward", "no_feedback")
 

@@ -227,7 +227,7 @@ class AgentConfig(_Group):
 class RewardModelConfig(_Group):
     """The reward ensemble's network and how each update trains it.
 
-    The defaults are the benchmark's fair protocol (issue 13), for the trainer too since issue 23:
+    The defaults are the benchmark's fair protocol, for the online trainer too:
     3 x 64 members, Adam at 1e-3, exactly 100 gradient steps per update, warm-started, no early
     stop. The anchors' presets (``conf/preset/metaworld_1m.yaml``, ``pebble_button_press_10k``,
     ``thesis_cartpole``, ``surf_threshold``) keep PEBBLE's: 3 x 256, 3e-4, at most 300 steps, stop
@@ -242,8 +242,8 @@ class RewardModelConfig(_Group):
         target_accuracy: PEBBLE's early stop at this train accuracy; None trains exactly ``max_steps``.
         num_cells: each member's hidden widths.
         weight_decay: Adam's L2 penalty on the members' weights (0: none, as PEBBLE); a regulariser
-            against a model that fits every label and then ranks unseen segments worse (issue 22's
-            stability lead: most falls of rho after its best come at train accuracy 1.0).
+            against a model that fits every label and then ranks unseen segments worse (on the suite, most
+            falls of PEBBLE disagreement's rho after its best came at train accuracy 1.0).
     """
 
     _where: ClassVar[str] = "reward_model."
@@ -718,7 +718,7 @@ class BenchmarkConfig(_FromDict):
             windows is ever a candidate (``pref_torchrl.envs.pools.episode_split``; a pool that
             records no episodes falls back to ``"window"``, named in the log and summary.json);
             ``"window"``: any windows, so held-out segments share steps with candidates of the
-            same episode (the protocol before issue 21, kept for comparison).
+            same episode (the earlier protocol, kept for comparison).
         min_labels_for_auto, calibration: as in :class:`FeedbackConfig`.
         method, teacher: as in :class:`TrainConfig`. pool: the segment pool (``conf/pool/``).
 

@@ -35,7 +35,7 @@ from tensordict import TensorDictBase
 
 __all__ = ["ALL_KINDS", "KINDS", "check_kinds", "graded_controller", "graded_ladder", "make_graded_pool"]
 
-#: the default ladder's kinds (the pools of issue 21's first screen)
+#: the default ladder's kinds (the pools of the suite's first screen)
 KINDS = ("gaussian", "epsilon", "stop", "lag")
 #: every kind a ladder may use (``pool.kinds``)
 ALL_KINDS = (*KINDS, "offset")

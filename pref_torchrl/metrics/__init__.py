@@ -211,7 +211,7 @@ def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: fl
 def largest_fall_after_best(values: Sequence[float]) -> float:
     """How far a learning curve falls after its best: ``max(v) - min(v[argmax(v):])``.
 
-    0 for a curve whose best is its last point; issue 22 counts the runs where rho falls by more
+    0 for a curve whose best is its last point; the suite counts the runs where rho falls by more
     than 0.05 after its best (a later update unlearns what earlier answers taught). Dips before
     the best are not counted: early curves are noisy while few answers are in.
 

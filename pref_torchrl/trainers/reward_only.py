@@ -108,7 +108,7 @@ def split_pool(pool: TensorDictBase, *, eval_size: int, eval_bins: int = 10, see
     so no held-out step is ever a candidate; a pool that records no ``episode`` entry (one made
     before pools recorded them, or a user's own) falls back to ``"window"``, with a warning.
     ``"window"`` holds out any windows, stratified by return (:func:`~pref_torchrl.envs.pools.stratified_split`;
-    at most half of each return bin), the protocol before issue 21.
+    at most half of each return bin), the protocol before the episode split.
 
     Examples:
         >>> from pref_torchrl.envs import make_env
