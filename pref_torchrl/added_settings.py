@@ -51,17 +51,22 @@ def _heldout_as_made(config: dict) -> None:
 
     The held-out set is cut from ``eval.heldout_episodes`` episodes of up to the episode length, in windows
     of ``feedback.segment_length`` steps, and a subset is drawn only when they give more than
-    ``eval.heldout_segments``: every count at or above ``episodes x (episode length // segment length)``
-    gives the same set. Runs recorded with the earlier default (200, where 12 CartPole episodes give 48)
-    then compare equal to runs of the default that names the 48 they get.
+    ``eval.heldout_segments``: every count at or above ``episodes x (episode length // segment length)``,
+    and ``None`` (all of them, the default), gives the same set. Runs recorded with the earlier default
+    (200, where 12 CartPole episodes give 48) then compare equal to runs of today's.
     """
     ev, env, feedback = (config.get(k) for k in ("eval", "env", "feedback"))
     if not (isinstance(ev, dict) and isinstance(env, dict) and isinstance(feedback, dict)):
         return
     asked, episodes, length = ev.get("heldout_segments"), ev.get("heldout_episodes"), feedback.get("segment_length")
-    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in (asked, episodes, length)):
+
+    def count(v) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 1
+
+    if not (count(episodes) and count(length) and (asked is None or count(asked))):
         return  # a bad value is the schema's to refuse
     # TrainConfig.episode_length's rule (this module may not import the configs)
     horizon = env.get("horizon") or env.get("max_episode_steps") or 500
     if isinstance(horizon, int) and horizon >= length:
-        ev["heldout_segments"] = min(asked, episodes * (horizon // length))
+        cap = episodes * (horizon // length)
+        ev["heldout_segments"] = cap if asked is None else min(asked, cap)

@@ -248,8 +248,9 @@ def test_the_online_settings_of_issue_23_compare_old_runs_as_they_ran():
 
 
 def test_the_default_run_asks_no_more_held_out_segments_than_its_episodes_give():
-    """Issue 35: the default run (python -m pref_torchrl) asked eval.heldout_segments=200 of a held-out set whose
-    12 episodes give 48, and said so at start-up: one default contradicted another."""
+    """The default run (python -m pref_torchrl) asked eval.heldout_segments=200 of a held-out set whose 12
+    episodes give 48, and said so at start-up: one default contradicted another. The default now keeps every
+    segment the episodes give (None): 48 here, and 120 for 500-step MetaWorld episodes, as before."""
     import torch
 
     from pref_torchrl.envs import make_env
@@ -257,25 +258,29 @@ def test_the_default_run_asks_no_more_held_out_segments_than_its_episodes_give()
 
     c = parse_config(_compose("config"))
     per_episode = c.episode_length // c.feedback["segment_length"]
-    assert (c.eval["heldout_segments"], c.eval["heldout_episodes"], per_episode) == (48, 12, 4)
+    assert (c.eval["heldout_segments"], c.eval["heldout_episodes"], per_episode) == (None, 12, 4)
     env = make_env(c.env, seed=c.seed)
     held = make_heldout_segments(env, c.env["name"], num_segments=c.eval["heldout_segments"],
                                  segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                  max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
-    assert held.batch_size == torch.Size([c.eval["heldout_segments"], c.feedback["segment_length"]])
+    assert held.batch_size == torch.Size([48, c.feedback["segment_length"]])
 
 
 def test_heldout_segments_compare_as_the_size_of_the_set_they_give():
     """Runs recorded with the earlier default (200 held-out segments, where 12 episodes of 200 steps give 48)
-    compare equal to runs of today's default (48): the same held-out set; a count below 48 is another set."""
+    compare equal to runs of today's default (None: all 48): the same held-out set; a count below 48 is another."""
     from pref_torchrl.config import result_settings, settings_diff
 
     old = {"env": {"name": "cartpole", "horizon": 200}, "feedback": {"segment_length": 50},
            "eval": {"heldout_segments": 200}}  # no heldout_episodes: recorded before it was a setting (12)
-    new = {**old, "eval": {"heldout_segments": 48, "heldout_episodes": 12}}
+    new = {**old, "eval": {"heldout_segments": None, "heldout_episodes": 12}}
     assert result_settings(old)["eval"] == {"heldout_segments": 48, "heldout_episodes": 12, "episodes": 1}
     assert settings_diff(old, new) == []
     assert settings_diff(old, {**old, "eval": {"heldout_segments": 20}}) == ["eval.heldout_segments: 48 -> 20"]
     drawer = {"env": {"name": "metaworld", "max_episode_steps": 150}, "feedback": {"segment_length": 50},
               "eval": {"heldout_segments": 200, "heldout_episodes": 12}}
     assert result_settings(drawer)["eval"]["heldout_segments"] == 36
+    reach = {"env": {"name": "metaworld", "max_episode_steps": 500}, "feedback": {"segment_length": 50},
+             "eval": {"heldout_segments": 200, "heldout_episodes": 12}}  # 500-step episodes give 120 segments
+    assert settings_diff(reach, {**reach, "eval": {"heldout_segments": None, "heldout_episodes": 12}}) == []
+    assert result_settings(reach)["eval"]["heldout_segments"] == 120

@@ -242,10 +242,19 @@ def pool_record(run: dict) -> str | None:
     source, hist = run.get("pool"), run.get("pool_returns_hist")
     if source is None and hist is None:
         return None
-    name = Path(source).name if isinstance(source, str) else json.dumps(source, sort_keys=True, default=str)
     if isinstance(hist, list) and all(_is_number(c) for c in hist):
-        return f"{name} (true-return histogram {' '.join(f'{c:g}' for c in hist)})"
-    return name
+        return f"{pool_name(source)} (true-return histogram {hist_text(hist)})"
+    return pool_name(source)
+
+
+def pool_name(source) -> str:
+    """A pool's source as runs are compared by it: a path by its directory's name (the cache may sit elsewhere)."""
+    return Path(source).name if isinstance(source, str) else json.dumps(source, sort_keys=True, default=str)
+
+
+def hist_text(counts: list) -> str:
+    """A true-return histogram as the tables write it (``3 0 5``)."""
+    return " ".join(f"{c:g}" if _is_number(c) else str(c) for c in counts)
 
 
 def comparison_settings(run: dict) -> dict:

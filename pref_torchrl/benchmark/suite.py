@@ -48,7 +48,16 @@ import numpy as np
 
 from ..metrics import largest_fall_after_best
 from ..metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, performance_profile, probability_of_improvement
-from .aggregate import _budget, comparison_settings, incomparable, load_runs, queries_to
+from .aggregate import (
+    _budget,
+    _is_number,
+    comparison_settings,
+    hist_text,
+    incomparable,
+    load_runs,
+    pool_name,
+    queries_to,
+)
 from .aggregate import run_auc as auc_of
 
 __all__ = ["SCREEN_KEYS", "auc_of", "main", "narrow", "plot_performance_profile", "screen_differences",
@@ -131,7 +140,7 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
 
 
 def _is_ceiling(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    return _is_number(value) and math.isfinite(value) and value > 0
 
 
 def narrow(runs: list[dict], methods: list[str], baselines: list[str], what: str = "these"
@@ -201,15 +210,6 @@ def settings_across_pools(runs: list[dict]) -> list[str]:
 SCREEN_KEYS = ("eval_size", "eval_bins", "eval_split", "num_candidates")
 
 
-def _source_name(source) -> str:
-    """A pool's source as compared: a cache path by its directory's name (the cache may sit elsewhere)."""
-    return Path(source).name if isinstance(source, str) else _value(source)
-
-
-def _hist(counts: list) -> str:
-    return " ".join(f"{c:g}" if isinstance(c, (int, float)) else str(c) for c in counts)
-
-
 def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str]]:
     """``(differences, unchecked)`` between a screen row and the runs of its pool.
 
@@ -221,6 +221,7 @@ def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str
     written before they were recorded); its ``source`` alone is checked then.
     """
     diffs, unchecked = [], []
+    run_settings = [comparison_settings(r) for r in runs]  # once per run, not once per figure
     for key, what in (("screen_settings", "verdict"), ("ceiling_settings", "ceiling")):
         recorded = row.get(key)
         if not isinstance(recorded, dict):
@@ -228,8 +229,7 @@ def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str
             recorded = {"source": row.get("source"), "config": None}
         config, source = recorded.get("config"), recorded.get("source")
         seen = set()
-        for r in runs:
-            settings = comparison_settings(r)
+        for r, settings in zip(runs, run_settings, strict=True):
             if isinstance(config, dict):
                 for k in sorted({k for k in (*config, *settings) if k != "pool"
                                  and (_own_setting(k) or k in SCREEN_KEYS)}):
@@ -237,16 +237,16 @@ def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str
                     if _value(a) != _value(b) and (k, _value(b)) not in seen:
                         seen.add((k, _value(b)))
                         diffs.append(f"{k}={_value(a)} in the screen's {what}, {_value(b)} in runs of {r['method']}")
-            if source is not None and r.get("pool") is not None and _source_name(source) != _source_name(r["pool"]):
-                if ("pool", _source_name(r["pool"])) not in seen:
-                    seen.add(("pool", _source_name(r["pool"])))
-                    diffs.append(f"source {_source_name(source)} in the screen's {what}, {_source_name(r['pool'])} "
+            if source is not None and r.get("pool") is not None and pool_name(source) != pool_name(r["pool"]):
+                if ("pool", pool_name(r["pool"])) not in seen:
+                    seen.add(("pool", pool_name(r["pool"])))
+                    diffs.append(f"source {pool_name(source)} in the screen's {what}, {pool_name(r['pool'])} "
                                  f"in runs of {r['method']}")
             hist, theirs = recorded.get("pool_returns_hist"), r.get("pool_returns_hist")
             if isinstance(hist, list) and isinstance(theirs, list) and hist != theirs and ("hist", what) not in seen:
                 seen.add(("hist", what))  # one name, another pool (a pool copied under another's name)
-                diffs.append(f"true-return histogram {_hist(hist)} in the screen's {what}, {_hist(theirs)} in runs "
-                             f"of {r['method']}")
+                diffs.append(f"true-return histogram {hist_text(hist)} in the screen's {what}, {hist_text(theirs)} "
+                             f"in runs of {r['method']}")
     return list(dict.fromkeys(diffs)), unchecked
 
 
@@ -398,9 +398,9 @@ def main(argv: list[str] | None = None) -> int:
                 notes.append(f"{pool}: its ceiling, {ceilings[pool]:.3f}, is below what the methods reach (median "
                              f"final rho {medians[top]:.3f}, {top}; best run {best['final_rho']:.3f}, {best['method']} "
                              f"seed {best['seed']}): its shares of the ceiling exceed 1")
-        notes = common_notes + notes
-        for note in notes[len(common_notes):]:
+        for note in notes:
             print(f"{part}: {note}", file=sys.stderr)
+        notes = common_notes + notes
         heading = (f"#### {args.title}: {part} pools ({', '.join(pools)}), teacher {args.teacher}; IQM over (pool, "
                    "seed) runs with 95% stratified-bootstrap intervals")
         text = _markdown(rows, heading, notes)

@@ -339,8 +339,7 @@ class EvalConfig(_Group):
     Attributes:
         every: env frames between evaluations (true return, success, rho).
         heldout_segments: segments of the held-out set rho is measured on, at most (a spread subset of
-            what the held-out episodes give). The default, 48, is what the default ``heldout_episodes``
-            give at the default episode and segment length (12 x 200 // 50).
+            what the held-out episodes give); ``None`` (the default): every segment they give.
         episodes: deterministic-policy episodes per evaluation (each from its own seeded start); the
             true return and success of an evaluation are their means.
         heldout_episodes: episodes of varied behaviour rolled out once for the held-out set; they give
@@ -350,7 +349,7 @@ class EvalConfig(_Group):
     _where: ClassVar[str] = "eval."
 
     every: int = 2_000
-    heldout_segments: int = 48
+    heldout_segments: int | None = None
     episodes: int = 5
     heldout_episodes: int = 12
 
@@ -358,7 +357,8 @@ class EvalConfig(_Group):
         check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
         self.every = int_at_least(vars(self), "every", self._where, 1)
         self.episodes = int_at_least(vars(self), "episodes", self._where, 1)
-        self.heldout_segments = int_at_least(vars(self), "heldout_segments", self._where, 10)
+        if self.heldout_segments is not None:
+            self.heldout_segments = int_at_least(vars(self), "heldout_segments", self._where, 10, ", or null for all")
         self.heldout_episodes = int_at_least(vars(self), "heldout_episodes", self._where, 1)
 
 

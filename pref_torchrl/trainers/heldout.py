@@ -16,10 +16,10 @@ from ..envs.pools import cartpole_controller, rollout_segments, stratified_split
 __all__ = ["make_heldout_segments"]
 
 
-def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segment_length: int = 50,
+def make_heldout_segments(env, env_name: str, *, num_segments: int | None = None, segment_length: int = 50,
                           episodes: int = 12, max_steps: int = 200, seed: int = 0) -> TensorDict:
     """Rolls out ``episodes`` episodes of varied behaviour in ``env``, cuts them into segments of
-    ``segment_length`` steps, and keeps ``num_segments`` of them spread evenly over the
+    ``segment_length`` steps, and keeps ``num_segments`` of them (all of them: ``None``) spread evenly over the
     true-return range (ids are negative so they never clash with buffer step ids).
 
     Examples:
@@ -45,7 +45,7 @@ def make_heldout_segments(env, env_name: str, *, num_segments: int = 200, segmen
     else:
         policies = [None] * episodes  # random actions
     segments = rollout_segments(env, policies, max_steps=max_steps, segment_length=segment_length)
-    if segments.batch_size[0] > num_segments:
+    if num_segments is not None and segments.batch_size[0] > num_segments:
         # a spread subset; the rest is not a candidate pool, so a bin may give all it has
         _, idx = stratified_split(true_returns(segments), eval_size=num_segments, seed=seed, max_share=1.0)
         segments = segments[idx]

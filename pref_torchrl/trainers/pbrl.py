@@ -307,7 +307,7 @@ def make_heldout(c: TrainConfig, eval_env) -> tuple[TensorDictBase, torch.Tensor
     heldout = make_heldout_segments(eval_env, c.env["name"], num_segments=c.eval["heldout_segments"],
                                     segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                     max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
-    if heldout.batch_size[0] < c.eval["heldout_segments"]:  # say what rho is measured on
+    if c.eval["heldout_segments"] is not None and heldout.batch_size[0] < c.eval["heldout_segments"]:  # say so
         logger.info("the held-out set holds %d segments (eval.heldout_segments=%d): eval.heldout_episodes=%d "
                     "episodes of up to %d steps give no more; raise eval.heldout_episodes for a larger set",
                     heldout.batch_size[0], c.eval["heldout_segments"], c.eval["heldout_episodes"], c.episode_length)
