@@ -149,7 +149,7 @@ def load_online_runs(runs: Path | list[Path], left_out: list[str] | None = None)
             out.setdefault(_row_name(run["method"], group), {})[int(run["seed"])] = {
                 **run, "group": group, "settings": {k: json.dumps(settings.get(k, "(unset)"), default=str)
                                                     for k in keys},
-                "bound_settings": bound_settings(run), "last_mean": float(np.mean(evals[-LAST:]))}
+                "last_mean": float(np.mean(evals[-LAST:]))}
     for line in skipped:
         logger.warning("run left out: %s", line)
     if left_out is not None:
@@ -233,7 +233,7 @@ def _rows_in_order(found: dict[str, dict[int, dict]], methods: list[str]) -> lis
 def _history(run: dict) -> list[dict]:
     """Every row of a run's ``history.csv``: the policy's evaluations count where the reward's rho is NaN too
     (:func:`~pref_torchrl.benchmark.aggregate.load_runs`' ``curve`` keeps the rows with a rho)."""
-    return run.get("rows", run["curve"])
+    return run["rows"]
 
 
 def _score_curve(run: dict) -> list[tuple[float, float, float]]:
@@ -253,8 +253,9 @@ def run_scores(found: dict[str, dict[int, dict]], upper: str = BOUNDS_OF[0], low
     (:func:`bound_settings`); the runs must hold exactly one such set of settings with both bounds. The
     rows of other settings get no score: ``bounds["left_out"]`` holds ``{row: why}``. ``bounds`` also
     holds ``upper`` and ``lower`` (the mean score over each bound's seeds), their per-seed scores
-    (merged over the bound's rows, which differ only in settings of the query loop), their rows, the
-    margin ``upper - lower`` and the Welch t-test ``p`` of the per-seed scores.
+    (merged over the bound's rows, which differ only in settings of the query loop), ``upper_row`` (a row
+    of the upper bound, in the bounds' settings group), the margin ``upper - lower`` and the Welch t-test
+    ``p`` of the per-seed scores.
 
     Raises:
         ValueError: a bound has no runs; no settings hold both bounds, or several do; the bounds do not
@@ -269,7 +270,7 @@ def run_scores(found: dict[str, dict[int, dict]], upper: str = BOUNDS_OF[0], low
     parts: dict[str, list[str]] = {}
     settings_of: dict[str, dict] = {}
     for row, seeds in found.items():
-        settings = next(iter(seeds.values()))["bound_settings"]
+        settings = bound_settings(next(iter(seeds.values())))  # the rows' runs agree on every setting
         key = json.dumps(settings, sort_keys=True, default=str)
         parts.setdefault(key, []).append(row)
         settings_of[key] = settings
@@ -339,8 +340,8 @@ def run_scores(found: dict[str, dict[int, dict]], upper: str = BOUNDS_OF[0], low
             for row in others:
                 left_out[row] = f"no bounds were run under its settings: {why}"
     return scores, {"upper": u, "lower": lo, "margin": u - lo, "upper_scores": up, "lower_scores": low,
-                    "upper_name": upper, "lower_name": lower, "p": p, "rows": rows,
-                    "upper_rows": [r for r in rows if method_of[r] == upper], "left_out": left_out}
+                    "upper_name": upper, "lower_name": lower, "p": p,
+                    "upper_row": next(r for r in rows if method_of[r] == upper), "left_out": left_out}
 
 
 def _normalized_auc(run: dict, lo: float, hi: float) -> float:
@@ -390,13 +391,12 @@ def scores_table(runs: Path | list[Path], methods: list[str] | None = None,
     # several settings groups (QPA's options, a smaller budget, both, beside the task's own runs): each row of
     # another group is also tested against the same method in the nearest other group, the one whose settings
     # differ from the row's in the fewest keys (ties to the bounds' group, the settings the task runs under)
-    main_group = group_of[b["upper_rows"][0]]
+    main_group = group_of[b["upper_row"]]
     groups = len(set(group_of.values())) > 1
     up, low = list(b["upper_scores"].values()), list(b["lower_scores"].values())
-    welch = b["p"]
     lines = [f"Bounds: {b['upper_name']} {b['upper']:.3g} (sd {np.std(up):.3g}, {len(up)} seeds), {b['lower_name']} "
              f"{b['lower']:.3g} (sd {np.std(low):.3g}, {len(low)} seeds); margin {b['margin']:.3g} "
-             f"(Welch p {welch:.2g}). Score: the mean of the last {LAST} evaluations.", "",
+             f"(Welch p {b['p']:.2g}). Score: the mean of the last {LAST} evaluations.", "",
              f"| method | seeds | normalized score per seed | IQM [95% CI] | mean | seeds >= {level:g} | "
              f"median queries to {level:g} | raw score (mean) | queries | normalized AUC (mean) | " + " | ".join(
                  f"p vs {x} (score / AUC)" for x in baselines)
@@ -484,7 +484,7 @@ def plot_online_curves(runs: Path | list[Path], out: Path, methods: list[str] | 
     # one colour per method, one line style per settings group (the bounds dashed); a legend label names only
     # the settings that differ from the bounds' group, so that a dozen rows stay readable in one legend
     settings_of = _settings_of(found)
-    main = settings_of[b["upper_rows"][0]]
+    main = settings_of[b["upper_row"]]
     groups = list(dict.fromkeys(json.dumps(settings_of[r], sort_keys=True) for r in found))
     main_at = groups.index(json.dumps(main, sort_keys=True))
     colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}

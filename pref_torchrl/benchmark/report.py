@@ -103,6 +103,11 @@ def _without_screened_out(experiments: dict[str, Experiment], results: Path,
     return {n: e for n, e in experiments.items() if n not in not_run}
 
 
+def _has_runs(runs: Path, method: str) -> bool:
+    """Whether ``runs`` holds a run of ``method`` (``<runs>/<method>/seed<k>/summary.json``, as run_all lays it)."""
+    return any((runs / method).glob("seed*/summary.json"))
+
+
 def write_online_tables(results: Path, experiments: dict[str, Experiment], scale: dict[str, Experiment],
                         figures: bool = True, tables: bool = True, out: Path | None = None) -> list[str]:
     """Per online task (``online_<task>`` and its variants ``online_<task>_<variant>``, whose runs sit
@@ -133,7 +138,7 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
             continue
         listed = list(dict.fromkeys(m for e in exps.values() for m in e.methods))
         # the methods with runs (the tables refuse a method asked for without any): those not run yet are named
-        methods = [m for m in listed if any(any((d / m).rglob("summary.json")) for d in dirs)]
+        methods = [m for m in listed if any(_has_runs(d, m) for d in dirs)]
         not_run = [m for m in listed if m not in methods]
         note = f"\nNo runs yet of {', '.join(not_run)} (methods of the task's experiments): left out." \
             if not_run else ""
@@ -144,7 +149,7 @@ def write_online_tables(results: Path, experiments: dict[str, Experiment], scale
         if tables:
             try:
                 main_runs = exps[main_name].runs_dir(results, main_name)
-                done = [m for m in exps[main_name].methods if any((main_runs / m).glob("seed*/summary.json"))]
+                done = [m for m in exps[main_name].methods if _has_runs(main_runs, m)]
                 if not done:
                     raise FileNotFoundError(f"no run of {main_name}'s methods under {main_runs}")
                 reference = exps[main_name].reference if exps[main_name].reference in done else done[0]
