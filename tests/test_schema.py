@@ -284,3 +284,14 @@ def test_heldout_segments_compare_as_the_size_of_the_set_they_give():
              "eval": {"heldout_segments": 200, "heldout_episodes": 12}}  # 500-step episodes give 120 segments
     assert settings_diff(reach, {**reach, "eval": {"heldout_segments": None, "heldout_episodes": 12}}) == []
     assert result_settings(reach)["eval"]["heldout_segments"] == 120
+
+
+def test_a_made_pool_given_as_a_dict_is_recorded_as_it_is_made():
+    """A made pool given as a dict was checked and recorded from the navigation default (segment_length 10)
+    but made from conf/pool/cartpole.yaml's settings (50): both now start from the latter."""
+    from pref_torchrl.config.schema import pool_defaults
+
+    pool = check_benchmark_config({"pool": {"name": "cartpole", "episodes": 8}})["pool"]
+    made = pool_defaults()
+    assert pool["segment_length"] == made["segment_length"] == 50 and pool["episodes"] == 8
+    assert check_benchmark_config({})["pool"]["segment_length"] == 10  # the navigation default, unchanged

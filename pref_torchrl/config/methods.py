@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from .paths import conf_file
-from .validate import check_finite, int_at_least, number, require
+from .validate import check_finite_settings, int_at_least, number, require
 
 if TYPE_CHECKING:  # for the annotations only: building a method imports its parts' modules, not these
     from collections.abc import Callable
@@ -343,7 +343,7 @@ def check_method(m: dict, where: str = "method.") -> dict:
         m.update(full)
     m = full
     # every number, the parts' arguments too (a label weight of inf built and failed mid-run)
-    check_finite(m, where.rstrip("."))
+    check_finite_settings(m, where.rstrip("."))
     require(isinstance(m.get("name"), str) and bool(m["name"]), f"{where}name", m.get("name"),
             f"one of {list(METHODS)}, or a name for a method of your own")
     int_at_least(m, "num_members", where, 2, " (K, the ensemble size)")

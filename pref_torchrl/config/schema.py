@@ -48,19 +48,19 @@ import importlib.util
 import re
 from collections.abc import Mapping
 from dataclasses import MISSING, Field, asdict, dataclass, field, fields, is_dataclass, make_dataclass
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any, ClassVar
 
 from ..added_settings import ADDED_SETTINGS, with_added_settings
 from ..dictdiff import differences, dotted_parent, flatten
 from .paths import conf_file
-from .validate import check_finite, check_known, int_at_least, is_bool, number, require, widths
+from .validate import check_finite_settings, check_known, int_at_least, is_bool, number, require, widths
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
            "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "ADDED_SETTINGS",
            "DEFAULTS", "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config",
-           "check_benchmark_config", "check_finite", "check_graph", "check_pool_config", "MADE_POOLS",
+           "check_benchmark_config", "check_graph", "check_pool_config", "MADE_POOLS",
            "pool_defaults", "check_reward_model", "make_graph", "result_settings", "settings_diff", "flatten"]
 
 #: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
@@ -202,7 +202,7 @@ class AgentConfig(_Group):
     compile: bool = False
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         w = self._where
         require(widths(self.hidden), f"{w}hidden", self.hidden,
                  "must be a non-empty list of hidden-layer widths >= 1, e.g. [256, 256]")
@@ -256,7 +256,7 @@ class RewardModelConfig(_Group):
     weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         w, g = self._where, vars(self)
         require(number(g, "lr", w) > 0, f"{w}lr", self.lr, "must be > 0")
         require(number(g, "weight_decay", w) >= 0, f"{w}weight_decay", self.weight_decay, "must be >= 0")
@@ -298,7 +298,7 @@ class FeedbackConfig(_Group):
     recent_episodes: int | None = None
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         from ..collectors import CALIBRATIONS
 
         w, g = self._where, vars(self)
@@ -327,7 +327,7 @@ class EntropyConfig(_Group):
     reference_size: int = 10_000
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         self.k = int_at_least(vars(self), "k", self._where, 1)
         self.reference_size = int_at_least(vars(self), "reference_size", self._where, 1)
 
@@ -354,7 +354,7 @@ class EvalConfig(_Group):
     heldout_episodes: int = 12
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         self.every = int_at_least(vars(self), "every", self._where, 1)
         self.episodes = int_at_least(vars(self), "episodes", self._where, 1)
         if self.heldout_segments is not None:
@@ -389,7 +389,7 @@ class GraphConfig(_Group):
     equal_closure: bool = True
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        check_finite_settings(vars(self), self._where.rstrip("."))  # a group built directly, too
         from ..graph import PROPAGATIONS
 
         w, g = self._where, vars(self)
@@ -488,7 +488,8 @@ class TrainConfig(_FromDict):
     graph: GraphConfig = _group(GraphConfig)
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        # the groups check their own numbers, check_method the method's (its yaml's values too)
+        check_finite_settings({k: v for k, v in vars(self).items() if k != "method" and not isinstance(v, _Group)})
         g = vars(self)
         self.seed = number(g, "seed", "", int)
         for key in ("total_frames", "buffer_size", "checkpoint_every_queries"):
@@ -564,6 +565,7 @@ class TrainConfig(_FromDict):
 _BENCHMARK_POOL = {"name": "navigation", "segment_length": 10, "horizon": 200}
 
 
+@cache  # read once per process: every benchmark config and every made pool is checked against them
 def _pool_keys() -> list[str]:
     """The keys a pool group may hold: those the ``conf/pool/*.yaml`` options use (the pool options
     are YAML files, not a dataclass, so their keys are read from there)."""
@@ -601,6 +603,11 @@ _POOL_READERS: dict[str, tuple[tuple[str, ...], str | None]] = {
 def pool_defaults() -> dict:
     """The pool settings every ``conf/pool/`` option starts from (``cartpole.yaml``'s, which the others
     inherit): the values of the settings a pool does not read, which mean "not set"."""
+    return copy.deepcopy(_pool_defaults())
+
+
+@cache
+def _pool_defaults() -> dict:
     from omegaconf import OmegaConf
 
     return OmegaConf.to_container(OmegaConf.load(conf_file("pool", "cartpole")), resolve=True)
@@ -749,7 +756,8 @@ class BenchmarkConfig(_FromDict):
     pool: dict = _open(_BENCHMARK_POOL)
 
     def __post_init__(self) -> None:
-        check_finite(vars(self), getattr(self, "_where", "").rstrip("."))  # a dataclass built directly, too
+        # the groups check their own numbers, check_method the method's (its yaml's values too)
+        check_finite_settings({k: v for k, v in vars(self).items() if k != "method" and not isinstance(v, _Group)})
         from ..collectors import CALIBRATIONS
 
         g = vars(self)
@@ -788,13 +796,11 @@ class BenchmarkConfig(_FromDict):
         self.teacher = check_teacher(_plain(self.teacher))
         _coerce_groups(self)
         given = _plain(self.pool)
-        # a pool read from disk has its own segments: the default's length would be recorded as if it were theirs
-        default = {k: v for k, v in _BENCHMARK_POOL.items() if given.get("name") != "path" or k == "name"}
+        # a made pool starts from the settings it is made with (benchmark.job.get_pool's), so the config records
+        # them; a pool read from disk has its own segments: the default's length would be recorded as theirs
+        default = pool_defaults() if given.get("name") in MADE_POOLS else \
+            {k: v for k, v in _BENCHMARK_POOL.items() if given.get("name") != "path" or k == "name"}
         self.pool = check_pool_config({**default, **given})
-
-    @staticmethod
-    def _check_pool(p: dict) -> None:
-        check_pool_config(p)
 
 
 # ------------------------------------------------------------------------------------ what changes results

@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["check_finite", "check_known", "is_bool", "number", "int_at_least", "require", "widths"]
+__all__ = ["check_finite_settings", "check_known", "is_bool", "number", "int_at_least", "require", "widths"]
 
 
 def require(cond: bool, key: str, value: Any, allowed: str) -> None:
@@ -60,7 +60,7 @@ def check_known(given: Mapping, allowed: list[str], where: str) -> None:
                          f"allowed: {sorted(f'{where}{k}' for k in allowed)}")
 
 
-def check_finite(values: Any, where: str = "") -> None:
+def check_finite_settings(values: Any, where: str = "") -> None:
     """Refuses a NaN or infinite number anywhere in ``values`` (settings, their groups and lists), naming its key.
 
     No setting means anything at NaN or infinity, and a range check written ``x > 0`` or ``x >= 0``
@@ -69,8 +69,8 @@ def check_finite(values: Any, where: str = "") -> None:
     own range.
 
     Examples:
-        >>> from pref_torchrl.config.validate import check_finite
-        >>> check_finite({"method": {"label_weights": {"transitive": float("inf")}}})
+        >>> from pref_torchrl.config.validate import check_finite_settings
+        >>> check_finite_settings({"method": {"label_weights": {"transitive": float("inf")}}})
         Traceback (most recent call last):
         ...
         ValueError: method.label_weights.transitive=inf is not allowed: must be a finite number
@@ -79,7 +79,7 @@ def check_finite(values: Any, where: str = "") -> None:
         require(math.isfinite(values), where, values, "must be a finite number")
     elif isinstance(values, Mapping):
         for key, value in values.items():
-            check_finite(value, f"{where}.{key}" if where else str(key))
+            check_finite_settings(value, f"{where}.{key}" if where else str(key))
     elif isinstance(values, (list, tuple)):
         for i, value in enumerate(values):
-            check_finite(value, f"{where}[{i}]")
+            check_finite_settings(value, f"{where}[{i}]")
