@@ -225,11 +225,14 @@ class _Run:
     heldout: TensorDictBase
     heldout_true: torch.Tensor
     metrics_logger: Any
+    sac_reward_key: str  # the reward SAC reads after the warm-up (SAC_REWARD_KEYS)
+    device: torch.device
 
-    def reset_critic(self, sac_reward_key: str, device: torch.device) -> None:
+    def reset_critic(self) -> None:
         """PEBBLE: a fresh critic (and its optimizer) on the reward SAC reads after the warm-up."""
-        self.loss, self.target = make_loss(self.agent_cfg, self.actor, make_qvalue(self.agent_cfg, self.dims, device),
-                                           self.dims, reward_key=sac_reward_key)
+        qvalue = make_qvalue(self.agent_cfg, self.dims, self.device)
+        self.loss, self.target = make_loss(self.agent_cfg, self.actor, qvalue, self.dims,
+                                           reward_key=self.sac_reward_key)
         self.optimizer = make_optimizers(self.agent_cfg, self.loss)
 
 
@@ -326,15 +329,18 @@ def make_run(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack
 
     metrics_logger = get_logger(c.logger, logger_name=str(Path(c.run_dir)), experiment_name="pbrl") \
         if c.logger else None
-    return _Run(env, eval_env, dims, agent_cfg, actor, loss, target, optimizer, compiled, ensemble, reward_trainer,
-                teacher, prefs, truth, step_ids, pref_reward, rb, entropy_reward, segments, recent_frames, heldout,
-                heldout_true, metrics_logger)
+    return _Run(env=env, eval_env=eval_env, dims=dims, agent_cfg=agent_cfg, actor=actor, loss=loss, target=target,
+                optimizer=optimizer, compiled=compiled, ensemble=ensemble, reward_trainer=reward_trainer,
+                teacher=teacher, prefs=prefs, truth=truth, step_ids=step_ids, pref_reward=pref_reward, rb=rb,
+                entropy_reward=entropy_reward, segments=segments, recent_frames=recent_frames, heldout=heldout,
+                heldout_true=heldout_true, metrics_logger=metrics_logger,
+                sac_reward_key=SAC_REWARD_KEYS[c.method.get("agent_reward", "learned")], device=device)
 
 
-def _restore(run: _Run, ckpt: dict, sac_reward_key: str, device: torch.device) -> None:
+def _restore(run: _Run, ckpt: dict) -> None:
     """A resume: every part as the checkpoint saved it (the phase-2 critic rebuilt first where it was reset)."""
     if ckpt["state"]["critic_reset"]:
-        run.reset_critic(sac_reward_key, device)
+        run.reset_critic()
         _end_warmup(run.rb, run.entropy_reward)  # the buffer's transforms as they were saved
     run.loss.load_state_dict(ckpt["loss"])
     run.optimizer.load_state_dict(ckpt["optimizer"])
@@ -375,11 +381,11 @@ def _query_session(c: TrainConfig, run: _Run, state: dict, budget_left: int) -> 
             run.metrics_logger.log_scalar(f"feedback/{k}", v, step=frames)
 
 
-def _train_step(c: TrainConfig, run: _Run, state: dict, n: int, agent_reward: str, sac_reward_key: str,
-                device: torch.device) -> dict:
+def _train_step(c: TrainConfig, run: _Run, state: dict, n: int) -> dict:
     """What follows a batch of ``n`` frames after the random steps: SAC on the entropy reward (Phase 1), or the
     critic reset, a query session when one is due, and SAC on the reward (Phases 2 and 3)."""
     frames, update_info = state["frames"], {}
+    agent_reward = c.method.get("agent_reward", "learned")  # the bounds: env, untrained (no query is asked)
     num_updates = max(1, int(run.agent_cfg.utd_ratio * n))
     if frames <= c.random_steps + c.warmup_steps:
         # Phase 1: SAC on the kNN state entropy of the buffer (written by entropy_reward at sample time)
@@ -387,7 +393,7 @@ def _train_step(c: TrainConfig, run: _Run, state: dict, n: int, agent_reward: st
             update_info = _sac_update(run.compiled(run.loss), run.optimizer, run.target, run.rb.sample())
         return update_info
     if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
-        run.reset_critic(sac_reward_key, device)
+        run.reset_critic()
         _end_warmup(run.rb, run.entropy_reward)
         state["critic_reset"] = True
     budget_left = c.feedback["budget"] - run.prefs.counters.queries if agent_reward == "learned" else 0
@@ -420,16 +426,13 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
     ckpt = load_checkpoint(ckpt_path, expected_config=c.fingerprint()) if c.resume and ckpt_path.exists() else None
     seed_everything(c.seed)
     start_time = time.perf_counter()
-    agent_reward = c.method.get("agent_reward", "learned")  # the bounds: env, untrained (no query is asked)
-    sac_reward_key = SAC_REWARD_KEYS[agent_reward]
-
     run = make_run(c, device, cleanup)
     history: list[dict] = []
     state = {"frames": 0, "iteration": 0, "critic_reset": False, "last_session": -math.inf,
              "sessions": 0, "next_checkpoint": c.checkpoint_every_queries, "episode_returns": []}
     if ckpt is not None:
         state, history = ckpt["state"], ckpt["history"]
-        _restore(run, ckpt, sac_reward_key, device)
+        _restore(run, ckpt)
         logger.info("resumed from %s at frame %d (%d queries)", ckpt_path, state["frames"], run.prefs.counters.queries)
     # the run's wall time over all its sittings: each checkpoint saves the time so far, a resume adds to it
     prior_wall = state.get("wall_time_s", 0.0)
@@ -470,7 +473,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
 
         update_info: dict = {}
         if frames > c.random_steps:
-            update_info = _train_step(c, run, state, n, agent_reward, sac_reward_key, device)
+            update_info = _train_step(c, run, state, n)
             collector.update_policy_weights_()
 
         if frames % c.eval["every"] < n or frames >= c.total_frames:
