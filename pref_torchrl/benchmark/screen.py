@@ -186,8 +186,9 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
         out["uniform_rho"].append(logs[-1].rho)
         log.info("%s seed %d: untrained |rho| %.3f, uniform@%d %.3f", name, seed, abs(untrained), queries,
                  logs[-1].rho)
-    out["screen_settings"] = {"seeds": seeds, "queries": queries, **measured_settings(cfg, pool, source, overrides)}
-    out.update(ceilings(cfg, pool, source, ceiling_seeds, ceiling_steps, overrides=overrides))
+    measured = measured_settings(cfg, pool, source, overrides)  # the verdict's and the ceiling's: one pool, one cfg
+    out["screen_settings"] = {"seeds": seeds, "queries": queries, **measured}
+    out.update(ceilings(cfg, pool, source, ceiling_seeds, ceiling_steps, overrides=overrides, measured=measured))
     out.update(split_figures(cfg, pool, source))
     out.update({
         "untrained_median": statistics.median(out["untrained_abs_rho"]),
@@ -209,9 +210,10 @@ def split_figures(cfg, pool, source: str) -> dict:
             "window_shared_steps": window.shared_steps, "window_heldout_steps": window.heldout_steps}
 
 
-def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=()) -> dict:
+def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=(), measured: dict | None = None) -> dict:
     """The ceiling on the splits of seeds ``0 .. seeds - 1``: ``ceiling``, ``ceiling_steps``, ``ceiling_mean``,
-    and ``ceiling_settings``, what it was measured under (``overrides``: those ``cfg`` was composed with)."""
+    and ``ceiling_settings``, what it was measured under (``overrides``: those ``cfg`` was composed with;
+    ``measured``: :func:`measured_settings` of them, where the caller has it)."""
     from ..trainers.reward_only import check_benchmark_pool
 
     out = {"ceiling": [], "ceiling_steps": []}
@@ -225,7 +227,7 @@ def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=()) -> di
     out["ceiling_mean"] = statistics.fmean(out["ceiling"]) if out["ceiling"] else None
     out["ceiling_rule"] = CEILING_RULE
     out["ceiling_settings"] = {"ceiling_seeds": seeds, "ceiling_steps": steps,
-                               **measured_settings(cfg, pool, source, overrides)}
+                               **(measured or measured_settings(cfg, pool, source, overrides))}
     return out
 
 
