@@ -57,21 +57,6 @@ from ..trainers.run_lock import RunDirLock
 log = logging.getLogger("pref_torchrl.benchmark")
 
 
-def config_groups(*groups: str) -> str:
-    """``group: option, option, ...`` per line for each of ``groups`` (the files of ``conf/<group>/``), as
-    Hydra's help lists them, less the online bounds (:data:`~pref_torchrl.config.methods.BOUNDS`), which ask no
-    query. ``conf/reward_benchmark.yaml``'s help names the groups it composes: Hydra's own listing names every
-    group of ``conf/``, the training job's ``env``, ``agent`` and ``preset`` too, which this job refuses."""
-    from ..config.methods import BOUNDS
-
-    lines = []
-    for group in groups:
-        options = sorted(f.stem for f in (Path(CONF_DIR) / group).glob("*.yaml"))
-        lines.append(f"{group}: {', '.join(o for o in options if group != 'method' or o not in BOUNDS)}")
-    return "\n".join(lines)
-
-
-OmegaConf.register_new_resolver("pref_torchrl_config_groups", config_groups, replace=True)
 
 
 def _exact(x: float) -> str:

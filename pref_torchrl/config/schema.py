@@ -916,13 +916,30 @@ TrainNode = schema_node(TrainConfig, "Train")
 BenchmarkNode = schema_node(BenchmarkConfig, "Benchmark")
 
 
+def config_groups(*groups: str) -> str:
+    """``group: option, option, ...`` per line for each of ``groups`` (the files of ``conf/<group>/``), as
+    Hydra's help lists them, less the online bounds (:data:`~pref_torchrl.config.methods.BOUNDS`), which ask no
+    query. ``conf/reward_benchmark.yaml``'s help names the groups it composes: Hydra's own listing names every
+    group of ``conf/``, the training job's ``env``, ``agent`` and ``preset`` too, which this job refuses."""
+    from .methods import BOUNDS
+
+    lines = []
+    for group in groups:
+        options = sorted(f.stem for f in conf_file(group, "x").parent.glob("*.yaml"))
+        lines.append(f"{group}: {', '.join(o for o in options if group != 'method' or o not in BOUNDS)}")
+    return "\n".join(lines)
+
+
 def register_configs() -> None:
-    """Stores ``train_schema`` and ``benchmark_schema`` in Hydra's ConfigStore (done on import; idempotent)."""
+    """Stores ``train_schema`` and ``benchmark_schema`` in Hydra's ConfigStore, and the resolver the benchmark's
+    help lists its groups with (:func:`config_groups`; done on import; idempotent)."""
     from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
 
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainNode)
     cs.store(name="benchmark_schema", node=BenchmarkNode)
+    OmegaConf.register_new_resolver("pref_torchrl_config_groups", config_groups, replace=True)
 
 
 register_configs()
