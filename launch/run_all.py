@@ -14,7 +14,8 @@ teacher. Those with the default settings write into one sweep directory,
 ``results/<scale>/runs/<pool>/<teacher>/<method>/seed<k>``, so a run shared by two
 experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once; an experiment
 with its own overrides writes into ``results/<scale>/runs_<name>/``. A killed
-``run_all`` resumes where it stopped (jobs with a ``summary.json`` are skipped). ``--jobs N``
+``run_all`` resumes where it stopped (jobs with a ``summary.json`` are skipped); the runs tracked in
+``results/<scale>/runs.jsonl.gz`` are written back first, so a clean checkout does not run them again. ``--jobs N``
 splits each multirun's seeds over N processes with one thread each; ``--launcher NAME`` instead
 sends each experiment as one multirun through a Hydra launcher (``conf/hydra/launcher/``:
 ``local`` (joblib, ``--jobs`` workers), ``submitit_local``, ``slurm``, ``slurm_gpu``).
@@ -34,6 +35,7 @@ from pathlib import Path
 
 # the scales and their experiments are the package's, which the report tables from the same list
 from pref_torchrl.benchmark.experiments import PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
+from pref_torchrl.benchmark.records import RECORD_NAME, unpack_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
@@ -122,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     base = args.out / args.scale
     extra = [*SCALE_OVERRIDES.get(args.scale, []), *args.override]
     failed = []
+    if not args.skip_runs and not args.dry_run:  # the tracked runs (the scale's record) are done: not run again
+        restored = unpack_runs(base)
+        if restored:
+            print(f"[run_all] {len(restored)} runs restored from {base / RECORD_NAME}", flush=True)
     pendulum = base / "pools" / "pendulum"
     if not args.skip_runs and not args.dry_run and any(PENDULUM[0] in experiments[n].overrides for n in names) \
             and not (pendulum / "pool.json").exists():

@@ -13,6 +13,17 @@ import torch  # noqa: E402
 from tensordict import TensorDict
 
 
+def pytest_sessionstart(session):
+    """The tracked runs are one record per scale (``results/<scale>/runs.jsonl.gz``): tests that read a scale's
+    runs (its tables, figures, online scores) find them restored beside it, as the report restores them."""
+    from pathlib import Path
+
+    from pref_torchrl.benchmark.records import unpack_runs
+
+    for record in sorted((Path(__file__).resolve().parents[1] / "results").glob("*/runs.jsonl.gz")):
+        unpack_runs(record.parent)
+
+
 def make_segments(n: int, horizon: int = 5, obs_dim: int = 3, act_dim: int = 2, seed: int = 0,
                   first_id: int = 0) -> TensorDict:
     """Random segments [n, horizon] with ids, and a true reward = first observation coordinate."""

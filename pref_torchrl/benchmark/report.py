@@ -39,7 +39,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import aggregate, tables
+from . import aggregate, records, tables
 from .aggregate import base_method, load_runs, select_runs
 from .experiments import SCALES, Experiment
 
@@ -268,8 +268,8 @@ def draw_figures(results: Path, out: Path, scale: str | None = None) -> tuple[li
     cal = calibration_check(seed=0, return_data=True)
     save(viz.plot_calibration(cal["uncertainty"], cal["pair_error"],
                               title=f"checkpoint 1: calibration (r = {cal['pair_r']:.3f})"), "fig6_calibration")
-    from ..envs.pools import load_pool, true_returns
-    from ..trainers.reward_only import split_pool
+    from ..pools.format import load_pool
+    from ..pools.splits import split_pool, true_returns
 
     for label in sorted({r.get("pool_label") for r in runs}):
         first = next(r for r in runs if r.get("pool_label") == label)
@@ -309,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown experiment(s) {unknown} for scale {scale!r}; allowed: {sorted(experiments)}")
     failed = []
     online_scale = scale.startswith("online")
+    # the tracked runs are one record file (<results>/runs.jsonl.gz): its runs not on disk are written back first
+    records.unpack_runs(args.results)
     if not args.figures_only:
         if not experiments:
             print(f"no run_all scale named {scale!r} (pass --scale): no table regenerated", file=sys.stderr)
@@ -350,6 +352,8 @@ def main(argv: list[str] | None = None) -> int:
         for m in missing:
             print(f"skipped {m}", file=sys.stderr)
         print("\n".join(str(p) for p in made))  # the CLI's own output
+    if not args.figures_only:  # the record, from the runs on disk (those just restored and any new ones)
+        records.pack_runs(args.results)
     if failed:
         print(f"tables not written (no runs, runs mixing pools, teachers or settings, or bounds that do not fit "
               f"the runs: the reasons above): {failed}", file=sys.stderr)
