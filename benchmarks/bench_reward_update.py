@@ -25,8 +25,8 @@ import time
 
 import torch
 
-from pref_torchrl.envs.pools import make_cartpole_pool
 from pref_torchrl.graph import PreferenceGraph
+from pref_torchrl.pools import make_cartpole_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 
 

@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     pendulum = base / "pools" / "pendulum"
     if not args.skip_runs and not args.dry_run and any(PENDULUM[0] in experiments[n].overrides for n in names) \
             and not (pendulum / "pool.json").exists():
-        subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark.pendulum", "--out", str(pendulum)], check=True)
+        subprocess.run([sys.executable, str(LAUNCH / "make_pendulum_pool.py"), "--out", str(pendulum)], check=True)
     for name in [] if args.skip_runs else names:
         start = time.time()
         exp = experiments[name]

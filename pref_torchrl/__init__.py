@@ -8,7 +8,9 @@ Subpackages (import what you need; nothing heavy is imported here):
 - ``pref_torchrl.teachers``: ScriptedTeacher (B-Pref presets, thesis oracle)
 - ``pref_torchrl.metrics``: rho, augmentation ratio, auto-label precision, ECE
 - ``pref_torchrl.trainers``: named methods and the reward-only loop on a segment pool
-- ``pref_torchrl.envs``: segment pools (2-D navigation, synthetic pairs) and splits
+- ``pref_torchrl.envs``: the environments (fixed-horizon CartPole, Pendulum-v1, MetaWorld)
+- ``pref_torchrl.pools``: segment pools (the on-disk format, made pools, 2-D navigation, synthetic pairs)
+  and their held-out splits
 """
 from __future__ import annotations
 

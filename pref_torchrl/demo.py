@@ -16,7 +16,7 @@ import time
 import torch
 
 from .config import METHODS, make_method
-from .envs import make_navigation_pool
+from .pools.toy import make_navigation_pool
 from .reward import EnsembleTrainer, RewardEnsemble
 from .teachers import TEACHER_PRESETS, ScriptedTeacher
 from .trainers import CALIBRATIONS, run_reward_learning

@@ -11,9 +11,9 @@ import random
 import torch
 
 from .acquisition import CHALLENGER_WINS, UNCERTAIN, ActiveDethroning, UCBLCBFilter, win_probability
-from .envs import make_pair_dataset
 from .graph import PreferenceGraph
 from .metrics import auto_label_precision, pearson_r
+from .pools.toy import make_pair_dataset
 from .reward import EnsembleTrainer, RewardEnsemble
 
 __all__ = ["calibration_check", "augmentation_check", "ucb_lcb_check", "dethroning_check"]

@@ -80,7 +80,7 @@ def test_unknown_key_is_refused_by_hydra():
     ({"agent": {"hidden": [64, 0]}}, "agent.hidden=[64, 0] is not allowed: must be a non-empty list of hidden-layer "
                                      "widths >= 1"),
     ({"agent": {"gamma": 1.0}}, "agent.gamma=1.0 is not allowed: must be in (0, 1)"),
-    # issue 35: infinity passed the checks written "> 0" and failed mid-run; no number may be NaN or infinite
+    # trust probe round two: infinity passed the checks written "> 0" and failed mid-run; no number may be NaN or inf
     ({"agent": {"lr": float("inf")}}, "agent.lr=inf is not allowed: must be a finite number"),
     ({"agent": {"target_entropy_weight": float("-inf")}},
      "agent.target_entropy_weight=-inf is not allowed: must be a finite number"),
@@ -102,7 +102,7 @@ def test_training_config_errors_name_the_key(over, message):
     ({"num_candidates": 1}, "num_candidates=1 is not allowed: must be >= 2 (M)"),
     ({"update_every": 0}, "update_every=0 is not allowed: must be >= 1"),
     ({"update_at": [0, 5]}, "update_at=[0, 5] is not allowed: a list of query counts >= 1"),
-    # issue 20, case 11: it was silently ignored while update_at is a list (the default)
+    # trust probe case 11: it was silently ignored while update_at is a list (the default)
     ({"update_every": 5}, "update_every=5 is not allowed: it has no effect while update_at is a list ([2, 4, 6, "),
     ({"reward_model": {"num_cells": 64}}, "reward_model.num_cells=64 is not allowed"),
     ({"method": {"name": "rlhf"}}, "method.name='rlhf' is not allowed: one of ['hybrid'"),
@@ -123,7 +123,7 @@ def test_training_config_errors_name_the_key(over, message):
     ({"bugdet": 10}, "unknown setting(s) ['bugdet']; allowed: ['budget', "),
     ({"reward_model": {"layers": 3}},
      "unknown setting(s) ['reward_model.layers']; allowed: ['reward_model.batch_size', "),
-    # issue 35: these failed only once the pool was being made ("Unknown format code 'g'"), or mid-run
+    # trust probe round two: these failed only once the pool was being made ("Unknown format code 'g'"), or mid-run
     ({"pool": {"name": "cartpole", "behaviour": "graded", "max_level": "abc"}},
      "pool.max_level='abc' is not allowed: must be a number"),
     *[({"pool": {"name": "cartpole", "behaviour": "graded", "max_level": level}},
@@ -144,7 +144,7 @@ def test_training_config_errors_name_the_key(over, message):
     ({"graph": {"transitive_weight": float("nan")}},
      "graph.transitive_weight=nan is not allowed: must be a finite number"),
     ({"update_at": [2, float("inf")]}, "update_at[1]=inf is not allowed: must be a finite number"),
-    # issue 35, case 6: a pool setting the pool does not read was recorded as if it had made the pool
+    # trust probe round two, case 6: a pool setting the pool does not read was recorded as if it had made the pool
     ({"pool": {"name": "navigation", "min_return_quantile": 0.5, "behaviour": "graded", "max_level": 0.5}},
      "pool.behaviour='graded', pool.max_level=0.5 are not allowed: pool.name='navigation' does not read them "
      "(pool.behaviour: read by pool.name cartpole, metaworld, pendulum; pool.max_level: read by pool.name cartpole, "
@@ -193,7 +193,7 @@ def test_the_shipped_configs_pass_the_checks():
      "method.label_weights.transitive=inf is not allowed: must be a finite number"),
 ])
 def test_the_benchmark_refuses_bad_pool_and_number_overrides_at_start_up(tmp_path, monkeypatch, overrides, message):
-    """Issue 35: as typed on the command line, the benchmark job refuses them before any pool is made."""
+    """As typed on the command line, the benchmark job refuses them before any pool is made (trust probe round two)."""
     from pref_torchrl.benchmark import job
 
     with initialize_config_dir(config_dir=CONF, version_base=None):
@@ -206,9 +206,9 @@ def test_the_benchmark_refuses_bad_pool_and_number_overrides_at_start_up(tmp_pat
     assert not (tmp_path / "pools").exists() and not (tmp_path / "preferences.jsonl").exists()
 
 
-# ------------------------------------------------------------------ pools the benchmark cannot use (issue 14)
+# ------------------------------------------------------------------ pools the benchmark cannot use
 def _pool(num_segments, constant_reward=False):
-    from pref_torchrl.envs import make_navigation_pool
+    from pref_torchrl.pools import make_navigation_pool
 
     pool = make_navigation_pool(num_segments=max(2, num_segments), horizon=5)[:num_segments]
     if constant_reward:
@@ -224,7 +224,7 @@ def _pool(num_segments, constant_reward=False):
     (60, 20, 50, "num_candidates=50 exceeds the 40 training segments"),
 ])
 def test_benchmark_pool_too_small_says_so(num_segments, eval_size, num_candidates, message):
-    from pref_torchrl.trainers.reward_only import check_benchmark_pool
+    from pref_torchrl.pools import check_benchmark_pool
 
     with pytest.raises(ValueError) as err:
         check_benchmark_pool(_pool(num_segments), eval_size=eval_size, num_candidates=num_candidates, name="p")
@@ -233,7 +233,7 @@ def test_benchmark_pool_too_small_says_so(num_segments, eval_size, num_candidate
 
 def test_benchmark_refuses_a_pool_whose_true_returns_are_constant():
     """rho against a constant is undefined: the run used to end rc 0 with final_rho NaN and no word."""
-    from pref_torchrl.trainers.reward_only import check_benchmark_pool
+    from pref_torchrl.pools import check_benchmark_pool
 
     with pytest.raises(ValueError, match=r"pool p: the true returns of the 20 held-out segments are all 2.5, so "
                                          r"the rank correlation rho with them is undefined; use a pool whose true "
@@ -264,7 +264,7 @@ def test_run_reward_learning_checks_the_pool_before_asking_anything():
 def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, monkeypatch, num_segments, constant, message):
     """The benchmark job itself (in this process: Hydra's main takes a composed config) refuses the pool."""
     from pref_torchrl.benchmark import main
-    from pref_torchrl.envs.pools import save_pool
+    from pref_torchrl.pools import save_pool
 
     save_pool(_pool(num_segments, constant), tmp_path / "pool", env="navigation")
     size = [] if num_segments == 1 else ["eval_size=20", "num_candidates=10"]

@@ -31,7 +31,7 @@ def test_cli_runs_a_tiny_job_and_writes_its_outputs(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["method"] == "seqrank_root" and summary["teacher"] == "mistake" and summary["queries"] == 4
     assert (tmp_path / "run" / ".hydra" / "config.yaml").exists()
-    # the summary it prints is strict JSON, as summary.json (issue 20, case 11: it printed "success": NaN)
+    # the summary it prints is strict JSON, as summary.json (trust probe case 11, reliability.md: it printed NaN)
     printed = json.loads(out.stdout[out.stdout.index("\n{\n") + 1:], parse_constant=_not_json)
     assert printed["success"] is None and printed == {k: v for k, v in summary.items() if k != "config"}
 
@@ -52,8 +52,8 @@ def test_cli_help_names_the_app_and_its_main_groups(tmp_path):
 
 
 def test_benchmark_help_lists_only_the_groups_it_takes(tmp_path):
-    """Issue 35: Hydra listed every group of conf/, the training job's env, agent and preset too, which the
-    benchmark refuses; and the online bounds, which ask no query."""
+    """Trust probe round two (docs/reliability.md): Hydra listed every group of conf/, the training job's env,
+    agent and preset too, which the benchmark refuses; and the online bounds, which ask no query."""
     out = subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark", "--help"], capture_output=True, text=True,
                          cwd=tmp_path, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]

@@ -1,5 +1,6 @@
-"""The package's import graph: no circle (lazy imports inside functions included), and the configs'
-home, ``pref_torchrl.config``, imports nothing above it (the entry points and training loops)."""
+"""The package's import graph: no circle (lazy imports inside functions included), the configs'
+home, ``pref_torchrl.config``, imports nothing above it (the entry points and training loops), and no
+package imports one of a higher layer (:data:`LAYERS`)."""
 from __future__ import annotations
 
 import ast
@@ -12,6 +13,32 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pref_torchrl"
 #: what pref_torchrl.config may not import: the modules that use it
 ABOVE_CONFIG = ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo", "pref_torchrl.trainers",
                 "pref_torchrl.benchmark", "pref_torchrl.viz", "pref_torchrl.hydra_callbacks")
+
+#: the package's layers, bottom first: a module may import modules of its own layer and those below, never
+#: above (lazy imports inside functions included). A module's layer is that of its longest listed dotted
+#: prefix (``pref_torchrl.pools.cache`` sits above the rest of ``pref_torchrl.pools``); a listed name not
+#: (yet) in the package is no error, a module of the package under no listed name is.
+LAYERS = (
+    # foundations: the package root (its version), the graph, the transforms, the acquisition rules, file locks
+    # and comparing run settings (standard library, torch and tensordict only)
+    ("pref_torchrl", "pref_torchrl.graph", "pref_torchrl.transforms", "pref_torchrl.acquisition",
+     "pref_torchrl.locks", "pref_torchrl.run_settings"),
+    ("pref_torchrl.reward",),  # the reward ensemble and its Bradley-Terry trainer
+    ("pref_torchrl.teachers",),  # scripted and replayed teachers, the preference log every answer goes to
+    ("pref_torchrl.envs",),  # the environments (fixed-horizon CartPole, Pendulum, MetaWorld)
+    ("pref_torchrl.pools",),  # segment pools: made from the envs, saved, split and filtered
+    ("pref_torchrl.metrics",),  # rank correlations, augmentation, calibration, the ground-truth evaluator
+    ("pref_torchrl.collectors",),  # query rounds: acquisition -> teacher -> graph -> ensemble update
+    ("pref_torchrl.labeler",),  # the web labeler, its renderer and the human teacher it serves
+    ("pref_torchrl.validation",),  # the thesis's checkpoints 1-4
+    ("pref_torchrl.config",),  # the configs: schema, checks, methods and teachers built from their groups
+    ("pref_torchrl.pools.cache",),  # the benchmark's pools made from the configs' pool group, cached on disk
+    ("pref_torchrl.trainers",),  # the training loops: reward-only on a pool, the SAC trainer
+    ("pref_torchrl.viz",),  # the report's figures
+    ("pref_torchrl.benchmark",),  # the reward benchmark, its tables, suite, screen and report
+    # the entry points: pref-torchrl (cli, __main__), the demo, the sweeps' job-status callback
+    ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo", "pref_torchrl.hydra_callbacks"),
+)
 
 
 def _modules(root: Path) -> dict[str, tuple[Path, bool]]:
@@ -81,3 +108,33 @@ def test_the_config_package_imports_nothing_above_it():
     users = sorted(m for m, t in graph.edges if t.startswith("pref_torchrl.config")
                    and m.split(".")[1] in ("graph", "reward", "teachers", "acquisition", "metrics", "transforms"))
     assert not users, f"modules below the configs import them: {users}"
+
+
+def _layer(module: str, layer_of: dict[str, int]) -> tuple[str | None, int]:
+    """``(the longest listed name module is under, its layer)``; ``(None, -1)`` when it is under none
+    (the package root's name matches the root alone, not everything under it)."""
+    if module == PACKAGE.name:
+        return (module, layer_of[module]) if module in layer_of else (None, -1)
+    parts = module.split(".")
+    for n in range(len(parts), 1, -1):
+        name = ".".join(parts[:n])
+        if name in layer_of:
+            return name, layer_of[name]
+    return None, -1
+
+
+def test_no_package_imports_back_up_the_layers():
+    layer_of = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+    assert len(layer_of) == sum(map(len, LAYERS)), "a name is listed in two layers"
+    graph, files = import_graph(), _modules(PACKAGE)
+    unlisted = sorted(m for m in graph if _layer(m, layer_of)[0] is None)
+    assert not unlisted, f"modules under no name of LAYERS (tests/test_layering.py): add them to a layer: {unlisted}"
+    upward = []
+    for module, target, data in graph.edges(data=True):
+        (name, low), (target_name, high) = _layer(module, layer_of), _layer(target, layer_of)
+        if high > low:
+            where = files[module][0].relative_to(PACKAGE.parent)
+            upward.append(f"{where}:{data['line']}: {module} imports {target} ({target_name}, layer {high}, is above "
+                          f"{name}, layer {low})")
+    assert not upward, ("imports back up the layers (a module may import only its own layer and those below; "
+                        "LAYERS in tests/test_layering.py):\n  " + "\n  ".join(sorted(upward)))

@@ -85,7 +85,7 @@ def test_a_teacher_preset_given_as_a_dict_answers_as_on_the_command_line(preset)
 
 
 def test_both_entry_points_train_the_reward_model_under_one_protocol():
-    """Issue 23: the trainer's reward-model defaults are the benchmark's fair protocol (3 x 64, 1e-3, exactly
+    """The trainer's reward-model defaults are the benchmark's fair protocol (3 x 64, 1e-3, exactly
     100 steps per update, no early stop); the anchors' presets keep PEBBLE's early stop and network."""
     bench, train = BenchmarkConfig.from_dict({}), TrainConfig.from_dict({})
     assert (bench.reward_model.lr, bench.reward_model.max_steps, bench.reward_model.target_accuracy,
@@ -206,7 +206,7 @@ def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
     (the trainer's Adam had no weight decay), so it shares a table with a new run at 0, not at 0.001."""
     from pref_torchrl.benchmark.aggregate import incomparable
     from pref_torchrl.benchmark.job import make_reward_model
-    from pref_torchrl.config import ADDED_SETTINGS, settings_diff
+    from pref_torchrl.run_settings import ADDED_SETTINGS, settings_diff
 
     assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0, "eval.episodes": 1, "eval.heldout_episodes": 12,
                               "feedback.recent_episodes": None, "agent.recent_share": 0.0, "agent.compile": False}
@@ -230,23 +230,6 @@ def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
     assert trainer.optimizer.param_groups[0]["weight_decay"] == 0.001
 
 
-def test_the_online_settings_of_issue_23_compare_old_runs_as_they_ran():
-    """An online run recorded before eval.episodes, feedback.recent_episodes and agent.recent_share existed
-    evaluated one episode, drew candidates from the whole buffer and sampled uniform SAC batches."""
-    from pref_torchrl.config import settings_diff
-
-    old = {"eval": {"every": 1000}, "feedback": {"budget": 100}, "agent": {"lr": 3e-4}}
-    assert settings_diff(old, {"eval": {"every": 1000, "episodes": 1}, "feedback": {"budget": 100,
-                                "recent_episodes": None}, "agent": {"lr": 3e-4, "recent_share": 0.0}}) == []
-    assert settings_diff(old, {"eval": {"every": 1000, "episodes": 5}, "feedback": {"budget": 100,
-                                "recent_episodes": 10}, "agent": {"lr": 3e-4, "recent_share": 0.5}}) == [
-        "agent.recent_share: 0.0 -> 0.5", "eval.episodes: 1 -> 5", "feedback.recent_episodes: None -> 10"]
-    # the held-out set came from 12 episodes before eval.heldout_episodes named it
-    assert settings_diff(old, {**old, "eval": {"every": 1000, "episodes": 1, "heldout_episodes": 12}}) == []
-    assert settings_diff(old, {**old, "eval": {"every": 1000, "episodes": 1, "heldout_episodes": 6}}) == [
-        "eval.heldout_episodes: 12 -> 6"]
-
-
 def test_the_default_run_asks_no_more_held_out_segments_than_its_episodes_give():
     """The default run (python -m pref_torchrl) asked eval.heldout_segments=200 of a held-out set whose 12
     episodes give 48, and said so at start-up: one default contradicted another. The default now keeps every
@@ -264,26 +247,6 @@ def test_the_default_run_asks_no_more_held_out_segments_than_its_episodes_give()
                                  segment_length=c.feedback["segment_length"], seed=c.seed + 20_000,
                                  max_steps=c.episode_length, episodes=c.eval["heldout_episodes"])
     assert held.batch_size == torch.Size([48, c.feedback["segment_length"]])
-
-
-def test_heldout_segments_compare_as_the_size_of_the_set_they_give():
-    """Runs recorded with the earlier default (200 held-out segments, where 12 episodes of 200 steps give 48)
-    compare equal to runs of today's default (None: all 48): the same held-out set; a count below 48 is another."""
-    from pref_torchrl.config import result_settings, settings_diff
-
-    old = {"env": {"name": "cartpole", "horizon": 200}, "feedback": {"segment_length": 50},
-           "eval": {"heldout_segments": 200}}  # no heldout_episodes: recorded before it was a setting (12)
-    new = {**old, "eval": {"heldout_segments": None, "heldout_episodes": 12}}
-    assert result_settings(old)["eval"] == {"heldout_segments": 48, "heldout_episodes": 12, "episodes": 1}
-    assert settings_diff(old, new) == []
-    assert settings_diff(old, {**old, "eval": {"heldout_segments": 20}}) == ["eval.heldout_segments: 48 -> 20"]
-    drawer = {"env": {"name": "metaworld", "max_episode_steps": 150}, "feedback": {"segment_length": 50},
-              "eval": {"heldout_segments": 200, "heldout_episodes": 12}}
-    assert result_settings(drawer)["eval"]["heldout_segments"] == 36
-    reach = {"env": {"name": "metaworld", "max_episode_steps": 500}, "feedback": {"segment_length": 50},
-             "eval": {"heldout_segments": 200, "heldout_episodes": 12}}  # 500-step episodes give 120 segments
-    assert settings_diff(reach, {**reach, "eval": {"heldout_segments": None, "heldout_episodes": 12}}) == []
-    assert result_settings(reach)["eval"]["heldout_segments"] == 120
 
 
 def test_a_made_pool_given_as_a_dict_is_recorded_as_it_is_made():

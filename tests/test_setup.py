@@ -1,4 +1,4 @@
-"""The newcomer's set-up (issue 20): the README's first command works as root and through sudo, and a
+"""The newcomer's set-up: the README's first command works as root and through sudo, and a
 test that needs a system package skips with the exact install command outside CI and fails inside it."""
 from __future__ import annotations
 

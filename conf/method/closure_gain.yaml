@@ -1,7 +1,7 @@
 # closure_gain: ask the pair the closure does not order that maximises P(1-P) x the closure labels its
 # answer is expected to add (P: the thesis's win probability); no pseudo-labels (beta, epsilon unused):
 # with UCB/LCB ones the pairs of largest gain it labelled itself joined big components wrongly
-# (docs/feedback_efficiency.md)
+# (results/feedback/README.md)
 name: closure_gain
 num_members: 5
 beta: 3.0

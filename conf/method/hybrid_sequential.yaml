@@ -1,7 +1,7 @@
 # hybrid_sequential: the thesis's hybrid (hybrid.yaml) with SeqRank's sequential defender
 # instead of the root: each challenger becomes the next defender, so the teacher also compares two
 # ordinary segments, not only the best one against the rest. Why: online on drawer-close the hybrid's
-# reward ranked the segments that do not succeed against each other backwards (docs/online.md), which
+# reward ranked the segments that do not succeed against each other backwards (results/online/README.md), which
 # root-pairwise answers cannot correct: they compare every challenger with the current best.
 # The reset every 50 comparisons still draws the defender from the PageRank top 3.
 name: hybrid_sequential

@@ -2,7 +2,7 @@
 # thesis's parts: a search step the UCB/LCB filter (beta) decides becomes a pseudo-label; the next
 # candidate is the one whose rank the ensemble's members disagree most about (epsilon of them at
 # random); each step compares with the model's weighted median of the open span; at most 3 questions
-# per candidate (more segments labelled for the same queries; docs/feedback_efficiency.md)
+# per candidate (more segments labelled for the same queries; results/feedback/README.md)
 name: ranked_insertion
 num_members: 5
 beta: 3.0

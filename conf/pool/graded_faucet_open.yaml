@@ -1,6 +1,6 @@
 # the suite's MetaWorld faucet-open-v3 pool: the scripted expert (metaworld.policies) degraded by
 # gaussian noise, random actions, stopping (zero action) or lagging, each over levels 0..1
-# (pref_torchrl.envs.graded); each episode a fresh goal variation, none fully random
+# (pref_torchrl.pools.graded); each episode a fresh goal variation, none fully random
 defaults:
   - cartpole
   - _self_

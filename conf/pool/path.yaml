@@ -1,4 +1,4 @@
-# your own data: a directory written by pref_torchrl.envs.pools.save_pool (pool.path=...)
+# your own data: a directory written by pref_torchrl.pools.save_pool (pool.path=...)
 defaults:
   - cartpole
   - _self_

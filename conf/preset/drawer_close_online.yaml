@@ -4,7 +4,7 @@
 # 2 x 256 SAC networks with an initial entropy temperature of 0.1, 500 queries in sessions of 50 (one every
 # 1,000 frames from the end of the warm-up), an evaluation of 5 episodes every 2,000 frames; the reward
 # model of the fair protocol.
-# How it was chosen (docs/online.md): first reach_online's settings on drawer-close (500-step episodes,
+# How it was chosen (results/online/README.md): first reach_online's settings on drawer-close (500-step episodes,
 # alpha 1.0): the true reward scored 0.53, 0.13 and 0.00 on seeds 0-2 (the mean success of the last three
 # evaluations; SAC did not hold the task; runs kept in results/online/probes/drawer_close_ep500).
 # A probe with 150-step episodes (80 episodes in the same frames instead of 24) and alpha_init 0.1 (PEBBLE's

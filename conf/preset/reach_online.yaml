@@ -6,7 +6,7 @@
 # A first probe, not yet a task that counts: SAC on the true reward (method=true_reward, seed 0, these
 # settings) succeeded on 1 of 5 evaluation episodes at 15,000-20,000 frames, 5 of 5 at 25,000, then
 # 4, 3 and 1 of 5 at 30,000, 35,000 and 40,000 (about 25 minutes beside another run): SAC itself is
-# unstable here, so the agent is to be tuned with true_reward first (docs/online.md). With agent.lr=0.0001
+# unstable here, so the agent is to be tuned with true_reward first (results/online/README.md). With agent.lr=0.0001
 # (with or without agent.alpha_init=0.1) it was steadier but reached at most 3 of 5 by 40,000 frames.
 #   python -m pref_torchrl preset=reach_online method=pebble_disagreement seed=0
 defaults:

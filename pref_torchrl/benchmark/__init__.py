@@ -1,8 +1,9 @@
 """The reward-learning benchmark as part of the package: ``pref-torchrl-benchmark`` or
 ``python -m pref_torchrl.benchmark`` (Hydra config ``conf/reward_benchmark.yaml``).
 
-:func:`run_job` runs one job in the current directory; :func:`get_pool` makes or loads the
-cached segment pool a config names; :func:`main` is the Hydra entry point.
+:func:`run_job` runs one job in the current directory (its pool from
+:func:`pref_torchrl.pools.get_pool`, which makes or loads the cached segment pool a config names);
+:func:`main` is the Hydra entry point.
 
 From the runs to the report, each module a command (``launch/`` holds thin scripts calling them):
 
@@ -15,15 +16,15 @@ From the runs to the report, each module a command (``launch/`` holds thin scrip
 * :mod:`~pref_torchrl.benchmark.online`: the online table (SAC runs of ``python -m pref_torchrl``:
   true returns per seed, paired tests) of docs/feedback_efficiency.md;
 * :mod:`~pref_torchrl.benchmark.experiments`: the scales' experiments (``launch/run_all.py``);
-* :mod:`~pref_torchrl.benchmark.pendulum`, :mod:`~pref_torchrl.benchmark.label_structure`,
-  :mod:`~pref_torchrl.benchmark.checkpoints`: a pool of our own, the label-structure
-  experiments, the thesis's checkpoint figures (``python -m pref_torchrl.benchmark.<module>``).
+* :mod:`~pref_torchrl.benchmark.label_structure`, :mod:`~pref_torchrl.benchmark.checkpoints`: the
+  label-structure experiments, the thesis's checkpoint figures (``python -m pref_torchrl.benchmark.<module>``);
+  ``launch/make_pendulum_pool.py`` makes a pool of our own (Pendulum-v1, :func:`pref_torchrl.pools.make_pendulum_pool`).
 """
 from __future__ import annotations
 
 import importlib
 
-__all__ = ["get_pool", "main", "run_job"]
+__all__ = ["main", "run_job"]
 
 
 def __getattr__(name: str):

@@ -26,11 +26,11 @@ a job whose status file is unreadable, an online run stopped before its ``total_
 A table compares like with like (:func:`incomparable`): the runs of a row must agree on every
 setting but their seed, and two rows on every setting but their method and the ones their
 names give (a sweep's variant, ``hybrid[graph=soft]``, differs from ``hybrid[graph=hard]`` in
-``graph.*`` by name). :func:`comparison_settings` are those settings: the budget, the teacher's
-knobs, the pool, the reward model... Runs that differ otherwise are refused (exit 2) with the
+``graph.*`` by name). :func:`~pref_torchrl.run_settings.comparison_settings` are those settings: the
+budget, the teacher's knobs, the pool, the reward model... Runs that differ otherwise are refused (exit 2) with the
 differing settings and the runs of each value named; ``--where KEY=VALUE`` keeps one group
 (``--where budget=10``). The segment pool a run records (``summary.pool``, its source, and the
-histogram of its true returns: :func:`pool_record`) is one of those settings: runs on another
+histogram of its true returns: :func:`~pref_torchrl.run_settings.pool_record`) is one of those settings: runs on another
 pool of the same label never share a row.
 
 An evaluation whose rho is NaN (the reward model's predictions on the held-out set were all
@@ -67,11 +67,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from ..config import flatten, result_settings
 from ..metrics import bootstrap_ci, iqm, mean_ci, normalized_auc, queries_to_threshold
+from ..run_settings import comparison_settings
 
-__all__ = ["RUN_FIELDS", "base_method", "comparison_settings", "differing_settings", "group_by_settings", "load_runs",
-           "main", "pool_record", "queries_to", "rho_at", "run_auc", "select_runs", "summarize", "write_runs",
+__all__ = ["RUN_FIELDS", "base_method", "differing_settings", "group_by_settings", "load_runs",
+           "main", "queries_to", "rho_at", "run_auc", "select_runs", "summarize", "write_runs",
            "write_table"]
 
 logger = logging.getLogger(__name__)
@@ -220,64 +220,6 @@ def load_runs(dirs: list[Path]) -> tuple[list[dict], list[str]]:
             if not (curve_path.parent / "summary.json").exists() and curve_path.parent not in failed:
                 skipped.append(f"{curve_path.parent}: incomplete (curve.csv without summary.json)")
     return _drop_repeats(runs, skipped)
-
-
-def pool_record(run: dict) -> str | None:
-    """The segment pool a run's summary records, as compared between runs; ``None`` when it records none.
-
-    The source (``summary.pool``) by its name: a made pool's cache directory is named by every
-    setting that changes the pool, and the directory it sits in (``pool.cache_dir``) differs
-    between machines without changing the pool; a pool read from ``pool.path`` by its
-    directory's name. Then the histogram of the pool's true returns (``pool_returns_hist``), which
-    tells apart two pools under one name (a pool copied under another's name, two directories
-    named alike).
-
-    Examples:
-        >>> from pref_torchrl.benchmark.aggregate import pool_record
-        >>> pool_record({"pool": "/root/.cache/pools/cartpole-e64-p3", "pool_returns_hist": [3.0, 0.0, 5.0]})
-        'cartpole-e64-p3 (true-return histogram 3 0 5)'
-        >>> pool_record({"env": "cartpole"}) is None   # an online run: its env stands for the pool
-        True
-    """
-    source, hist = run.get("pool"), run.get("pool_returns_hist")
-    if source is None and hist is None:
-        return None
-    if isinstance(hist, list) and all(_is_number(c) for c in hist):
-        return f"{pool_name(source)} (true-return histogram {hist_text(hist)})"
-    return pool_name(source)
-
-
-def pool_name(source) -> str:
-    """A pool's source as runs are compared by it: a path by its directory's name (the cache may sit elsewhere)."""
-    return Path(source).name if isinstance(source, str) else json.dumps(source, sort_keys=True, default=str)
-
-
-def hist_text(counts: list) -> str:
-    """A true-return histogram as the tables write it (``3 0 5``)."""
-    return " ".join(f"{c:g}" if _is_number(c) else str(c) for c in counts)
-
-
-def comparison_settings(run: dict) -> dict:
-    """The settings of ``run`` that must agree for it to share a table with others, as dotted keys:
-    its result settings (:func:`~pref_torchrl.config.result_settings`) but its method and seed, and
-    ``pool``, the pool it records (:func:`pool_record`), where it records one.
-
-    A run whose summary records no ``config`` (an earlier version's) is described by its teacher
-    preset alone: it shares a table only with runs that record no more.
-
-    Examples:
-        >>> from pref_torchrl.benchmark.aggregate import comparison_settings
-        >>> comparison_settings({"config": {"seed": 3, "budget": 10, "method": {"name": "hybrid"},
-        ...                                 "teacher": {"preset": "oracle"}, "skip_done": True}})
-        {'budget': 10, 'teacher.preset': 'oracle'}
-    """
-    pool = pool_record(run)
-    config = run.get("config")
-    if not isinstance(config, dict) or not config:
-        out = {"teacher.preset": run.get("teacher")}
-    else:
-        out = flatten({k: v for k, v in result_settings(config).items() if k not in ("method", "seed")})
-    return out if pool is None else {**out, "pool": pool}
 
 
 def group_by_settings(runs: list[dict]) -> list[tuple[dict, list[dict]]]:

@@ -180,7 +180,7 @@ ONLINE_SEQUENTIAL = {"drawer_close": ("online_drawer_close", 5, (ONLINE_METAWORL
                      "cartpole": ("online_cartpole", 10, (ONLINE_TASKS["cartpole"],))}
 
 
-# a pool of our own in the pool format, made by python -m pref_torchrl.benchmark.pendulum under <out>/pools/
+# a pool of our own in the pool format, made by launch/make_pendulum_pool.py under <out>/pools/
 PENDULUM = ("pool.path={pools}/pendulum", "pool.label=pendulum")
 
 

@@ -7,7 +7,7 @@
 Each job writes ``curve.csv`` (one row per ensemble update: queries, rho, label counts by
 source, R_aug, auto-label precision) and ``summary.json`` into its Hydra job directory;
 ``pref-torchrl-aggregate`` turns a multirun directory into the results tables. The pools are
-made once and cached on disk in the pool format (:func:`get_pool`).
+made once and cached on disk in the pool format (:func:`~pref_torchrl.pools.cache.get_pool`).
 """
 from __future__ import annotations
 
@@ -28,130 +28,21 @@ from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository
     build_method,
     check_benchmark_config,
     make_graph,
+    make_teacher,
     method_config,
     resolve_launch_paths,
-    result_settings,
-    settings_diff,
-)
-from ..config.schema import MADE_POOLS, check_pool_config, pool_defaults
-from ..envs import make_navigation_pool
-from ..envs.graded import KINDS, check_kinds, make_graded_pool
-from ..envs.metaworld import normalize_task_name
-from ..envs.pools import (
-    balance_pool,
-    keep_upper_returns,
-    load_pool,
-    make_cartpole_pool,
-    make_metaworld_pool,
-    save_pool,
-    true_returns,
 )
 from ..metrics import normalized_auc, queries_to_threshold, strict_json
+from ..pools.cache import get_pool
+from ..pools.splits import check_benchmark_pool, true_returns
 from ..reward import EnsembleTrainer, RewardEnsemble
-from ..teachers import LoggedTeacher, make_teacher
+from ..run_settings import result_settings, settings_diff
+from ..teachers import LoggedTeacher
 from ..trainers import run_reward_learning
 from ..trainers.checkpoint import save_checkpoint
-from ..trainers.reward_only import check_benchmark_pool
 from ..trainers.run_lock import RunDirLock
 
 log = logging.getLogger("pref_torchrl.benchmark")
-
-
-
-
-def _exact(x: float) -> str:
-    """A number as a cache name holds it: every distinct value its own name (``repr``; ``:g`` kept 6 digits, so
-    ``0.5000001`` and ``0.5`` shared a directory), the same text as before for the values the configs use."""
-    return repr(float(x))
-
-
-def pool_settings(p: dict) -> dict:
-    """Every setting that changes a made pool, as its ``pool.json`` records them (``settings``)."""
-    behaviour = p.get("behaviour", "noise_ladder")
-    graded = behaviour == "graded"
-    return {"name": p["name"], "task": normalize_task_name(p["task"]) if p["name"] == "metaworld" else None,
-            "behaviour": behaviour, "episodes": p["episodes"],
-            "random_episodes": p["random_episodes"] if p["name"] == "metaworld" and not graded else 0,
-            "horizon": p["horizon"], "segment_length": p["segment_length"], "stride": p["stride"],
-            "max_level": float(p.get("max_level", 1.0)) if graded else None,
-            "kinds": list(check_kinds(p.get("kinds") or KINDS)) if graded else None,
-            "min_return_quantile": float(p.get("min_return_quantile", 0.0)), "max_per_bin": p["max_per_bin"],
-            "seed": 0}
-
-
-def get_pool(cfg) -> tuple[torch.Tensor, str]:
-    """The segment pool named by ``cfg.pool``, made once and cached on disk in the pool format.
-
-    The pool settings are checked first (:func:`~pref_torchrl.config.schema.check_pool_config`). A
-    made pool's cache directory under ``pool.cache_dir`` is named by every setting that changes it,
-    exactly, and its ``pool.json`` records them (:func:`pool_settings`); a cached pool is used only
-    if it was made with this run's settings (a pool copied under another name is refused, naming the
-    setting). A cache of an earlier version, which records no ``settings``, is checked on what its
-    ``pool.json`` does record (episodes, horizon, segment length, stride, bin cap, behaviour,
-    quantile, and its controller, which names the ladder's kinds and level and the random episodes).
-    ``pool.min_return_quantile`` and ``pool.max_per_bin`` apply to every pool, the one read from
-    ``pool.path`` and the navigation pool too.
-    """
-    from omegaconf import DictConfig
-
-    given = OmegaConf.to_container(cfg.pool, resolve=True) if isinstance(cfg.pool, DictConfig) else dict(cfg.pool)
-    # the settings every pool option starts from where a config given as a dict leaves them out
-    p = check_pool_config({**pool_defaults(), **given} if given.get("name") in MADE_POOLS else given)
-    quantile = p.get("min_return_quantile", 0.0)
-
-    def finish(pool):  # the upper returns, then at most max_per_bin per tenth of the return range
-        return balance_pool(keep_upper_returns(pool, quantile), max_per_bin=p.get("max_per_bin"))
-
-    if p["name"] == "path":
-        return finish(load_pool(p["path"])), str(p["path"])
-    if p["name"] == "navigation":
-        return finish(make_navigation_pool(num_segments=400, horizon=p["segment_length"], seed=0)), "navigation"
-    settings = pool_settings(p)
-    env = settings["task"] if p["name"] == "metaworld" else p["name"]
-    behaviour, level, kinds = settings["behaviour"], settings["max_level"], settings["kinds"]
-    # every setting that changes the pool names its cache directory
-    random_part = f"-r{settings['random_episodes']}" if p["name"] == "metaworld" and behaviour == "noise_ladder" else ""
-    kind = ("-graded" + ("" if level == 1.0 else _exact(level))) if behaviour == "graded" else ""
-    kind += f"-q{_exact(quantile)}" if quantile else ""
-    kind += "-k" + "+".join(kinds) if kinds is not None and tuple(kinds) != KINDS else ""
-    # a relative cache_dir is the launch directory's (main resolves it), not each job directory's
-    root = Path(p["cache_dir"]).expanduser().absolute()
-    # "-p3": pools that record each segment's episode (the episode split); the data of "-p2" pools, which
-    # drew random episodes from the pool's seed, are unchanged
-    cache = root / (f"{env}{kind}-e{p['episodes']}{random_part}-h{p['horizon']}-l{p['segment_length']}"
-                    f"-s{p['stride']}-b{p['max_per_bin']}-p3")
-    if behaviour == "graded":
-        how = (f"graded skill (pref_torchrl.envs.graded): the scripted expert under {' / '.join(kinds)} "
-               f"degradation, each over levels 0..{level:g}")
-    elif p["name"] == "cartpole":
-        how = "push toward theta + 0.5 theta_dot, random action with probability e/(episodes-1)"
-    else:
-        how = (f"metaworld.policies expert + N(0, 0.1), random action with probability e/(episodes-1); "
-               f"{settings['random_episodes']} random episodes")
-    # what a pool.json of an earlier version records (it names no settings entry): checked on those
-    legacy = {"env": env, "controller": how, "behaviour": behaviour, "min_return_quantile": quantile,
-              **{k: settings[k] for k in ("episodes", "horizon", "segment_length", "stride", "max_per_bin")}}
-    if (cache / "pool.json").exists():
-        return load_pool(cache, env=env, settings=settings, legacy=legacy), str(cache)
-    if behaviour == "graded":
-        pool = make_graded_pool(p["name"], env if p["name"] == "metaworld" else None, episodes=p["episodes"],
-                                horizon=p["horizon"], segment_length=p["segment_length"], stride=p["stride"],
-                                max_level=level, kinds=tuple(kinds), seed=0)
-    elif p["name"] == "cartpole":
-        pool = make_cartpole_pool(episodes=p["episodes"], horizon=p["horizon"], segment_length=p["segment_length"],
-                                  stride=p["stride"], seed=0)
-    else:
-        pool = make_metaworld_pool(env, episodes=p["episodes"], horizon=p["horizon"],
-                                   segment_length=p["segment_length"], stride=p["stride"],
-                                   random_episodes=settings["random_episodes"], seed=0)
-    pool = finish(pool)
-    try:
-        save_pool(pool, cache, env=env, settings=settings, episodes=p["episodes"], horizon=p["horizon"],
-                  stride=p["stride"], max_per_bin=p["max_per_bin"], controller=how, behaviour=behaviour,
-                  min_return_quantile=quantile)
-    except FileExistsError:  # a parallel job of the sweep saved it first: the same seed, the same pool
-        pass
-    return pool, str(cache)
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="reward_benchmark")
@@ -179,7 +70,7 @@ def make_reward_model(cfg, pool, seed: int) -> tuple[RewardEnsemble, EnsembleTra
 
 
 def job_settings(config: dict) -> dict:
-    """The settings that decide a job's result (:func:`~pref_torchrl.config.result_settings`), as a
+    """The settings that decide a job's result (:func:`~pref_torchrl.run_settings.result_settings`), as a
     summary.json records them, completed for runs of earlier versions: before the graph group
     existed a run used what is now its default, and before methods named their parts, a method
     had the parts its packaged yaml gives it."""

@@ -54,7 +54,7 @@ def _fit(pool, pairs, seed: int, steps: int, cells=(64, 64, 64), lr: float = 1e-
     """A 5-member ensemble trained full-batch on ``pairs`` (pool row indices); its held-out returns."""
     import torch
 
-    from ..envs.pools import true_returns
+    from ..pools.splits import true_returns
     from ..reward import RewardEnsemble
 
     r = true_returns(pool)
@@ -81,7 +81,8 @@ def _fit(pool, pairs, seed: int, steps: int, cells=(64, 64, 64), lr: float = 1e-
 
 def _seeded_splits(pool_path: str, seeds: int):
     """Per seed: the pool, its true returns, the benchmark's (train, held-out) split and an RNG."""
-    from ..envs.pools import load_pool, stratified_split, true_returns
+    from ..pools.format import load_pool
+    from ..pools.splits import stratified_split, true_returns
 
     pool = load_pool(pool_path)
     r = true_returns(pool)
@@ -141,7 +142,11 @@ def old_pool(out: Path) -> dict:
     import torch
 
     from ..envs.make import make_env
-    from ..envs.pools import balance_pool, metaworld_expert_controller, rollout_segments, save_pool, true_returns
+    from ..pools.controllers import metaworld_expert_controller
+    from ..pools.filters import balance_pool
+    from ..pools.format import save_pool
+    from ..pools.rollout import rollout_segments
+    from ..pools.splits import true_returns
 
     torch.manual_seed(0)  # what the first job of the sweep had set (its seed) before building the pool
     env = make_env({"name": "metaworld", "task": "door-open-v3", "max_episode_steps": 150}, seed=0)
@@ -167,11 +172,15 @@ def trace(pool_path: str, seed: int = 9, method_name: str = "hybrid", rule: str 
     import pref_torchrl
     from pref_torchrl.collectors import PreferenceCollector
     from pref_torchrl.config import make_method
-    from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
     from pref_torchrl.metrics import spearman_rho
     from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
     from pref_torchrl.teachers import ScriptedTeacher
     from pref_torchrl.trainers import run_reward_learning
+
+    try:
+        from pref_torchrl.pools import load_pool, stratified_split, true_returns
+    except ImportError:  # an --old-src checkout from before the pools had their own package
+        from pref_torchrl.envs.pools import load_pool, stratified_split, true_returns
 
     torch.manual_seed(seed)
     pool = load_pool(pool_path)

@@ -61,7 +61,7 @@ bounds' runs, their seeds and scores and the p.
 :func:`evaluations_table` (``--evaluations``) gives every evaluation's raw score, seed by seed.
 
 Runs that differ in a setting other than their method and seed (another teacher, budget or
-schedule; :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`) never replace each other
+schedule; :func:`~pref_torchrl.run_settings.comparison_settings`) never replace each other
 or share a row: each group of settings gets rows of its own, named by the settings that tell the
 groups apart (``hybrid (teacher.preset='mistake')``), and is compared with the reference's row of
 the same group.
@@ -98,7 +98,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .aggregate import comparison_settings, differing_settings, group_by_settings, load_runs
+from ..run_settings import comparison_settings
+from .aggregate import differing_settings, group_by_settings, load_runs
 
 __all__ = ["BOUNDS_OF", "MARGIN_ALPHA", "MIN_MARGIN_SHARE", "QUERY_LOOP_SETTINGS", "bound_settings",
            "evaluations_table", "load_online_runs", "main", "online_table", "plot_online_curves", "run_scores",
@@ -166,7 +167,7 @@ def load_online_runs(runs: Path | list[Path], left_out: list[str] | None = None)
 
 def bound_settings(run: dict) -> dict:
     """The settings a bound must share with ``run`` to normalize it: its
-    :func:`~pref_torchrl.benchmark.aggregate.comparison_settings` but those of the query loop
+    :func:`~pref_torchrl.run_settings.comparison_settings` but those of the query loop
     (:data:`QUERY_LOOP_SETTINGS`), and its env (the summary's where the run records no config).
 
     Examples:

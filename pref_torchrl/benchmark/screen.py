@@ -22,7 +22,7 @@ it; each figure is printed as it is measured, and the whole screen is written to
 Each row records what it was measured under: ``screen_settings`` (the ``--override`` list,
 ``--seeds``, ``--queries``, the pool as a run records it in ``summary.json``: its source, ``pool``,
 and its true-return histogram, ``pool_returns_hist``,
-and the resolved benchmark settings as dotted keys, as :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`
+and the resolved benchmark settings as dotted keys, as :func:`~pref_torchrl.run_settings.comparison_settings`
 gives them for a run) and ``ceiling_settings`` (the same for the ceiling, with ``--ceiling-seeds``
 and ``--ceiling-steps``; ``--ceiling-only`` rewrites it). ``pref-torchrl-suite`` checks them
 against the runs it tables.
@@ -90,11 +90,11 @@ def read_screen(path: Path, required: tuple[str, ...] = ROW_KEYS) -> dict[str, d
 def measured_settings(cfg, pool, source: str, overrides) -> dict:
     """What a screen figure was measured under: the overrides, the pool as a run records it (its source,
     ``summary.pool``, and the histogram of its true returns, ``summary.pool_returns_hist``) and the
-    resolved settings as dotted keys (a run's :func:`~pref_torchrl.benchmark.aggregate.comparison_settings`)."""
+    resolved settings as dotted keys (a run's :func:`~pref_torchrl.run_settings.comparison_settings`)."""
     from omegaconf import OmegaConf
 
-    from ..envs.pools import true_returns
-    from .aggregate import comparison_settings
+    from ..pools.splits import true_returns
+    from ..run_settings import comparison_settings
     from .job import job_settings
 
     config = comparison_settings({"config": job_settings(OmegaConf.to_container(cfg, resolve=True))})
@@ -126,7 +126,7 @@ def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: 
     The stop reads the training pairs only, never the held-out set, so rho is not selected on it."""
     from tensordict import TensorDict
 
-    from ..envs.pools import true_returns
+    from ..pools.splits import true_returns
 
     ensemble, trainer = _ensemble(cfg, pool, seed)
     trainer.max_steps = check_every
@@ -152,12 +152,10 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
                 ceiling_steps: int = 2000, overrides: list[str] = ()) -> dict:
     """The screen's figures for the pool config ``name`` (``conf/pool/<name>.yaml``)."""
     from ..collectors import PreferenceCollector
-    from ..config import build_method, check_benchmark_config, make_graph
-    from ..envs.pools import pool_episodes, true_returns
-    from ..teachers import make_teacher
+    from ..config import build_method, check_benchmark_config, make_graph, make_teacher
+    from ..pools.cache import get_pool
+    from ..pools.splits import check_benchmark_pool, pool_episodes, true_returns
     from ..trainers import run_reward_learning
-    from ..trainers.reward_only import check_benchmark_pool
-    from .job import get_pool
 
     cfg = _compose(name, ["method=pebble_uniform", f"budget={queries}", *overrides])
     checked = check_benchmark_config(cfg)
@@ -200,7 +198,7 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
 
 def split_figures(cfg, pool, source: str) -> dict:
     """The held-out steps shared with candidates under the configured split and under the window split (seed 0)."""
-    from ..trainers.reward_only import check_benchmark_pool
+    from ..pools.splits import check_benchmark_pool
 
     kw = {"eval_size": cfg.eval_size, "num_candidates": cfg.num_candidates, "eval_bins": cfg.eval_bins, "seed": 0,
           "name": source}
@@ -214,7 +212,7 @@ def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=(), measu
     """The ceiling on the splits of seeds ``0 .. seeds - 1``: ``ceiling``, ``ceiling_steps``, ``ceiling_mean``,
     and ``ceiling_settings``, what it was measured under (``overrides``: those ``cfg`` was composed with;
     ``measured``: :func:`measured_settings` of them, where the caller has it)."""
-    from ..trainers.reward_only import check_benchmark_pool
+    from ..pools.splits import check_benchmark_pool
 
     out = {"ceiling": [], "ceiling_steps": []}
     for seed in range(seeds):
@@ -281,7 +279,7 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.ceiling_only:
-        from .job import get_pool
+        from ..pools.cache import get_pool
 
         rows = read_screen(args.ceiling_only, SHOWN_KEYS)
         for name, row in rows.items():
@@ -296,7 +294,7 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.splits_only:
-        from .job import get_pool
+        from ..pools.cache import get_pool
 
         rows = read_screen(args.splits_only, SHOWN_KEYS)
         for name, row in rows.items():

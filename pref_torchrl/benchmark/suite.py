@@ -48,14 +48,12 @@ import numpy as np
 
 from ..metrics import largest_fall_after_best
 from ..metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, performance_profile, probability_of_improvement
+from ..run_settings import comparison_settings, hist_text, pool_name
 from .aggregate import (
     _budget,
     _is_number,
-    comparison_settings,
-    hist_text,
     incomparable,
     load_runs,
-    pool_name,
     queries_to,
 )
 from .aggregate import run_auc as auc_of

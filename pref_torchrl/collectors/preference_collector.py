@@ -95,7 +95,7 @@ class PreferenceCollector:
     Examples:
         >>> import torch
         >>> from pref_torchrl.collectors import PreferenceCollector
-        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.pools import make_navigation_pool
         >>> from pref_torchrl.reward import RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher
         >>> from pref_torchrl.config import make_method

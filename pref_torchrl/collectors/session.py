@@ -87,7 +87,7 @@ def query_and_update(
     Examples:
         >>> import torch
         >>> from pref_torchrl.collectors import PreferenceCollector, query_and_update
-        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.pools import make_navigation_pool
         >>> from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher
         >>> from pref_torchrl.config import make_method

@@ -8,11 +8,11 @@ Layering: this package sits below the entry points and the training loops (``cli
 - :mod:`~pref_torchrl.config.paths`: :data:`CONF_DIR`, paths typed on the command line.
 - :mod:`~pref_torchrl.config.validate`: the small checks that name the setting and what is allowed.
 - :mod:`~pref_torchrl.config.schema`: a dataclass per settings group (Hydra's ConfigStore nodes),
-  :func:`parse_config`, :func:`check_benchmark_config`, and which settings change results
-  (:func:`result_settings`, :func:`settings_diff`).
+  :func:`parse_config`, :func:`check_benchmark_config` (which settings change results, and what
+  differs between two runs' settings: :mod:`pref_torchrl.run_settings`, below this package).
 - :mod:`~pref_torchrl.config.methods`: methods composed from ``_target_`` parts (:func:`check_method`,
   :func:`build_method`, :func:`make_method`).
-- :mod:`~pref_torchrl.config.teachers`: :func:`check_teacher`.
+- :mod:`~pref_torchrl.config.teachers`: :func:`check_teacher`, :func:`make_teacher` (a teacher from its group).
 
 A config is code: every ``_target_`` is an import path. Only classes with their part's methods
 are built (checked before anything is called), but importing a module runs it and a class's
@@ -32,11 +32,9 @@ from .methods import (
 )
 from .paths import CONF_DIR, conf_file, resolve_launch_paths
 from .schema import (
-    ADDED_SETTINGS,
     DEFAULTS,
     GRAPH_DEFAULTS,
     MAX_CANDIDATES,
-    NOT_RESULT_SETTINGS,
     RELABEL_MODES,
     AgentConfig,
     BenchmarkConfig,
@@ -50,21 +48,17 @@ from .schema import (
     check_graph,
     check_reward_model,
     defaults_of,
-    flatten,
     make_graph,
     parse_config,
-    result_settings,
-    settings_diff,
 )
-from .teachers import check_teacher
+from .teachers import HUMAN_TEACHERS, check_teacher, make_teacher
 
 __all__ = [
     "CONF_DIR", "conf_file", "resolve_launch_paths",
     "AgentConfig", "BenchmarkConfig", "EntropyConfig", "EvalConfig", "FeedbackConfig", "GraphConfig",
-    "RewardModelConfig", "TrainConfig", "DEFAULTS", "GRAPH_DEFAULTS", "MAX_CANDIDATES", "NOT_RESULT_SETTINGS",
-    "ADDED_SETTINGS",
-    "RELABEL_MODES", "check_benchmark_config", "check_graph", "check_reward_model", "defaults_of", "flatten",
-    "make_graph", "parse_config", "result_settings", "settings_diff",
+    "RewardModelConfig", "TrainConfig", "DEFAULTS", "GRAPH_DEFAULTS", "MAX_CANDIDATES",
+    "RELABEL_MODES", "check_benchmark_config", "check_graph", "check_reward_model", "defaults_of",
+    "make_graph", "parse_config",
     "DEFAULT_METHOD", "METHODS", "Method", "build_method", "check_method", "make_method", "method_config",
-    "method_config_dir", "check_teacher",
+    "method_config_dir", "HUMAN_TEACHERS", "check_teacher", "make_teacher",
 ]

@@ -36,10 +36,9 @@ teacher checks are imported when a config is checked.
 The groups read like the dicts they were (``c.feedback["budget"]``, ``c.reward_model.items()``,
 ``AgentConfig(**c.agent)``); :meth:`TrainConfig.fingerprint` is a plain dict.
 
-Which settings change a run's results: all but :data:`NOT_RESULT_SETTINGS` (where and how
-verbosely a run writes, how the labeler is reached). :func:`result_settings` drops those; a
-resume, a replayed preference log, ``skip_done`` and the results tables compare what is left
-(:func:`settings_diff` names the keys that differ, with both values).
+Which settings change a run's results, and what differs between two runs, is the business of
+:mod:`pref_torchrl.run_settings`: :meth:`TrainConfig.fingerprint` is its ``result_settings`` (every
+setting but ``NOT_RESULT_SETTINGS``: where and how verbosely a run writes, how the labeler is reached).
 """
 from __future__ import annotations
 
@@ -52,16 +51,15 @@ from functools import cache, partial
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ..added_settings import ADDED_SETTINGS, with_added_settings
-from ..dictdiff import differences, dotted_parent, flatten
+from ..run_settings import result_settings
 from .paths import conf_file
 from .validate import check_finite_settings, check_known, int_at_least, is_bool, number, require, widths
 
 __all__ = ["AgentConfig", "RewardModelConfig", "FeedbackConfig", "EntropyConfig", "EvalConfig", "GraphConfig",
-           "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES", "NOT_RESULT_SETTINGS", "ADDED_SETTINGS",
+           "TrainConfig", "BenchmarkConfig", "MAX_CANDIDATES", "RELABEL_MODES",
            "DEFAULTS", "GRAPH_DEFAULTS", "defaults_of", "schema_node", "register_configs", "parse_config",
            "check_benchmark_config", "check_graph", "check_pool_config", "MADE_POOLS",
-           "pool_defaults", "check_reward_model", "make_graph", "result_settings", "settings_diff", "flatten"]
+           "pool_defaults", "check_reward_model", "make_graph"]
 
 #: the most candidates one query session may draw (M x M pair scores stay about 25M entries)
 MAX_CANDIDATES = 5000
@@ -76,7 +74,7 @@ _LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "m
 
 _POOL_NAMES = ("cartpole", "metaworld", "navigation", "path", "pendulum")
 #: how a made pool's episodes act: the scripted expert under a random-action ladder (the first pools),
-#: or graded skill (pref_torchrl.envs.graded: four kinds of degradation, each over its ladder)
+#: or graded skill (pref_torchrl.pools.graded: four kinds of degradation, each over its ladder)
 _POOL_BEHAVIOURS = ("noise_ladder", "graded")
 #: how the benchmark holds segments out: whole episodes (no held-out step is a candidate) or windows
 #: of the candidates' episodes (the first protocol, kept for comparison)
@@ -556,8 +554,8 @@ class TrainConfig(_FromDict):
 
     def fingerprint(self) -> dict:
         """What must match for a resume, as a plain dict: every setting that can change the run's
-        results (all but :data:`NOT_RESULT_SETTINGS`: where and how verbosely it runs, the device,
-        the metric logger, the labeler's address and timeout)."""
+        results (all but :data:`~pref_torchrl.run_settings.NOT_RESULT_SETTINGS`: where and how verbosely it
+        runs, the device, the metric logger, the labeler's address and timeout)."""
         return result_settings(asdict(self))
 
 
@@ -677,13 +675,13 @@ def check_pool_config(p: dict) -> dict:
     if "random_episodes" in p:
         p["random_episodes"] = int_at_least(p, "random_episodes", "pool.", 0)
     require(name != "pendulum" or behaviour == "graded", "pool.behaviour", behaviour,
-            "pool.name=pendulum is made with pool.behaviour=graded (the noise-ladder Pendulum pool is python -m "
-            "pref_torchrl.benchmark.pendulum, read with pool=path)")
+            "pool.name=pendulum is made with pool.behaviour=graded (the noise-ladder Pendulum pool is made by "
+            "launch/make_pendulum_pool.py, read with pool=path)")
     if "max_level" in p:
         require(0 < number(p, "max_level", "pool.") <= 1, "pool.max_level", p["max_level"],
                 "must be in (0, 1] (the most degraded level of the graded ladder; 1: the whole ladder)")
     if p.get("kinds") is not None:
-        from ..envs.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
+        from ..pools.graded import check_kinds  # a ValueError naming pool.kinds and the allowed kinds
 
         require(isinstance(p["kinds"], (list, tuple)), "pool.kinds", p["kinds"], "a list, e.g. [offset, lag]")
         check_kinds(p["kinds"])
@@ -722,7 +720,7 @@ class BenchmarkConfig(_FromDict):
             past the next one. None: every ``update_every``.
         num_candidates: M. eval_size: held-out segments, stratified by true return, in ``eval_bins`` bins.
         eval_split: ``"episode"``: the held-out segments come from whole episodes none of whose
-            windows is ever a candidate (``pref_torchrl.envs.pools.episode_split``; a pool that
+            windows is ever a candidate (``pref_torchrl.pools.splits.episode_split``; a pool that
             records no episodes falls back to ``"window"``, named in the log and summary.json);
             ``"window"``: any windows, so held-out segments share steps with candidates of the
             same episode (the earlier protocol, kept for comparison).
@@ -796,57 +794,11 @@ class BenchmarkConfig(_FromDict):
         self.teacher = check_teacher(_plain(self.teacher))
         _coerce_groups(self)
         given = _plain(self.pool)
-        # a made pool starts from the settings it is made with (benchmark.job.get_pool's), so the config records
+        # a made pool starts from the settings it is made with (pools.cache.get_pool's), so the config records
         # them; a pool read from disk has its own segments: the default's length would be recorded as theirs
         default = pool_defaults() if given.get("name") in MADE_POOLS else \
             {k: v for k, v in _BENCHMARK_POOL.items() if given.get("name") != "path" or k == "name"}
         self.pool = check_pool_config({**default, **given})
-
-
-# ------------------------------------------------------------------------------------ what changes results
-
-#: settings that cannot change what a run learns or is answered, as dotted keys: where and how
-#: verbosely it writes, the device, the metric logger, a benchmark's skip/save switches and pool
-#: cache, and how the labeler is reached and drawn. A resume, a replayed preference log,
-#: ``skip_done`` and the results tables ignore them; every other setting must match.
-NOT_RESULT_SETTINGS = (
-    "run_dir", "resume", "progress", "stop_after_checkpoint", "device", "logger",
-    "skip_done", "save_model", "pool.cache_dir",
-    "teacher.host", "teacher.port", "teacher.timeout", "teacher.render_stride", "teacher.render_width",
-)
-
-
-def result_settings(config: Mapping | None) -> dict:
-    """A copy of ``config`` (a train or benchmark config as a plain dict) without :data:`NOT_RESULT_SETTINGS`,
-    and with the :data:`~pref_torchrl.added_settings.ADDED_SETTINGS` a config from before them does not
-    record (in a group it has).
-
-    Examples:
-        >>> from pref_torchrl.config import result_settings
-        >>> result_settings({"seed": 1, "logger": "csv", "teacher": {"preset": "human", "port": 8765}})
-        {'seed': 1, 'teacher': {'preset': 'human'}}
-        >>> result_settings({"reward_model": {"lr": 0.001}})
-        {'reward_model': {'lr': 0.001, 'weight_decay': 0.0}}
-    """
-    out = with_added_settings(config)
-    for key in NOT_RESULT_SETTINGS:
-        node, leaf = dotted_parent(out, key)
-        if node is not None:
-            node.pop(leaf, None)
-    return out
-
-
-def settings_diff(old: Mapping | None, new: Mapping | None) -> list[str]:
-    """The result settings that differ between two configs, one ``"key: old -> new"`` each, sorted
-    (:data:`NOT_RESULT_SETTINGS` are left out).
-
-    Examples:
-        >>> from pref_torchrl.config import settings_diff
-        >>> settings_diff({"seed": 0, "teacher": {"preset": "oracle", "port": 1}},
-        ...               {"seed": 0, "teacher": {"preset": "mistake", "eps_mistake": 1.0, "port": 2}})
-        ['teacher.eps_mistake: (unset) -> 1.0', "teacher.preset: 'oracle' -> 'mistake'"]
-    """
-    return differences(result_settings(old), result_settings(new))
 
 
 # ------------------------------------------------------------------------------------ Hydra

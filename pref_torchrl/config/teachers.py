@@ -1,4 +1,6 @@
-"""The teacher group's check: a preset name plus overrides of its knobs (``conf/teacher/``)."""
+"""The teacher group: its check (a preset name plus overrides of its knobs, ``conf/teacher/``) and the
+teacher it builds (:func:`make_teacher`: a scripted B-Pref preset, a saved log's replay, or a person
+through the web labeler; the teachers and the labeler are imported when one is built)."""
 from __future__ import annotations
 
 from dataclasses import asdict, fields
@@ -8,7 +10,14 @@ from typing import Any
 from .paths import conf_file
 from .validate import int_at_least, number, require
 
-__all__ = ["check_teacher"]
+__all__ = ["HUMAN_TEACHERS", "check_teacher", "make_teacher"]
+
+#: teachers that are not B-Pref presets, with their keys and defaults (:func:`check_teacher` checks them);
+#: render_stride / render_width None: 2 and 300 px for CartPole, 5 and 128 px for MetaWorld
+HUMAN_TEACHERS: dict[str, dict] = {
+    "human": {"host": "127.0.0.1", "port": 8765, "timeout": None, "render_stride": None, "render_width": None},
+    "replay": {"path": None, "missing": "error"},
+}
 
 
 def _packaged_teacher(preset: Any) -> dict:
@@ -34,7 +43,7 @@ def check_teacher(t: dict, where: str = "teacher.") -> dict:
         ...
         ValueError: teacher.eps_mistake=1.2 is not allowed: must be in [0, 1] (a probability or a share)
     """
-    from ..teachers import HUMAN_TEACHERS, TEACHER_PRESETS, TeacherConfig
+    from ..teachers import TEACHER_PRESETS, TeacherConfig
     from ..teachers.scripted import TIE_RULES
 
     t = dict(t)
@@ -89,3 +98,33 @@ def _check_human_teacher(preset: str, t: dict, where: str, allowed: dict) -> dic
                 f"one of {list(ReplayTeacher.MISSING)}")
         PreferenceLog(t["path"]).read()  # every record checked now, not after the warm-up
     return {"preset": preset, **t}
+
+
+def make_teacher(cfg: dict, *, seed: int = 0, log_path=None, env_name: str = "cartpole", budget=None,
+                 media_dir=None, task: str | None = None):
+    """A teacher from its config group: a B-Pref preset (with knobs), ``human`` or ``replay``.
+
+    Args:
+        cfg: ``{"preset": ..., **knobs}`` (already checked by :func:`check_teacher`).
+        seed: scripted teachers' random stream.
+        log_path: the run's preference log (the human labeler writes each answer there).
+        env_name: what the human labeler renders (``cartpole`` or ``metaworld``, with ``task``).
+        budget: shown to the human as progress.
+        media_dir: where rendered segments are cached (default: beside the log).
+    """
+    from ..teachers import ReplayTeacher, ScriptedTeacher
+
+    cfg = dict(cfg)
+    preset = cfg.pop("preset")
+    if preset not in HUMAN_TEACHERS:
+        return ScriptedTeacher(preset, seed=seed, **cfg)
+    cfg = {**HUMAN_TEACHERS[preset], **cfg}
+    if preset == "replay":
+        return ReplayTeacher(cfg["path"], missing=cfg["missing"])
+    from ..labeler import HumanTeacher, SegmentRenderer
+
+    small = env_name == "metaworld"  # MuJoCo's software renderer: about 8 frames/s at 128 px here
+    renderer = SegmentRenderer(env_name, media_dir or Path(log_path).parent / "media", task=task,
+                               stride=cfg["render_stride"] or (5 if small else 2),
+                               width=cfg["render_width"] or (128 if small else 300))
+    return HumanTeacher(log_path, renderer, host=cfg["host"], port=cfg["port"], budget=budget, timeout=cfg["timeout"])

@@ -1,11 +1,10 @@
-"""Environments and segment pools."""
+"""Environments: the fixed-horizon CartPole, Pendulum-v1 and MetaWorld, made from a config (segment pools:
+:mod:`pref_torchrl.pools`)."""
 from __future__ import annotations
 
 from .cartpole import FixedHorizonCartPole
 from .make import env_dims, make_env, make_parallel_env
 from .metaworld import MetaWorldWrapper, make_metaworld_env
-from .pools import stratified_split, true_returns
-from .toy import make_navigation_pool, make_pair_dataset
 
 __all__ = [
     "FixedHorizonCartPole",
@@ -14,8 +13,4 @@ __all__ = [
     "make_env",
     "make_parallel_env",
     "make_metaworld_env",
-    "make_navigation_pool",
-    "make_pair_dataset",
-    "stratified_split",
-    "true_returns",
 ]

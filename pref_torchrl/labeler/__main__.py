@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         p.error(str(err))
 
-    from ..envs.pools import load_pool
+    from ..pools.format import load_pool
     from ..teachers import LogLocked, PreferenceLog
 
     try:
@@ -84,8 +84,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _label(p, args, pool, pairs, seg_id, log) -> int:
-    from ..teachers import HumanTeacher
-    from . import CHOICES, SegmentRenderer
+    from . import CHOICES, HumanTeacher, SegmentRenderer
 
     done = log.read()
     for rec, (a, b) in zip(done, pairs, strict=False):  # the log may hold fewer answers than pairs

@@ -20,7 +20,7 @@ __all__ = ["GroundTruthEvaluator"]
 
 
 def _true_returns(segments: TensorDictBase, reward_key: NestedKey) -> torch.Tensor:
-    from ..envs.pools import true_returns
+    from ..pools.splits import true_returns
 
     return true_returns(segments, reward_key)
 
@@ -48,7 +48,7 @@ class GroundTruthEvaluator:
 
     Examples:
         >>> from pref_torchrl.collectors import PreferenceCollector
-        >>> from pref_torchrl.envs import make_navigation_pool
+        >>> from pref_torchrl.pools import make_navigation_pool
         >>> from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
         >>> from pref_torchrl.reward import RewardEnsemble
         >>> from pref_torchrl.teachers import ScriptedTeacher

@@ -31,10 +31,9 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from ..added_settings import with_added_settings
-from ..dictdiff import differences
 from ..graph.segment_store import segment_ids_of
 from ..locks import FileLock, Locked
+from ..run_settings import differences, with_added_settings
 
 __all__ = ["PreferenceLog", "LoggedTeacher", "LogLocked", "check_record"]
 

@@ -11,7 +11,9 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
-from ..envs.pools import cartpole_controller, rollout_segments, stratified_split, true_returns
+from ..pools.controllers import cartpole_controller
+from ..pools.rollout import rollout_segments
+from ..pools.splits import stratified_split, true_returns
 
 __all__ = ["make_heldout_segments"]
 
@@ -39,7 +41,7 @@ def make_heldout_segments(env, env_name: str, *, num_segments: int | None = None
         discrete = env_dims(env)["discrete"]
         policies = [cartpole_controller(ep / max(1, episodes - 1), gen, discrete) for ep in range(episodes)]
     elif env_name == "pendulum":  # noise 0 (swings up, balances) ... 1 (random torques)
-        from ..envs.pendulum import swing_up_controller
+        from ..pools.controllers import swing_up_controller
 
         policies = [swing_up_controller(ep / max(1, episodes - 1), gen) for ep in range(episodes)]
     else:

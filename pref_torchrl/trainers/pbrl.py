@@ -41,14 +41,14 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
-from ..config import TrainConfig, build_method, make_graph, parse_config
+from ..config import TrainConfig, build_method, make_graph, make_teacher, parse_config
 from ..envs import env_dims, make_env, make_parallel_env
-from ..envs.pools import true_returns
 from ..graph import check_finite
 from ..metrics import spearman_rho, strict_json
 from ..metrics.ground_truth import GroundTruthEvaluator
+from ..pools.splits import true_returns
 from ..reward import EnsembleTrainer, RewardEnsemble
-from ..teachers import LoggedTeacher, PreferenceLog, make_teacher
+from ..teachers import LoggedTeacher, PreferenceLog
 from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint

@@ -17,16 +17,13 @@ from tensordict import TensorDictBase
 
 from ..collectors import CALIBRATIONS, PreferenceCollector, query_and_update
 from ..config.methods import Method
-from ..envs.pools import episode_split, pool_episodes, shared_steps, stratified_split, true_returns
 from ..metrics import label_coverage, pearson_r, spearman_rho
 from ..metrics.ground_truth import GroundTruthEvaluator
+from ..pools.splits import check_benchmark_pool, true_returns
 from ..reward import EnsembleTrainer, RewardEnsemble
 from ..teachers import Teacher
 
-__all__ = ["EVAL_SPLITS", "HeldOutSplit", "RoundLog", "check_benchmark_pool", "run_reward_learning", "split_pool",
-           "top_half_rho", "CALIBRATIONS"]
-
-EVAL_SPLITS = ("episode", "window")
+__all__ = ["RoundLog", "run_reward_learning", "top_half_rho", "CALIBRATIONS"]
 
 logger = logging.getLogger(__name__)
 
@@ -71,74 +68,6 @@ class RoundLog:
         return asdict(self)
 
 
-@dataclass
-class HeldOutSplit:
-    """Which segments of a pool are candidates (``train``) and which are held out (``eval``), and how.
-
-    Attributes:
-        train / eval: segment indices into the pool.
-        split: the split made, ``"episode"`` or ``"window"``; ``requested``: the one asked for
-            (they differ when a pool records no episodes).
-        shared_steps: distinct held-out steps that are also steps of a candidate
-            (:func:`~pref_torchrl.envs.pools.shared_steps`; 0 under the episode split);
-            ``heldout_steps``: distinct held-out steps.
-    """
-
-    train: torch.Tensor
-    eval: torch.Tensor
-    split: str
-    requested: str
-    shared_steps: int
-    heldout_steps: int
-
-    def __iter__(self):  # ``train, ev = check_benchmark_pool(...)``, as before the split had a record
-        return iter((self.train, self.eval))
-
-    def summary(self) -> dict:
-        """The split as summary.json records it."""
-        return {"split": self.split, "split_requested": self.requested, "shared_steps": self.shared_steps,
-                "heldout_steps": self.heldout_steps, "candidates": int(self.train.numel())}
-
-
-def split_pool(pool: TensorDictBase, *, eval_size: int, eval_bins: int = 10, seed: int = 0,
-               split: str = "episode", name: str | None = None) -> HeldOutSplit:
-    """The held-out split of a benchmark pool, with the number of held-out steps it shares with candidates.
-
-    ``split="episode"`` holds out whole episodes (:func:`~pref_torchrl.envs.pools.episode_split`),
-    so no held-out step is ever a candidate; a pool that records no ``episode`` entry (one made
-    before pools recorded them, or a user's own) falls back to ``"window"``, with a warning.
-    ``"window"`` holds out any windows, stratified by return (:func:`~pref_torchrl.envs.pools.stratified_split`;
-    at most half of each return bin), the protocol before the episode split.
-
-    Examples:
-        >>> from pref_torchrl.envs import make_env
-        >>> from pref_torchrl.envs.graded import make_graded_pool
-        >>> from pref_torchrl.trainers.reward_only import split_pool
-        >>> pool = make_graded_pool("cartpole", episodes=12, horizon=60, segment_length=20, stride=5)
-        >>> s = split_pool(pool, eval_size=20, split="episode")
-        >>> s.split, s.shared_steps, s.heldout_steps > 0
-        ('episode', 0, True)
-        >>> split_pool(pool, eval_size=20, split="window").shared_steps > 0
-        True
-    """
-    if split not in EVAL_SPLITS:
-        raise ValueError(f"eval_split={split!r} is not allowed: one of {list(EVAL_SPLITS)}")
-    returns = true_returns(pool)
-    episodes = pool_episodes(pool)
-    made = split
-    if split == "episode" and episodes is None:
-        made = "window"
-        logger.warning("%s records no episodes (no 'episode' entry): the held-out set falls back to the window "
-                       "split, whose segments share steps with candidates of the same episodes (remake the pool "
-                       "to split by episode)", "the pool" if name is None else f"pool {name}")
-    if made == "episode":
-        train_idx, eval_idx = episode_split(returns, episodes, eval_size, eval_bins, seed=seed)
-    else:
-        train_idx, eval_idx = stratified_split(returns, eval_size, eval_bins, seed=seed)
-    shared, held = shared_steps(pool, train_idx, eval_idx)
-    return HeldOutSplit(train_idx, eval_idx, made, split, shared, held)
-
-
 def top_half_rho(predicted: torch.Tensor, true: torch.Tensor, midpoint: float) -> float:
     """Spearman rho among the segments whose true return is above ``midpoint`` (the middle of the
     pool's return range): how well the model ranks the better behaviour, where a policy improves.
@@ -155,56 +84,6 @@ def top_half_rho(predicted: torch.Tensor, true: torch.Tensor, midpoint: float) -
     if int(top.sum()) < 3:
         return float("nan")
     return spearman_rho(predicted[top], true[top])
-
-
-def check_benchmark_pool(pool: TensorDictBase, *, eval_size: int, num_candidates: int, eval_bins: int = 10,
-                         seed: int = 0, name: str | None = None, eval_split: str = "episode") -> HeldOutSplit:
-    """Checks that a segment pool can be benchmarked; returns its held-out split (:func:`split_pool`).
-
-    Cheap (no model, no teacher), so a launcher calls it before building anything. The
-    held-out set takes at most half of each return bin (:func:`~pref_torchrl.envs.pools.stratified_split`),
-    so the pool needs ``2 x eval_size`` segments, and ``num_candidates`` more than ``eval_size``
-    to draw candidates from. A pool whose held-out true returns are all equal is refused:
-    Spearman rho against a constant is undefined, so every evaluation would be NaN.
-
-    Args:
-        pool: segments ``[N, H]`` with the true reward ``("next", "reward")``.
-        eval_size / eval_bins / seed / eval_split: the held-out split, as in :func:`run_reward_learning`.
-        num_candidates: M, segments drawn per round from the rest.
-        name: how the pool is named in the errors (its path, for a saved pool).
-
-    Raises:
-        ValueError: naming the pool, its size and what the settings need.
-
-    Examples:
-        >>> from pref_torchrl.envs import make_navigation_pool
-        >>> from pref_torchrl.trainers.reward_only import check_benchmark_pool
-        >>> split = check_benchmark_pool(make_navigation_pool(num_segments=60), eval_size=20, num_candidates=10)
-        >>> len(split.train), len(split.eval), split.split
-        (40, 20, 'episode')
-    """
-    n = pool.batch_size[0]
-    what = "the pool" if name is None else f"pool {name}"
-    need = max(2 * eval_size, eval_size + num_candidates)
-    if n < 2 * eval_size:
-        raise ValueError(f"{what} holds {n} segment{'' if n == 1 else 's'}; the benchmark needs at least {need} "
-                         f"= max(2 x eval_size, eval_size + num_candidates) for eval_size={eval_size} and "
-                         f"num_candidates={num_candidates} (the held-out set takes at most half of the pool, the "
-                         "candidates are drawn from the rest): use a larger pool or a smaller eval_size")
-    returns_true = true_returns(pool)
-    try:
-        split = split_pool(pool, eval_size=eval_size, eval_bins=eval_bins, seed=seed, split=eval_split, name=name)
-    except ValueError as err:
-        raise ValueError(f"{what}: {err}") from None
-    if num_candidates > split.train.numel():
-        raise ValueError(f"{what}: num_candidates={num_candidates} exceeds the {split.train.numel()} training "
-                         f"segments of its {split.split} split")
-    held_out = returns_true[split.eval]
-    if bool((held_out == held_out[0]).all()):
-        raise ValueError(f"{what}: the true returns of the {split.eval.numel()} held-out segments are all "
-                         f"{held_out[0].item():g}, so the rank correlation rho with them is undefined; use a pool "
-                         "whose true reward varies between segments")
-    return split
 
 
 def run_reward_learning(
@@ -241,7 +120,8 @@ def run_reward_learning(
             early and every 10 later; the budget is always one, counts past it are not reached.
         eval_size / eval_bins: the held-out set, stratified by true return; it never
             reaches the teacher. The pool must hold ``max(2 x eval_size, eval_size +
-            num_candidates)`` segments and vary in true return (:func:`check_benchmark_pool`).
+            num_candidates)`` segments and vary in true return
+            (:func:`~pref_torchrl.pools.splits.check_benchmark_pool`).
         min_labels_for_auto: human labels the graph must hold before pseudo-labels are
             allowed (an ensemble fitted on a handful of labels is confidently wrong: its
             members share the same few data, so their spread says little).

@@ -134,7 +134,7 @@ def plot_ablation_bars(runs: Sequence[dict], key: str = "final_rho", order: Sequ
 
 def plot_return_histograms(returns, eval_idx, bins: int = 10, title: str = ""):
     """True segment returns of a pool and of its held-out set (picked by
-    :func:`~pref_torchrl.envs.pools.stratified_split`), over the same bins."""
+    :func:`~pref_torchrl.pools.splits.stratified_split`), over the same bins."""
     plt = _pyplot()
     r = np.asarray(returns, dtype=float)
     edges = np.linspace(r.min(), r.max(), bins + 1)

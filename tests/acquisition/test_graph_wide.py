@@ -16,9 +16,9 @@ from pref_torchrl.acquisition import (
 )
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.config import make_method
-from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import PreferenceGraph
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+from pref_torchrl.pools import true_returns
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 

@@ -190,7 +190,7 @@ def _configure(root: Path, method: str, seed: int, **config) -> None:
 
 
 def test_aggregate_never_compares_runs_of_other_budgets_and_names_the_setting(tmp_path, capsys):
-    """Issue 20, case 2: hybrid at budget 10 and PEBBLE at budget 20 in one sweep dir used to give a table
+    """Trust probe case 2: hybrid at budget 10 and PEBBLE at budget 20 in one sweep dir used to give a table
     (ratio 0.525, p-values: rho at 10 against rho at 20)."""
     sweep = tmp_path / "sweep"
     for seed in range(3):
@@ -231,7 +231,7 @@ def test_a_sweep_variant_differs_by_the_settings_its_name_gives():
 
 
 def test_one_broken_run_is_listed_with_its_reason_and_the_others_are_kept(tmp_path):
-    """Issue 20, case 8: a summary with final_rho null, NaN or a string, or no human count, method or seed, a cut
+    """Trust probe case 8: a summary with final_rho null, NaN or a string, or no human count, method or seed, a cut
     job_status.json and a curve cut at a line boundary each used to abort the aggregation or pass silently."""
     sweep = tmp_path / "sweep"
     for seed in range(2):
@@ -343,7 +343,7 @@ def test_report_regenerates_every_table_of_a_scale_from_its_runs(tmp_path, capsy
 
 
 def test_the_tracked_feedback_tables_are_what_the_tracked_runs_give(tmp_path, monkeypatch):
-    """Every table of results/feedback (and the docs' compact tables) regenerated from the tracked runs."""
+    """Every table of results/feedback (and the compact tables its README shows) regenerated from the tracked runs."""
     monkeypatch.chdir(ROOT)  # runs.csv names each run's directory as given: results/feedback/...
     base = Path("results/feedback")
     for name, exp in SCALES["feedback"].items():
@@ -354,14 +354,15 @@ def test_the_tracked_feedback_tables_are_what_the_tracked_runs_give(tmp_path, mo
                 assert (tmp_path / table / f).read_bytes() == (base / table / f).read_bytes(), f"{table}/{f}"
     compact = tables.tables_markdown(tmp_path, tables.experiments(tmp_path))
     assert compact == (base / "tables.md").read_text()
-    doc = (ROOT / "docs" / "feedback_efficiency.md").read_text()
+    doc = (ROOT / "results" / "feedback" / "README.md").read_text()
     for name, table in re.findall(r"#### (\S+)\n\n((?:\|.*\n)+)", compact):
         if name.startswith("feedback_"):  # the tie-rule table is shown side by side with feedback_cartpole
-            assert table in doc, f"docs/feedback_efficiency.md does not show {name} as results/feedback has it"
+            assert table in doc, f"results/feedback/README.md does not show {name} as results/feedback has it"
 
 
 def test_launch_scripts_call_the_package():
-    """launch/ keeps thin scripts: each one's --help is its package module's."""
+    """launch/ keeps thin scripts: each one's --help is its package module's (make_pendulum_pool.py, a plain
+    script over pref_torchrl.pools, its own)."""
     code = ("import runpy, sys\n"
             "for script in sys.argv[1:]:\n"
             "    sys.argv = [script, '--help']\n"
@@ -374,12 +375,12 @@ def test_launch_scripts_call_the_package():
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     for prog in ("pref-torchrl-aggregate", "pref-torchrl-report", "pref-torchrl-tables",
-                 "pref_torchrl.benchmark.label_structure", "pref_torchrl.benchmark.pendulum",
+                 "pref_torchrl.benchmark.label_structure", "make_pendulum_pool.py",
                  "pref_torchrl.benchmark.checkpoints"):
         assert f"usage: {prog}" in out.stdout or f"usage: python -m {prog}" in out.stdout, prog
 
 
-# ------------------------------------------------------------------------------------------------ issue 35
+# ---------------------------------------------------------------------------------- trust probe round two
 def _job(d: Path, method: str, seed: int, rhos: list[float], step: int = 10, **summary) -> Path:
     """A reward-benchmark job's files in ``d``: an evaluation every ``step`` queries, ``summary`` merged in."""
     d.mkdir(parents=True)

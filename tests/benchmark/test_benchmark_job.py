@@ -47,7 +47,7 @@ def _job(tmp_path, *overrides):
 
 
 def test_a_rerun_under_other_settings_never_replays_the_old_answers(tmp_path, monkeypatch, caplog):
-    """Issue 20, case 1: a log made under other settings is set aside (never deleted), not replayed."""
+    """Trust probe case 1 (docs/reliability.md): a log made under other settings is set aside, not replayed."""
     import json
     import logging
 
@@ -116,13 +116,13 @@ _TINY = ["pool=cartpole", "pool.episodes=4", "pool.horizon=20", "pool.segment_le
 
 
 def test_a_cached_pool_made_with_other_settings_is_refused(tmp_path):
-    """Issue 35, case 7: a 4-episode pool copied under the 8-episode name loaded without a word."""
+    """Trust probe round two, case 7: a 4-episode pool copied under the 8-episode name loaded without a word."""
     import json
     import re
     import shutil
     from pathlib import Path
 
-    from pref_torchrl.benchmark.job import get_pool
+    from pref_torchrl.pools import get_pool
 
     pool, source = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
     assert Path(source).name == "cartpole-e4-h20-l10-s5-b60-p3"  # the name earlier versions gave it
@@ -151,10 +151,10 @@ def test_a_cached_pool_made_with_other_settings_is_refused(tmp_path):
 
 
 def test_pool_cache_names_tell_every_setting_apart(tmp_path):
-    """Issue 35, case 7: min_return_quantile=0.5000001 and 0.5 shared a directory (a name written with :g)."""
+    """Trust probe round two, case 7: min_return_quantile=0.5000001 and 0.5 shared a directory (written with :g)."""
     from pathlib import Path
 
-    from pref_torchrl.benchmark.job import get_pool
+    from pref_torchrl.pools import get_pool
 
     sources = {q: get_pool(_compose(*_TINY, f"pool.min_return_quantile={q}", f"pool.cache_dir={tmp_path}"))[1]
                for q in ("0.5", "0.5000001")}
@@ -163,11 +163,9 @@ def test_pool_cache_names_tell_every_setting_apart(tmp_path):
 
 
 def test_the_upper_returns_and_the_bin_cap_apply_to_the_path_and_navigation_pools(tmp_path):
-    """Issue 35, case 6: pool=path or pool=navigation with pool.min_return_quantile=0.5 gave the whole pool
-    while the config recorded the quantile; settings those pools do not read are refused."""
-    from pref_torchrl.benchmark.job import get_pool
-    from pref_torchrl.envs import make_navigation_pool
-    from pref_torchrl.envs.pools import save_pool, true_returns
+    """Trust probe round two, case 6: pool=path or pool=navigation with pool.min_return_quantile=0.5 gave the
+    whole pool while the config recorded the quantile; settings those pools do not read are refused."""
+    from pref_torchrl.pools import get_pool, make_navigation_pool, save_pool, true_returns
 
     whole = make_navigation_pool(num_segments=400, horizon=10, seed=0)
     save_pool(whole, tmp_path / "mine", env="navigation")
@@ -186,12 +184,14 @@ def test_the_upper_returns_and_the_bin_cap_apply_to_the_path_and_navigation_pool
 
 
 def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatch):
-    """Issue 35: Hydra runs each job in its own directory, so a relative pool.cache_dir made the pool again
-    in every job; it is read from where the command ran (and a cache path outside Hydra is made absolute)."""
+    """Trust probe round two: Hydra runs each job in its own directory, so a relative pool.cache_dir made the
+    pool again in every job; it is read from where the command ran (and a cache path outside Hydra is made
+    absolute)."""
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
     from pref_torchrl.benchmark import job
+    from pref_torchrl.pools import get_pool
 
     cfg = _compose(*_TINY, "pool.cache_dir=pools", hydra=True)
     with open_dict(cfg):
@@ -206,5 +206,5 @@ def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatc
     finally:
         HydraConfig.instance().cfg = None
     assert seen["cache_dir"] == str(tmp_path / "launch" / "pools")
-    _, source = job.get_pool(_compose(*_TINY, "pool.cache_dir=pools"))
+    _, source = get_pool(_compose(*_TINY, "pool.cache_dir=pools"))
     assert source == str(tmp_path / "job" / "pools" / "cartpole-e4-h20-l10-s5-b60-p3")

@@ -1,4 +1,4 @@
-"""Issue 23's online scales: the run_all commands, the report's online tables, the GPU table at a tiny size."""
+"""The online scales: the run_all commands, the report's online tables, the GPU table at a tiny size."""
 from __future__ import annotations
 
 import json

@@ -87,7 +87,7 @@ def test_out_writes_the_table(tmp_path):
 
 
 def test_runs_under_two_teachers_get_rows_of_their_own_and_no_pair_is_na(tmp_path):
-    """Issue 20, case 3: one method and seed under two teachers used to replace each other silently, and a
+    """Trust probe case 3: one method and seed under two teachers used to replace each other silently, and a
     method that shares no seed with the reference got p = 1."""
     for seed in (0, 1):
         _write_run(tmp_path, "mine", seed, 100 + seed, [1, 2], teacher="oracle")
@@ -110,7 +110,7 @@ def test_runs_under_two_teachers_get_rows_of_their_own_and_no_pair_is_na(tmp_pat
 
 def test_the_docs_online_table_is_the_one_the_tracked_runs_give():
     table = online_table(ONLINE_RUNS, ["ranked_insertion", "hybrid", "pebble_uniform"])
-    assert table in (REPO / "docs" / "feedback_efficiency.md").read_text()
+    assert table in (REPO / "results" / "feedback" / "README.md").read_text()
 
 
 def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
@@ -180,7 +180,7 @@ def test_the_docs_online_scores_are_the_ones_the_tracked_runs_give():
     from pref_torchrl.benchmark.online import scores_table
 
     table = scores_table(REPO / "results" / "online" / "runs_online_cartpole", ONLINE_METHODS)
-    assert table in (REPO / "docs" / "online.md").read_text()
+    assert table in (REPO / "results" / "online" / "README.md").read_text()
 
 
 def test_each_row_is_paired_with_the_nearest_settings_that_hold_its_method(tmp_path):
@@ -262,7 +262,7 @@ def test_evaluations_table_gives_every_evaluation_seed_by_seed(tmp_path):
     assert "| mine |  | 0, 106, 181 |" in out.read_text()
 
 
-# ------------------------------------------------------------------ the bounds must be those of the rows (issue 35)
+# ------------------------------------------------------------------ the bounds must be those of the rows
 
 
 def _bounds(runs: Path, config: dict, upper=(180, 178, 182), lower=(10, 12, 8)) -> None:

@@ -36,7 +36,8 @@ def screened(tmp_path_factory):
 
 
 def test_a_screen_row_records_its_settings_and_the_pools(screened):
-    from pref_torchrl.benchmark.aggregate import comparison_settings, load_runs
+    from pref_torchrl.benchmark.aggregate import load_runs
+    from pref_torchrl.run_settings import comparison_settings
 
     row = json.loads((screened / "screen.json").read_text())["navigation"]
     verdict, ceiling = row["screen_settings"], row["ceiling_settings"]

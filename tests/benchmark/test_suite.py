@@ -1,4 +1,4 @@
-"""Issue 21: a leak-free held-out set, graded pools, the screen, the metrics that do not saturate, and the
+"""The benchmark suite: a leak-free held-out set, graded pools, the screen, the metrics that do not saturate, and the
 statistics across pools (checked against worked examples)."""
 from __future__ import annotations
 
@@ -15,15 +15,14 @@ CONF = Path(__file__).resolve().parents[2] / "conf"
 
 @pytest.fixture(scope="module")
 def graded_cartpole():
-    from pref_torchrl.envs.graded import make_graded_pool
+    from pref_torchrl.pools import make_graded_pool
 
     return make_graded_pool("cartpole", episodes=24, horizon=80, segment_length=20, stride=5)
 
 
 # ------------------------------------------------------------------------------------------ the split
 def test_no_held_out_step_is_ever_a_candidate(graded_cartpole):
-    from pref_torchrl.envs.pools import pool_episodes
-    from pref_torchrl.trainers.reward_only import split_pool
+    from pref_torchrl.pools import pool_episodes, split_pool
 
     pool = graded_cartpole
     episodes = pool_episodes(pool)
@@ -40,12 +39,10 @@ def test_no_held_out_step_is_ever_a_candidate(graded_cartpole):
 
 
 def test_the_candidates_a_run_asks_about_never_come_from_held_out_episodes(graded_cartpole):
-    from pref_torchrl.config import make_method
-    from pref_torchrl.envs.pools import pool_episodes
+    from pref_torchrl.config import make_method, make_teacher
+    from pref_torchrl.pools import pool_episodes, split_pool
     from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
-    from pref_torchrl.teachers import make_teacher
     from pref_torchrl.trainers import run_reward_learning
-    from pref_torchrl.trainers.reward_only import split_pool
 
     pool = graded_cartpole
     asked = []
@@ -78,8 +75,7 @@ def test_the_candidates_a_run_asks_about_never_come_from_held_out_episodes(grade
 
 
 def test_a_pool_without_episodes_falls_back_to_the_window_split_and_says_so(caplog):
-    from pref_torchrl.envs import make_navigation_pool
-    from pref_torchrl.trainers.reward_only import split_pool
+    from pref_torchrl.pools import make_navigation_pool, split_pool
 
     pool = make_navigation_pool(num_segments=60, horizon=5).exclude("episode")
     with caplog.at_level(logging.WARNING):
@@ -90,7 +86,7 @@ def test_a_pool_without_episodes_falls_back_to_the_window_split_and_says_so(capl
 
 
 def test_episode_split_spreads_the_held_out_episodes_over_skill():
-    from pref_torchrl.envs.pools import episode_split
+    from pref_torchrl.pools import episode_split
 
     episodes = torch.arange(30).repeat_interleave(10)
     returns = episodes.float() * 10 + torch.rand(300, generator=torch.Generator().manual_seed(0))
@@ -151,76 +147,12 @@ def test_runs_before_the_episode_split_are_not_resumed_under_it():
     assert old["eval_split"] == "window" and new["eval_split"] == "episode"
 
 
-# ------------------------------------------------------------------------------------------ graded pools
-def test_graded_behaviour_degrades_the_expert_as_its_kind_says():
-    from tensordict import TensorDict
-
-    from pref_torchrl.envs.graded import graded_controller, graded_ladder
-
-    def run(kind, level, steps=6):
-        obs = iter(torch.arange(1.0, steps + 1).view(-1, 1))
-        policy = graded_controller(lambda o: o / 10, kind, level, random_action=lambda: torch.full((1,), -1.0),
-                                   hold_action=torch.zeros_like, horizon=steps,
-                                   generator=torch.Generator().manual_seed(0))
-        return [round(float(policy(TensorDict({"observation": next(obs)}))["action"]), 3) for _ in range(steps)]
-
-    assert run("stop", 0.0) == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]      # never stops
-    assert run("stop", 1.0) == [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]      # stops after 10% of the episode
-    assert run("lag", 0.0) == [0.1, 0.1, 0.2, 0.3, 0.4, 0.5]       # one step late
-    assert run("lag", 1.0)[:6] == [0.1] * 6                        # 12 steps late: still the first observation
-    assert run("epsilon", 0.0) == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-    assert run("epsilon", 1.0).count(-1.0) >= 3                    # random 90% of the time
-    assert run("gaussian", 1.0) != run("gaussian", 0.0)
-    assert [k for k, _ in graded_ladder(8)] == ["gaussian", "epsilon", "stop", "lag"] * 2
-    with pytest.raises(ValueError, match=r"kind='drift' is not allowed"):
-        graded_controller(lambda o: o, "drift", 0.5, random_action=None, hold_action=None, horizon=5,
-                          generator=torch.Generator())
-
-
-def test_offset_kind_acts_on_a_misperceived_world_and_kinds_choose_the_ladder():
-    from tensordict import TensorDict
-
-    from pref_torchrl.envs.graded import graded_controller, graded_ladder
-
-    def run(level, misperceive):
-        policy = graded_controller(lambda o: o[:1] / 10, "offset", level, random_action=None, hold_action=None,
-                                   horizon=3, generator=torch.Generator().manual_seed(0), misperceive=misperceive)
-        return [round(float(policy(TensorDict({"observation": torch.ones(3)}))["action"]), 3) for _ in range(3)]
-
-    def shifted(obs, shift):
-        return obs + shift
-
-    assert run(0.0, shifted) == [0.1] * 3                           # level 0: the world as it is
-    shift = torch.randn(3, generator=torch.Generator().manual_seed(0))
-    expected = round(float((1 + shift[0] / shift.norm()) / 10), 3)  # level 1: a unit shift, drawn once
-    assert run(1.0, shifted) == [expected] * 3 and expected != 0.1
-    with pytest.raises(ValueError, match="offset kind needs misperceive"):
-        run(0.5, None)
-    assert graded_ladder(6, kinds=("offset", "lag")) == [("offset", 0.0), ("lag", 0.0), ("offset", 0.5),
-                                                        ("lag", 0.5), ("offset", 1.0), ("lag", 1.0)]
-    with pytest.raises(ValueError, match=r"pool.kinds has 'drift'.*some of \['gaussian'"):
-        graded_ladder(4, kinds=("lag", "drift"))
-
-
-@pytest.mark.parametrize("env,task,horizon", [("cartpole", None, 200), ("pendulum", None, 100),
-                                              ("metaworld", "door-open-v3", 100)])
-def test_misperceived_experts_do_worse_the_larger_their_offset(env, task, horizon):
-    from pref_torchrl.envs.graded import make_graded_pool
-    from pref_torchrl.envs.pools import true_returns
-
-    # the offset ladder alone: 6 episodes at levels 0, 0.2, ... 1 (each from its own start state):
-    # the three most misperceived do worse than the three least, in every env
-    pool = make_graded_pool(env, task, episodes=6, horizon=horizon, segment_length=horizon, stride=horizon,
-                            kinds=("offset",))
-    r = true_returns(pool)
-    assert float(r[:3].mean()) > float(r[3:].mean()), r.tolist()
-
-
+# ------------------------------------- graded pools in the benchmark (the pools themselves: tests/pools/test_graded.py)
 def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark.job import get_pool
     from pref_torchrl.config import check_benchmark_config
+    from pref_torchrl.pools import get_pool
 
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         bad = compose("reward_benchmark", overrides=["pool=graded_door_open_offset", "pool.kinds=[offset,drift]"])
@@ -235,18 +167,6 @@ def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
     check_benchmark_config(cfg)
     _, source = get_pool(cfg)
     assert Path(source).name.startswith("cartpole-graded-koffset-e4-h20-l10-s10-")
-
-
-@pytest.mark.parametrize("env,task", [("pendulum", None), ("metaworld", "sweep-into-v3")])
-def test_graded_pools_record_episodes_and_spread_their_returns(env, task):
-    from pref_torchrl.envs.graded import make_graded_pool
-    from pref_torchrl.envs.pools import pool_episodes, true_returns
-
-    pool = make_graded_pool(env, task, episodes=8, horizon=30, segment_length=10, stride=10)
-    assert pool.batch_size == torch.Size([8 * 3, 10])
-    assert pool_episodes(pool).tolist() == [e for e in range(8) for _ in range(3)]
-    r = true_returns(pool)
-    assert float(r.std()) > 0
 
 
 def test_every_suite_pool_config_is_a_graded_pool_the_benchmark_accepts():
@@ -444,7 +364,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
     assert row["p_improvement_vs_bad"].startswith("1.000")
     assert row["share_of_ceiling_iqm"].startswith(f"{0.95 / 0.95:.3f}")
     assert float(row["queries_to_0.9_median_over_pools"]) == 20  # rho 0.9 is not above 0.9: reached at 20
-    # issue 22's goal and stability: good reaches 0.9 at 20, bad never (budget + 2 = 22); bad's seed 0
+    # the goal's columns and stability: good reaches 0.9 at 20, bad never (budget + 2 = 22); bad's seed 0
     # falls from its best, 0.7, to 0.6 (0.1 > 0.05) on both suite pools
     assert float(row["queries_ratio_to_0.9_vs_bad_median_over_pools"]) == round(20 / 22, 3)
     assert row["falls_after_best_over_0.05"] == "0/6"
@@ -488,7 +408,7 @@ def test_the_suite_report_draws_each_pools_curves_of_the_methods_it_ran(tmp_path
     monkeypatch.setattr(viz, "plot_learning_curves", record)
     made, _ = draw_figures(Path(__file__).parents[2] / "results" / "suite", tmp_path)
     # the tracked suite runs: every pool's figure 2 draws the methods it was run with (not H1's methods):
-    # the references and issue 22's best two leads
+    # the references and the best two leads
     methods = [*SUITE_METHODS, *SUITE_LEADS]
     assert drawn["the suite, graded_cartpole (episode split), oracle"] == (methods, sorted(methods))
     assert (tmp_path / "fig2_learning_curves_graded_cartpole.png") in made

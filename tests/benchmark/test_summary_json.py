@@ -1,4 +1,4 @@
-"""summary.json is strict JSON: a metric that is not a finite number is written as null (issue 14).
+"""summary.json is strict JSON: a metric that is not a finite number is written as null.
 
 Python's json writes bare ``NaN`` / ``Infinity``, which other JSON readers (jq, JavaScript,
 pandas with a strict parser) refuse. The benchmark, the trainer and launch/aggregate.py agree

@@ -10,8 +10,8 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from pref_torchrl.collectors import BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
 from pref_torchrl.config import make_method
-from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+from pref_torchrl.pools import make_navigation_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble, TrainResult
 from pref_torchrl.teachers import ScriptedTeacher
 
@@ -180,7 +180,7 @@ def test_query_and_update_without_a_training_label_or_short_of_queries_does_not_
 
 
 def test_a_draw_that_holds_a_segment_twice_never_pairs_it_with_itself():
-    """Issue 23: a replay-buffer draw holds a segment twice about 4 times in 10 (slices are drawn with
+    """Online: a replay-buffer draw holds a segment twice about 4 times in 10 (slices are drawn with
     replacement); PEBBLE's uniform pairs of two positions then paired it with itself, and the graph refused
     the answer, failing the run (online Pendulum, pebble_uniform seed 1). The pair is dropped; the others
     are asked."""

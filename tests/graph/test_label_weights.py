@@ -1,4 +1,4 @@
-"""Label weights by source (issue 22, lead 4: the hybrid's balanced batches) and label coverage."""
+"""Label weights by source (the suite's lead 4: the hybrid's balanced batches) and label coverage."""
 from __future__ import annotations
 
 import pytest
@@ -7,10 +7,9 @@ from tensordict import TensorDict
 
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.config import build_method, make_method
-from pref_torchrl.envs import make_navigation_pool
-from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import SOURCE_CODES, EdgeSource, PreferenceGraph, SourceWeights
 from pref_torchrl.metrics import label_coverage
+from pref_torchrl.pools import make_navigation_pool, true_returns
 from pref_torchrl.reward import bradley_terry_loss
 from pref_torchrl.teachers import ScriptedTeacher
 

@@ -12,10 +12,10 @@ from test_graph import _random_dag_edges
 
 from pref_torchrl.collectors import PreferenceCollector
 from pref_torchrl.config import GRAPH_DEFAULTS, make_graph, make_method
-from pref_torchrl.envs import make_navigation_pool
 from pref_torchrl.graph import SOURCE_CODES, AddOutcome, EdgeSource, PreferenceGraph
 from pref_torchrl.metrics import label_errors
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+from pref_torchrl.pools import make_navigation_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import run_reward_learning

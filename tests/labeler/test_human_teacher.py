@@ -314,7 +314,7 @@ def test_a_browser_answers_a_cartpole_training_run_through_the_page(tmp_path):
 
 
 def test_standalone_labeler_resumes_at_the_next_unanswered_pair(tmp_path):
-    from pref_torchrl.envs.pools import make_cartpole_pool, save_pool
+    from pref_torchrl.pools import make_cartpole_pool, save_pool
 
     pool_dir = tmp_path / "pool"
     save_pool(make_cartpole_pool(episodes=3, horizon=40, segment_length=10, stride=10), pool_dir, env="cartpole")
@@ -352,7 +352,7 @@ def test_standalone_labeler_resumes_at_the_next_unanswered_pair(tmp_path):
 
 
 def _pool_pair_ids(pool_dir, pairs_for):
-    from pref_torchrl.envs.pools import load_pool
+    from pref_torchrl.pools import load_pool
 
     pool = load_pool(pool_dir)
     ids = pool.get("segment_id")[:, 0].tolist()

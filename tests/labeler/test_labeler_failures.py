@@ -1,4 +1,4 @@
-"""The labeler when things go wrong (issue 20, cases 4, 6 and 7): a pool that is not CartPole's refused
+"""The labeler when things go wrong (trust probe cases 4, 6 and 7): a pool that is not CartPole's refused
 with the observation size it needs, a save that fails answered 500 with its reason (shown on the page,
 whose buttons come back), a page of an earlier start told to reload, and one labeler per log."""
 from __future__ import annotations
@@ -25,7 +25,7 @@ def _free_port() -> int:
 
 def _pool(tmp_path, obs_dim: int):
     """A pool saved as CartPole's, with observations of ``obs_dim`` numbers per step."""
-    from pref_torchrl.envs.pools import save_pool
+    from pref_torchrl.pools import save_pool
 
     n, h = 8, 4
     pool = TensorDict({"observation": torch.randn(n, h, obs_dim), "action": torch.zeros(n, h, 2),
@@ -124,8 +124,8 @@ def test_the_page_shows_why_a_save_failed_and_gives_its_buttons_back(tmp_path, m
 def test_a_second_labeler_on_one_log_stops_at_once_naming_the_first(tmp_path, capsys):
     import signal
 
-    from pref_torchrl.envs.pools import make_cartpole_pool, save_pool
     from pref_torchrl.labeler.__main__ import main
+    from pref_torchrl.pools import make_cartpole_pool, save_pool
 
     pool_dir = tmp_path / "pool"
     save_pool(make_cartpole_pool(episodes=3, horizon=40, segment_length=10, stride=10), pool_dir, env="cartpole")
@@ -142,8 +142,8 @@ def test_a_second_labeler_on_one_log_stops_at_once_naming_the_first(tmp_path, ca
         holder.send_signal(signal.SIGKILL)
         holder.wait()
     # and a labeler's own lock, taken by the real thing: a HumanTeacher holds its log while it runs
-    from pref_torchrl.labeler import SegmentRenderer
-    from pref_torchrl.teachers import HumanTeacher, LogLocked
+    from pref_torchrl.labeler import HumanTeacher, SegmentRenderer
+    from pref_torchrl.teachers import LogLocked
 
     first = HumanTeacher(log, SegmentRenderer("cartpole", tmp_path / "media"), port=0).start()
     try:

@@ -1,4 +1,4 @@
-"""The web labeler's door (issue 14, items 2 and 7-10): pictures keyed by content, answers taken only
+"""The web labeler's door: pictures keyed by content, answers taken only
 from the labeler's own page, a loud warning and a token URL off loopback, a busy port named at
 start-up, and requests that stall or nest too deeply answered instead of holding or crashing a thread."""
 from __future__ import annotations

@@ -177,7 +177,7 @@ def test_checkpoint1_uncertainty_tracks_prediction_error():
 
 
 def test_a_saturated_ensemble_is_named_with_its_learning_rate(caplog):
-    """Issue 20, case 11: reward_model.lr=1e3 gave a constant held-out rho and no word."""
+    """Trust probe case 11 (docs/reliability.md): reward_model.lr=1e3 gave a constant held-out rho and no word."""
     import logging
 
     segs = make_segments(30, horizon=5, obs_dim=3, act_dim=2, seed=1)

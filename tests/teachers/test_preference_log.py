@@ -109,7 +109,7 @@ def test_a_log_record_of_the_wrong_type_is_refused_naming_the_line(tmp_path, fie
 
 
 def test_replay_gives_each_query_of_a_pair_asked_twice_its_own_answer_in_order(tmp_path):
-    """Issue 20, case 5: a pair asked twice (graph=reask, a repeated PEBBLE pair, a person who changed
+    """Trust probe case 5: a pair asked twice (graph=reask, a repeated PEBBLE pair, a person who changed
     their mind) is answered first with the first answer, then with the second, not twice with the last."""
     from pref_torchrl.teachers import ReplayTeacher
 

@@ -244,7 +244,7 @@ def test_wrong_checkpoints_get_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match=r"other settings \(env.horizon: 100 -> 50; eval.heldout_segments: 20 -> 12; "
                                          r"checkpoint -> this run\)"):
         train(train_cfg(tmp_path / "run", resume=True, env={"name": "cartpole", "horizon": 50, "continuous": False}))
-    # settings that cannot change the results may change on a resume (issue 20, case 9): the logger, progress
+    # settings that cannot change the results may change on a resume (trust probe case 9): the logger, progress
     done = train(train_cfg(tmp_path / "run", resume=True, logger="", progress=True))
     assert done["queries"] == 12 and done["replayed"] == 0
 
@@ -272,7 +272,7 @@ def test_a_refused_resume_leaves_the_preference_log_as_it_was(tmp_path):
 
 
 def test_resume_ignores_the_labelers_address_and_names_each_changed_setting(tmp_path):
-    """Issue 20, case 9: teacher.port=18812 resume=true after a run on 18811 (what the busy-port message
+    """Trust probe case 9: teacher.port=18812 resume=true after a run on 18811 (what the busy-port message
     suggests) resumes; a setting that changes results is named with its old and new value."""
     import socket
 

@@ -38,10 +38,9 @@ from pref_torchrl.config import (
     parse_config,
 )
 from pref_torchrl.config.methods import BOUNDS
-from pref_torchrl.envs import make_navigation_pool
-from pref_torchrl.envs.pools import true_returns
 from pref_torchrl.graph import SourceWeights, make_defender
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
+from pref_torchrl.pools import make_navigation_pool, true_returns
 from pref_torchrl.teachers import ScriptedTeacher
 
 CONF = Path(__file__).parents[2] / "conf"
@@ -82,7 +81,7 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
 
     ucb = UCBLCBFilter(beta=beta, rule="paired" if name == "hybrid_paired" else "thesis")
     selector = ActiveDethroning(rule="paired" if name == "hybrid_paired" else "thesis")
-    if name == "hybrid_sequential":  # issue 23: the hybrid with SeqRank's sequential defender (reset kept)
+    if name == "hybrid_sequential":  # the hybrid with SeqRank's sequential defender (reset kept)
         acq = DefenderChallengerAcquisition(ucb, selector, epsilon=epsilon, seed=seed)
         defender = make_defender("sequential", reset_every=reset_every, reset_top_k=reset_top_k, seed=seed)
         return Method(name, acq, defender, include_transitive=True)
@@ -188,13 +187,13 @@ RECORDED = {
     'closure_gain': (8, 0, 10, '20cd62ce8338fd1d'),
     'disagreement_closure': (24, 0, 7, 'faf0348517892965'),
     'disagreement_diverse': (24, 0, 5, 'db714059e04df3f2'),
-    # issue 22's leads, recorded when they were added (hybrid_balanced asks what the hybrid asks:
+    # the suite's leads, recorded when they were added (hybrid_balanced asks what the hybrid asks:
     # its label weights change only what the reward model trains on)
     'insertion_disagreement': (8, 8, 12, 'afef3e75723dcfd4'),
     'bald_pairs': (16, 0, 0, '056144ca35ebd1a0'),
     'epig_pairs': (23, 0, 0, '625f148e072e5114'),
     'hybrid_balanced': (7, 29, 9, '71b66bbe840dae25'),
-    # issue 23 (the hybrid's defender moves on with every challenger; recorded when it was added)
+    # the online scale's sequential defender (it moves on with every challenger; recorded when it was added)
     'hybrid_sequential': (8, 36, 56, '1f9fac0e16d5cf91'),
 }
 
@@ -332,7 +331,7 @@ def test_a_users_own_rule_plugs_in_by_its_import_path(tmp_path, monkeypatch):
 
 
 def test_a_target_that_is_not_a_class_is_refused_before_anything_runs(tmp_path):
-    """Issue 20, case 10: '+method.acquisition={_target_:shutil.copyfile,_args_:[...]}' copied the file, then
+    """Trust probe case 10: '+method.acquisition={_target_:shutil.copyfile,_args_:[...]}' copied the file, then
     failed the check. A target must be a class with its part's methods, checked before it is called."""
     from pathlib import Path
 

@@ -1,4 +1,4 @@
-"""Issue 23's online parts: the bounds, Pendulum, the evaluation over episodes, QPA's two options."""
+"""The online scale's parts: the bounds, Pendulum, the evaluation over episodes, QPA's two options."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,7 +13,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from pref_torchrl.collectors import BufferSegmentSampler
 from pref_torchrl.config import BenchmarkConfig, TrainConfig, parse_config
 from pref_torchrl.envs import make_env
-from pref_torchrl.envs.pools import true_returns
+from pref_torchrl.pools import true_returns
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.trainers import pbrl
 from pref_torchrl.trainers.heldout import make_heldout_segments

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pref_torchrl.config import METHODS, build_method, make_method, parse_config
+from pref_torchrl.config import HUMAN_TEACHERS, METHODS, build_method, make_method, parse_config
 from pref_torchrl.config.methods import BOUNDS
-from pref_torchrl.teachers import HUMAN_TEACHERS, TEACHER_PRESETS
+from pref_torchrl.teachers import TEACHER_PRESETS
 
 CONF = str(Path(__file__).parents[2] / "conf")
 

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from pref_torchrl.config import make_method
-from pref_torchrl.envs import make_navigation_pool
+from pref_torchrl.pools import make_navigation_pool
 from pref_torchrl.reward import EnsembleTrainer, RewardEnsemble
 from pref_torchrl.teachers import ScriptedTeacher
 from pref_torchrl.trainers import run_reward_learning
@@ -16,7 +16,7 @@ from pref_torchrl.trainers import run_reward_learning
 def test_toy_2d_reward_learned_from_fewer_than_50_queries():
     """Thesis integration test: reward = -||s - goal|| learned (rho > 0.9) from < 50 queries, by
     the hybrid as the thesis trains it (PEBBLE's stop at 97% train accuracy; trained exactly 200
-    steps per update it ends at 0.868 here: docs/feedback_efficiency.md, the star), and by ranked
+    steps per update it ends at 0.868 here: results/feedback/README.md, the star), and by ranked
     insertion under the fair protocol (exactly 200 steps per update, 3 x 64 members)."""
     pool = make_navigation_pool(num_segments=300, horizon=10, seed=3)
     for name, target, cells in (("hybrid", 0.97, (256, 256, 256)), ("ranked_insertion", None, (64, 64, 64))):

@@ -1,4 +1,9 @@
-"""A person as a teacher: each query shown in the local web labeler, answered in the browser."""
+"""A person as a teacher: each query shown in the local web labeler, answered in the browser.
+
+It lives beside the labeler it drives (the server, the renderer), not in :mod:`pref_torchrl.teachers`: the
+teachers sit below the labeler (its server writes :class:`~pref_torchrl.teachers.PreferenceLog`), and the
+config layer's :func:`~pref_torchrl.config.make_teacher` builds it for ``teacher=human``.
+"""
 from __future__ import annotations
 
 import logging
@@ -10,7 +15,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from ..graph.segment_store import segment_ids_of
-from .log import PreferenceLog
+from ..teachers.log import PreferenceLog
+from .server import LabelServer
 
 __all__ = ["HumanTeacher"]
 
@@ -40,8 +46,7 @@ class HumanTeacher:
 
     Examples:
         >>> import tempfile, pathlib
-        >>> from pref_torchrl.labeler import SegmentRenderer
-        >>> from pref_torchrl.teachers import HumanTeacher
+        >>> from pref_torchrl.labeler import HumanTeacher, SegmentRenderer
         >>> d = pathlib.Path(tempfile.mkdtemp())
         >>> teacher = HumanTeacher(d / "preferences.jsonl", SegmentRenderer("cartpole", d / "media"), port=0)
         >>> teacher.first_query   # the next query's number in the log
@@ -52,8 +57,6 @@ class HumanTeacher:
 
     def __init__(self, log: PreferenceLog | str | Path, renderer: Any, *, host: str = "127.0.0.1", port: int = 8765,
                  budget: int | None = None, timeout: float | None = None, lock_log: bool = True) -> None:
-        from ..labeler import LabelServer
-
         self.server = LabelServer(log, host=host, port=port, budget=budget)
         self.renderer = renderer
         self.timeout = timeout

@@ -30,7 +30,7 @@ def make_navigation_pool(
         ``("next", "observation")``, ``("next", "reward")`` ``[..., 1]`` and ``segment_id``.
 
     Examples:
-        >>> from pref_torchrl.envs.toy import make_navigation_pool
+        >>> from pref_torchrl.pools import make_navigation_pool
         >>> pool = make_navigation_pool(num_segments=8, horizon=5)
         >>> pool.batch_size, pool["next", "reward"].shape
         (torch.Size([8, 5]), torch.Size([8, 5, 1]))
@@ -86,7 +86,7 @@ def make_pair_dataset(
         true returns ``return_0`` / ``return_1``.
 
     Examples:
-        >>> from pref_torchrl.envs.toy import make_pair_dataset
+        >>> from pref_torchrl.pools import make_pair_dataset
         >>> segs, pairs = make_pair_dataset(num_pairs=4, horizon=3)
         >>> segs.batch_size, pairs.batch_size
         (torch.Size([8, 3]), torch.Size([4]))

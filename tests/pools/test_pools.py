@@ -7,8 +7,7 @@ import re
 import pytest
 import torch
 
-from pref_torchrl.envs import make_navigation_pool
-from pref_torchrl.envs.pools import check_pool, load_pool, make_cartpole_pool, save_pool, true_returns
+from pref_torchrl.pools import check_pool, load_pool, make_cartpole_pool, make_navigation_pool, save_pool, true_returns
 
 
 def test_cartpole_pool_spans_fallen_to_balanced_with_windows_inside_episodes():
@@ -62,7 +61,7 @@ def test_balance_pool_caps_every_return_bin_and_keeps_the_extremes():
     pool = make_cartpole_pool(episodes=8, horizon=100, segment_length=20, stride=5, seed=0)
     r = true_returns(pool)
     assert (r == 20).sum() > 12 and (r == 0).sum() > 12  # rollouts pile up at the extremes
-    from pref_torchrl.envs.pools import balance_pool
+    from pref_torchrl.pools import balance_pool
 
     small = balance_pool(pool, num_bins=10, max_per_bin=6, seed=1)
     rb = true_returns(small)
@@ -75,7 +74,7 @@ def test_balance_pool_caps_every_return_bin_and_keeps_the_extremes():
 
 
 def test_metaworld_pool_expert_beats_random_actions():
-    from pref_torchrl.envs.pools import make_metaworld_pool, metaworld_expert_controller
+    from pref_torchrl.pools import make_metaworld_pool, metaworld_expert_controller
 
     pool = make_metaworld_pool("door-open", episodes=2, horizon=100, segment_length=50, stride=50,
                                random_episodes=1, seed=0)
@@ -98,7 +97,8 @@ def test_save_pool_is_atomic_and_never_overwrites(tmp_path):
 
 def test_every_return_level_the_eval_set_ranks_keeps_candidates():
     """Thin strata give at most half their segments to the held-out set (rounded down)."""
-    from pref_torchrl.envs.pools import _return_bins, stratified_split
+    from pref_torchrl.pools import stratified_split
+    from pref_torchrl.pools.splits import _return_bins
 
     counts = [40, 3, 2, 11, 12, 1, 0, 10, 5, 40]
     returns = torch.cat([torch.full((c,), b + 0.5) for b, c in enumerate(counts)])
@@ -115,7 +115,7 @@ def test_every_return_level_the_eval_set_ranks_keeps_candidates():
 
 def test_metaworld_pool_does_not_depend_on_the_global_rng():
     """Random episodes draw from the pool's own seed: the same pool whatever ran before it."""
-    from pref_torchrl.envs.pools import make_metaworld_pool
+    from pref_torchrl.pools import make_metaworld_pool
 
     pools = []
     for global_seed in (0, 1):
@@ -126,7 +126,7 @@ def test_metaworld_pool_does_not_depend_on_the_global_rng():
     assert torch.equal(pools[0]["observation"], pools[1]["observation"])
 
 
-# ------------------------------------------------------------------ damaged or odd pools (issue 14)
+# ------------------------------------------------------------------ damaged or odd pools
 def _saved(tmp_path, num_segments=6, horizon=4):
     pool = make_navigation_pool(num_segments=num_segments, horizon=horizon)
     save_pool(pool, tmp_path / "p", env="navigation")
@@ -227,9 +227,9 @@ def test_float_segment_ids_are_refused_naming_the_value():
 
 
 def test_a_pool_saved_with_its_settings_is_loaded_only_under_them(tmp_path):
-    """Issue 35, case 7: pool.json records what the pool was made with; a load that asks for other settings is
-    refused, naming each setting, the directory and the remedy."""
-    from pref_torchrl.envs.pools import check_pool_settings
+    """Trust probe round two, case 7: pool.json records what the pool was made with; a load that asks for other
+    settings is refused, naming each setting, the directory and the remedy."""
+    from pref_torchrl.pools import check_pool_settings
 
     pool = make_navigation_pool(num_segments=12, horizon=5)
     save_pool(pool, tmp_path / "p", env="navigation", settings={"episodes": 32, "max_level": 0.5})

@@ -21,7 +21,7 @@ Episode ``e`` of ``E`` takes kind ``kinds[e % K]`` at level ``(e // K) / (E // K
 of the ``K`` kinds runs its whole ladder (:func:`graded_ladder`).
 
 Examples:
-    >>> from pref_torchrl.envs.graded import graded_ladder
+    >>> from pref_torchrl.pools.graded import graded_ladder
     >>> graded_ladder(8)[:5]
     [('gaussian', 0.0), ('epsilon', 0.0), ('stop', 0.0), ('lag', 0.0), ('gaussian', 1.0)]
 """
@@ -91,7 +91,7 @@ def graded_controller(expert: Callable[[torch.Tensor], torch.Tensor], kind: str,
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> from pref_torchrl.envs.graded import graded_controller
+        >>> from pref_torchrl.pools.graded import graded_controller
         >>> policy = graded_controller(lambda obs: -obs.clamp(-1, 1), "stop", 1.0, horizon=10,
         ...                            random_action=lambda: torch.zeros(1), hold_action=torch.zeros_like,
         ...                            generator=torch.Generator().manual_seed(0))
@@ -145,7 +145,7 @@ def _uniform(shape, generator: torch.Generator) -> Callable[[], torch.Tensor]:
 
 def _cartpole_parts(horizon: int, seed: int, generator: torch.Generator):
     """CartPole (fixed horizon, discrete): push toward theta + 0.5 theta_dot; "hold" keeps the last push."""
-    from .make import make_env
+    from ..envs.make import make_env
 
     env = make_env({"name": "cartpole", "horizon": horizon}, seed=seed)
 
@@ -172,7 +172,7 @@ def _pendulum_parts(horizon: int, seed: int, generator: torch.Generator):
     """Pendulum-v1: energy swing-up + PD near the top (:func:`~pref_torchrl.envs.pendulum.swing_up_torque`)."""
     from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
 
-    from .pendulum import MAX_TORQUE, swing_up_torque
+    from ..envs.pendulum import MAX_TORQUE, swing_up_torque
 
     env = TransformedEnv(GymEnv("Pendulum-v1"), DoubleToFloat())
     env.set_seed(seed)
@@ -189,8 +189,8 @@ def _metaworld_parts(task: str, horizon: int, seed: int, generator: torch.Genera
     """A MetaWorld v3 task and its scripted expert (``metaworld.policies``); "hold" is the zero action."""
     import numpy as np
 
-    from .make import make_env
-    from .pools import scripted_expert
+    from ..envs.make import make_env
+    from .controllers import scripted_expert
 
     env = make_env({"name": "metaworld", "task": task, "max_episode_steps": horizon}, seed=seed)
     policy = scripted_expert(task)
@@ -219,19 +219,19 @@ def make_graded_pool(env: str, task: str | None = None, *, episodes: int = 64, h
             ``"metaworld"`` (then ``task``, e.g. ``"sweep-into-v3"``).
         episodes / horizon: episodes rolled out and their steps (each a fresh start: a new goal
             variation for MetaWorld).
-        segment_length / stride: windows cut from each episode (:func:`~pref_torchrl.envs.pools.rollout_segments`,
+        segment_length / stride: windows cut from each episode (:func:`~pref_torchrl.pools.rollout.rollout_segments`,
             which records each segment's ``episode``).
         max_level: the most degraded level (1: the whole ladder; less: every episode nearer the expert).
         kinds: the kinds of degradation, taken in turn (:data:`ALL_KINDS`; default :data:`KINDS`).
         seed: the env's and the noise's seed.
 
     Examples:
-        >>> from pref_torchrl.envs.graded import make_graded_pool
+        >>> from pref_torchrl.pools.graded import make_graded_pool
         >>> pool = make_graded_pool("cartpole", episodes=4, horizon=20, segment_length=10, stride=10)
         >>> pool.batch_size, pool["episode"][:, 0].tolist()
         (torch.Size([8, 10]), [0, 0, 1, 1, 2, 2, 3, 3])
     """
-    from .pools import rollout_segments
+    from .rollout import rollout_segments
 
     gen = torch.Generator().manual_seed(seed)
     if env == "cartpole":
