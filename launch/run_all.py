@@ -8,8 +8,8 @@
     python launch/run_all.py --scale online --jobs 2    # the online tables (CartPole, Pendulum, drawer-close; resumes)
     python launch/run_all.py --scale online_gpu --jobs 1  # the PEBBLE-scale MetaWorld table, on a CUDA machine
 
-Each experiment (``pref_torchrl.benchmark.experiments.SCALES``) is a Hydra multirun of
-``launch/reward_benchmark.py`` (``pref-torchrl-benchmark``) over methods x seeds on one pool and
+Each experiment (``scales.SCALES``) is a Hydra multirun of
+``pref-torchrl-benchmark`` over methods x seeds on one pool and
 teacher. Those with the default settings write into one sweep directory,
 ``results/<scale>/runs/<pool>/<teacher>/<method>/seed<k>``, so a run shared by two
 experiments (hybrid seed 0 is in H1, H2, H3 and the ablations) runs once; an experiment
@@ -20,7 +20,7 @@ splits each multirun's seeds over N processes with one thread each; ``--launcher
 sends each experiment as one multirun through a Hydra launcher (``conf/hydra/launcher/``:
 ``local`` (joblib, ``--jobs`` workers), ``submitit_local``, ``slurm``, ``slurm_gpu``).
 
-Then ``pref-torchrl-report`` (:mod:`pref_torchrl.benchmark.report`) writes each experiment's
+Then ``launch/report.py`` writes each experiment's
 tables under ``results/<scale>/<name>/`` and draws the report figures into ``results/<scale>/figures/``.
 """
 from __future__ import annotations
@@ -33,12 +33,15 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-# the scales and their experiments are the package's, which the report tables from the same list
-from pref_torchrl.benchmark.experiments import PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
-from pref_torchrl.benchmark.records import RECORD_NAME, unpack_runs
+from pref_torchrl.evaluation.records import RECORD_NAME, unpack_runs
+
+# the scales and their experiments (launch/scales.py), which the report tables from the same list
+from scales import PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
+# the reward benchmark's console script, installed beside this python (pip install -e .)
+BENCHMARK = str(Path(sys.executable).with_name("pref-torchrl-benchmark"))
 
 
 def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: list[str],
@@ -52,7 +55,7 @@ def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: l
         return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
                 "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides,
                 *online_extra, *launcher]
-    return [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"pool={exp.pool}", *sweep,
+    return [BENCHMARK, "-m", f"pool={exp.pool}", *sweep,
             *(o.format(pools=runs_dir.parent / "pools") for o in exp.overrides), *extra, *launcher]
 
 
@@ -69,7 +72,7 @@ def run_experiment(runs_dir: Path, exp: Experiment, jobs: int, extra: list[str],
         cmds = [multirun_command(runs_dir, exp, seeds, extra, online_extra=online_extra) for seeds in shards]
     if dry_run:
         for c in cmds:
-            print("python " + " ".join(map(str, c[1:])), flush=True)
+            print(" ".join(["pref-torchrl-benchmark" if c[0] == BENCHMARK else "python", *map(str, c[1:])]), flush=True)
         return [0] * len(cmds)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"} if jobs > 1 else dict(os.environ)
     procs = [subprocess.Popen(c, env=env, stdout=subprocess.DEVNULL) for c in cmds]
@@ -141,18 +144,18 @@ def main(argv: list[str] | None = None) -> int:
             failed.append(name)  # Hydra multirun stops a shard at its first failure; the others go on
         print(f"[run_all] {name}: exit codes {codes}, {time.time() - start:.0f} s", flush=True)
     model_method = "ranked_insertion" if args.scale == "feedback" else "hybrid"
-    model_run = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "pool=cartpole", f"method={model_method}",
+    model_run = [BENCHMARK, "pool=cartpole", f"method={model_method}",
                  "seed=0", "save_model=true", f"hydra.run.dir={base / 'model_run'}", *extra]
     if args.dry_run:
         if any(not experiments[n].online for n in names):
-            print("python " + " ".join(map(str, model_run[1:])))
+            print(" ".join(["pref-torchrl-benchmark", *map(str, model_run[1:])]))
         return 0
     # (an online-only scale has no reward-benchmark figure to feed)
     if not args.skip_runs and any(not experiments[n].online for n in names) and \
             subprocess.run(model_run, stdout=subprocess.DEVNULL).returncode:
         failed.append("model_run")  # the run behind figures 5 and 7
     # the tables of the experiments run, from their runs, and the report's figures
-    subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark.report", str(base), "--scale", args.scale,
+    subprocess.run([sys.executable, str(LAUNCH / "report.py"), str(base), "--scale", args.scale,
                     "--only", *names, *(["--seeds", str(args.seeds)] if args.seeds is not None else [])], check=False)
     if failed:
         print(f"[run_all] experiments with failed jobs: {failed} (see their Hydra logs under {base})")

@@ -3,7 +3,7 @@
 Hydra's launchers run every job of a multirun even when one raises, then exit non-zero with
 the first failure's error. :class:`JobStatusCallback` (registered in ``conf/config.yaml`` and
 ``conf/reward_benchmark.yaml``) writes ``job_status.json`` into each job directory and
-appends a line per job to ``<sweep dir>/jobs.jsonl``; ``launch/aggregate.py`` lists the failed
+appends a line per job to ``<sweep dir>/jobs.jsonl``; ``pref-torchrl-aggregate`` lists the failed
 jobs with their error.
 """
 from __future__ import annotations

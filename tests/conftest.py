@@ -12,13 +12,16 @@ import pytest  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict
 
+#: the reward benchmark's job, as its console script (the one way to start it; installed beside this python)
+BENCHMARK = str(__import__("pathlib").Path(__import__("sys").executable).with_name("pref-torchrl-benchmark"))
+
 
 def pytest_sessionstart(session):
     """The tracked runs are one record per scale (``results/<scale>/runs.jsonl.gz``): tests that read a scale's
     runs (its tables, figures, online scores) find them restored beside it, as the report restores them."""
     from pathlib import Path
 
-    from pref_torchrl.benchmark.records import unpack_runs
+    from pref_torchrl.evaluation.records import unpack_runs
 
     for record in sorted((Path(__file__).resolve().parents[1] / "results").glob("*/runs.jsonl.gz")):
         unpack_runs(record.parent)

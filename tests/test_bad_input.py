@@ -194,7 +194,7 @@ def test_the_shipped_configs_pass_the_checks():
 ])
 def test_the_benchmark_refuses_bad_pool_and_number_overrides_at_start_up(tmp_path, monkeypatch, overrides, message):
     """As typed on the command line, the benchmark job refuses them before any pool is made (trust probe round two)."""
-    from pref_torchrl.benchmark import job
+    from pref_torchrl.evaluation import job
 
     with initialize_config_dir(config_dir=CONF, version_base=None):
         cfg = compose("reward_benchmark", overrides=[*overrides, f"pool.cache_dir={tmp_path / 'pools'}"])
@@ -263,7 +263,7 @@ def test_run_reward_learning_checks_the_pool_before_asking_anything():
 ])
 def test_the_benchmark_checks_its_pool_at_start_up(tmp_path, monkeypatch, num_segments, constant, message):
     """The benchmark job itself (in this process: Hydra's main takes a composed config) refuses the pool."""
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
     from pref_torchrl.pools import save_pool
 
     save_pool(_pool(num_segments, constant), tmp_path / "pool", env="navigation")

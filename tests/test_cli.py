@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+from conftest import BENCHMARK
+
 TINY_OVERRIDES = [
     "progress=false", "device=cpu", "total_frames=400", "frames_per_batch=100", "random_steps=100",
     "warmup_steps=100", "env.horizon=100", "method.num_members=3", "agent.hidden=[32,32]", "agent.batch_size=32",
@@ -54,7 +56,7 @@ def test_cli_help_names_the_app_and_its_main_groups(tmp_path):
 def test_benchmark_help_lists_only_the_groups_it_takes(tmp_path):
     """Trust probe round two (docs/reliability.md): Hydra listed every group of conf/, the training job's env,
     agent and preset too, which the benchmark refuses; and the online bounds, which ask no query."""
-    out = subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark", "--help"], capture_output=True, text=True,
+    out = subprocess.run([BENCHMARK, "--help"], capture_output=True, text=True,
                          cwd=tmp_path, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     lines = out.stdout.splitlines()

@@ -211,7 +211,7 @@ def test_configuration_pools_doc_example_runs(tmp_path, monkeypatch):
 
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
     from pref_torchrl.pools import load_pool
 
     text = POOLS_DOC.read_text()

@@ -4,15 +4,20 @@ from __future__ import annotations
 import doctest
 import importlib
 import pkgutil
+from pathlib import Path
 
 import pytest
 
 import pref_torchrl
 
 MODULES = sorted(m.name for m in pkgutil.walk_packages(pref_torchrl.__path__, "pref_torchrl."))
+#: launch/'s experiment modules (importable by name: pyproject's pytest pythonpath), their examples too: the scripts
+#: with a __main__ guard and the scales' data; make_pendulum_pool.py is a plain script that runs when imported
+LAUNCH = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "launch").glob("*.py")
+                if 'if __name__ == "__main__":' in p.read_text() or p.stem == "scales")
 
 
-@pytest.mark.parametrize("name", MODULES)
+@pytest.mark.parametrize("name", MODULES + LAUNCH)
 def test_examples_run(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)

@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pref_torchrl"
 
 #: what pref_torchrl.config may not import: the modules that use it
 ABOVE_CONFIG = ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo", "pref_torchrl.trainers",
-                "pref_torchrl.benchmark", "pref_torchrl.viz", "pref_torchrl.hydra_callbacks")
+                "pref_torchrl.evaluation", "pref_torchrl.viz", "pref_torchrl.hydra_callbacks")
 
 #: the package's layers, bottom first: a module may import modules of its own layer and those below, never
 #: above (lazy imports inside functions included). A module's layer is that of its longest listed dotted
@@ -35,7 +35,7 @@ LAYERS = (
     ("pref_torchrl.pools.cache",),  # the benchmark's pools made from the configs' pool group, cached on disk
     ("pref_torchrl.trainers",),  # the training loops: reward-only on a pool, the SAC trainer
     ("pref_torchrl.viz",),  # the report's figures
-    ("pref_torchrl.benchmark",),  # the reward benchmark, its tables, suite, screen and report
+    ("pref_torchrl.evaluation",),  # the reward benchmark job and the tables of runs: aggregate, suite, screen, online
     # the entry points: pref-torchrl (cli, __main__), the demo, the sweeps' job-status callback
     ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo", "pref_torchrl.hydra_callbacks"),
 )

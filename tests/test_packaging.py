@@ -47,12 +47,14 @@ def test_pinned_versions():
     assert Version(torch.__version__.split("+")[0]).release[:2] == (2, 14)
 
 
-# the table commands (pref-torchrl-aggregate, -tables, -report) load neither torch nor torchrl: about 10 s each here
+# the table commands (pref-torchrl-aggregate, -online, launch/report.py) load neither torch nor torchrl (about 10 s)
 @pytest.mark.parametrize("module", ["pref_torchrl.graph", "pref_torchrl.metrics", "pref_torchrl.teachers",
-                                    "pref_torchrl.benchmark.report", "pref_torchrl.benchmark.online"])
+                                    "report", "pref_torchrl.evaluation.online"])
 def test_light_modules_do_not_import_torchrl(module):
     code = f"import sys, {module}; print('torchrl' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    # launch/'s scripts (the report) import each other by name, as `python launch/report.py` does
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "launch")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
 
@@ -169,11 +171,15 @@ def test_installed_benchmark_runs_a_job_outside_the_checkout(wheel_venv, tmp_pat
     (row,) = csv.DictReader(open(tmp_path / "tables" / "feedback_job" / "results.csv"))
     assert row["method"] == "hybrid" and row["seeds"] == "1"
     assert (tmp_path / "tables" / "feedback_job" / "rho_vs_queries.png").is_file()
-    compact = _check([bin_ / "pref-torchrl-tables", tmp_path / "tables"], tmp_path).stdout
+    # launch/'s experiment scripts run on the installed package (they are not in the wheel)
+    launch = Path(__file__).resolve().parents[1] / "launch"
+    compact = _check([bin_ / "python", launch / "feedback_tables.py", tmp_path / "tables"], tmp_path).stdout
     # the columns name the job's budget (4 queries), not a fixed 50 / 100
     assert compact.startswith("#### feedback_job\n\n| method | seeds | 0.5 by 2 | 0.5 by 4 |")
     assert "| hybrid | 1 |" in compact
-    assert "usage: pref-torchrl-report" in _check([bin_ / "pref-torchrl-report", "--help"], tmp_path).stdout
+    report_help = _check([bin_ / "python", launch / "report.py", "--help"], tmp_path).stdout
+    assert "usage: python launch/report.py" in report_help
+    assert "usage: pref-torchrl-online" in _check([bin_ / "pref-torchrl-online", "--help"], tmp_path).stdout
 
 
 def test_installed_pref_torchrl_tab_completes_in_bash(wheel_venv, tmp_path):

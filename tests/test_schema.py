@@ -204,8 +204,8 @@ def test_importing_the_schema_and_the_cli_is_light():
 def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
     """reward_model.weight_decay came after the suite's runs: a run that does not record it ran with 0
     (the trainer's Adam had no weight decay), so it shares a table with a new run at 0, not at 0.001."""
-    from pref_torchrl.benchmark.aggregate import incomparable
-    from pref_torchrl.benchmark.job import make_reward_model
+    from pref_torchrl.evaluation.aggregate import incomparable
+    from pref_torchrl.evaluation.job import make_reward_model
     from pref_torchrl.run_settings import ADDED_SETTINGS, settings_diff
 
     assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0, "eval.episodes": 1, "eval.heldout_episodes": 12,

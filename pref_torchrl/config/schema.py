@@ -707,7 +707,7 @@ class BenchmarkConfig(_FromDict):
     fired after 1-3 steps once pseudo- and closure labels dominated; set ``target_accuracy`` for
     parity runs only). ``num_cells``: 3 x 64 instead of the thesis's 3 x 256 to fit a 2-core machine
     (15x cheaper per step; ``benchmarks/bench_reward_update.py``), with the same ceiling where
-    measured (``docs/feedback_efficiency.md``).
+    measured (``results/feedback/README.md``).
 
     Attributes:
         seed: seeds the split, the ensemble, the method and the teacher.

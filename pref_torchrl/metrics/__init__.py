@@ -185,7 +185,7 @@ def normalized_auc(queries: Sequence[float], values: Sequence[float], budget: fl
     as 0 (nothing learnt from the teacher yet). A method that reaches rho 1 at once scores 1; one
     that gets there later scores less, so it goes on separating methods after both reach 0.9.
     A NaN value within the budget makes the area NaN (it is not skipped here: the tables'
-    :func:`~pref_torchrl.benchmark.aggregate.load_runs` names such evaluations and decides).
+    :func:`~pref_torchrl.evaluation.aggregate.load_runs` names such evaluations and decides).
 
     Examples:
         >>> from pref_torchrl.metrics import normalized_auc

@@ -24,7 +24,7 @@ from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from pref_torchrl.trainers.pbrl import train
 
-from conftest import make_segments, train_cfg
+from conftest import BENCHMARK, make_segments, train_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -298,7 +298,7 @@ def test_resume_ignores_the_labelers_address_and_names_each_changed_setting(tmp_
 @pytest.mark.slow  # long: run with -m slow (docs/testing.md)
 def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path):
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, str(ROOT / "launch" / "reward_benchmark.py"), "-m", "pool=navigation", "budget=10",
+    cmd = [BENCHMARK, "-m", "pool=navigation", "budget=10",
            "update_every=5", "update_at=null", "eval_size=20", "num_candidates=10,500,12", f"hydra.sweep.dir={sweep}"]
     out = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode != 0  # the sweep reports its failure ...

@@ -20,7 +20,7 @@ from pref_torchrl.config import parse_config
 from pref_torchrl.envs import make_parallel_env
 from pref_torchrl.trainers.pbrl import train
 
-from conftest import train_cfg
+from conftest import BENCHMARK, train_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = str(ROOT / "conf")
@@ -77,7 +77,7 @@ def test_fingerprint_holds_num_envs():
 
 
 def _sweep(sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(ROOT / "launch" / "reward_benchmark.py"), "-m", "pool=navigation", "budget=10",
+    cmd = [BENCHMARK, "-m", "pool=navigation", "budget=10",
            "update_every=5", "update_at=null", "eval_size=20", f"hydra.sweep.dir={sweep_dir}", *overrides]
     return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
                           timeout=600)

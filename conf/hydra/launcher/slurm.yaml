@@ -1,5 +1,5 @@
 # Slurm sweep through hydra-submitit-launcher: one Slurm array task per job.
-#   python launch/reward_benchmark.py -m hydra/launcher=slurm hydra.launcher.partition=cpu 'seed=range(20)'
+#   pref-torchrl-benchmark -m hydra/launcher=slurm hydra.launcher.partition=cpu 'seed=range(20)'
 #   python -m pref_torchrl -m hydra/launcher=slurm_gpu hydra.launcher.partition=gpu preset=door_open_10k 'seed=range(10)'
 # Every key below is a plain override: hydra.launcher.timeout_min=1440 hydra.launcher.mem_gb=32 ...
 # A job killed at its time limit is resubmitted up to max_num_timeout times; with resume=true it

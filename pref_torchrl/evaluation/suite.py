@@ -1,12 +1,12 @@
 """The benchmark suite's table across pools: IQM of the normalized AUC, probability of improvement, profiles.
 
     pref-torchrl-suite results/suite/runs --screen results/suite/screen.json --out results/suite/suite
-    python -m pref_torchrl.benchmark.suite ...     # the same
+    pref-torchrl-suite ...     # the same
 
 Each run's score is its **normalized AUC** (the area under rho-vs-queries over the budget,
 divided by the budget: :func:`~pref_torchrl.metrics.normalized_auc`), which keeps separating
 methods after they pass rho 0.9. Over all (pool, seed) runs of the pools that passed the screen
-(``screen.json``, :mod:`pref_torchrl.benchmark.screen`; the others are tabled apart as "easy"),
+(``screen.json``, :mod:`pref_torchrl.evaluation.screen`; the others are tabled apart as "easy"),
 each method gets (:mod:`pref_torchrl.metrics.across_tasks`, the rliable protocol):
 
 - the IQM of the normalized AUC with its stratified-bootstrap 95% interval;
@@ -21,7 +21,7 @@ tau, with bands.
 
 A table compares like with like, and says what it leaves out. Refused (exit 2, naming what
 differs): runs of one pool that differ in settings other than their method and seed
-(:func:`~pref_torchrl.benchmark.aggregate.incomparable`); pools run under other settings than one
+(:func:`~pref_torchrl.evaluation.aggregate.incomparable`); pools run under other settings than one
 another, beside their own ``pool.*`` (:func:`settings_across_pools`: a budget, a teacher, a
 learning rate); a screen row measured on another pool or held-out split than its runs
 (:func:`screen_differences`; a row of an earlier screen, which records no settings, is checked by
@@ -80,7 +80,7 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
     """The suite table's rows (one per method) and each method's AUC scores per pool.
 
     Args:
-        runs: runs of :func:`~pref_torchrl.benchmark.aggregate.load_runs` (pool in ``pool_label``).
+        runs: runs of :func:`~pref_torchrl.evaluation.aggregate.load_runs` (pool in ``pool_label``).
         methods: the methods, in table order. baselines: those the probability of improvement compares with.
         ceilings: each pool's ceiling rho (``screen.json``), for the final rho as a share of it.
 
@@ -187,7 +187,7 @@ def settings_across_pools(runs: list[dict]) -> list[str]:
     """Each setting, other than the pools' own (``pool.*``), in which one method's runs differ between
     pools, as ``"key=value on pools; key=other on pools (methods)"``; empty when the pools were run alike.
 
-    Runs of one pool are assumed alike (:func:`~pref_torchrl.benchmark.aggregate.incomparable`, checked first).
+    Runs of one pool are assumed alike (:func:`~pref_torchrl.evaluation.aggregate.incomparable`, checked first).
     """
     by: dict[str, dict[str, dict]] = defaultdict(dict)  # method -> pool -> one run's settings
     for r in runs:
@@ -214,7 +214,7 @@ def screen_differences(row: dict, runs: list[dict]) -> tuple[list[str], list[str
     A difference, ``"key=screen value in the screen's verdict, run value in the runs"``, is a pool
     setting (``pool.*``, the pool's source, a run's ``summary.pool``, by its name, and its true-return
     histogram, ``summary.pool_returns_hist``) or a :data:`SCREEN_KEYS` setting
-    in which the row's ``screen_settings`` or ``ceiling_settings`` (:mod:`~pref_torchrl.benchmark.screen`)
+    in which the row's ``screen_settings`` or ``ceiling_settings`` (:mod:`~pref_torchrl.evaluation.screen`)
     differ from a run's. ``unchecked`` names the figures whose row records no settings (a screen
     written before they were recorded); its ``source`` alone is checked then.
     """
@@ -419,6 +419,3 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

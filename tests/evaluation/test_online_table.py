@@ -1,4 +1,4 @@
-"""The online table (pref_torchrl.benchmark.online): its numbers, its errors, and the tracked table in the docs."""
+"""The online table (pref_torchrl.evaluation.online): its numbers, its errors, and the tracked table in the docs."""
 from __future__ import annotations
 
 import json
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pref_torchrl.benchmark.online import load_online_runs, main, online_table
+from pref_torchrl.evaluation.online import load_online_runs, main, online_table
 
 from conftest import write_online_run
 
@@ -114,7 +114,7 @@ def test_the_docs_online_table_is_the_one_the_tracked_runs_give():
 
 
 def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
-    from pref_torchrl.benchmark.online import run_scores, scores_table
+    from pref_torchrl.evaluation.online import run_scores, scores_table
     from pref_torchrl.metrics.across_tasks import iqm_with_ci
 
     for seed, (up, low) in enumerate([(200, 10), (190, 20), (210, 0)]):  # bounds' means: 200 and 10
@@ -126,7 +126,7 @@ def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
     write_online_run(tmp_path, "mine", 2, [0, 181, 181, 181], [10, 20, 30, 40])
     for seed, last in enumerate([48, 67, 86]):  # 0.2, 0.3, 0.4
         write_online_run(tmp_path, "pebble_uniform", seed, [0, last, last, last], [10, 20, 30, 40])
-    from pref_torchrl.benchmark.online import load_online_runs as load
+    from pref_torchrl.evaluation.online import load_online_runs as load
 
     scores, bounds = run_scores(load(tmp_path))
     assert (bounds["upper"], bounds["lower"], bounds["margin"]) == (200, 10, 190)
@@ -155,7 +155,7 @@ def test_scores_are_normalized_between_the_bounds_seed_by_seed(tmp_path):
 
 
 def test_scores_need_both_bounds_and_normalize_every_settings_group_by_them(tmp_path):
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
 
     for seed in (0, 1):
         write_online_run(tmp_path / "a", "true_reward", seed, [100])
@@ -176,8 +176,8 @@ def test_scores_need_both_bounds_and_normalize_every_settings_group_by_them(tmp_
 
 
 def test_the_docs_online_scores_are_the_ones_the_tracked_runs_give():
-    from pref_torchrl.benchmark.experiments import ONLINE_METHODS
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
+    from scales import ONLINE_METHODS
 
     table = scores_table(REPO / "results" / "online" / "runs_online_cartpole", ONLINE_METHODS)
     assert table in (REPO / "results" / "online" / "README.md").read_text()
@@ -185,7 +185,7 @@ def test_the_docs_online_scores_are_the_ones_the_tracked_runs_give():
 
 def test_each_row_is_paired_with_the_nearest_settings_that_hold_its_method(tmp_path):
     """QPA's options at budget 20 pair with budget 20 without them, budget 20 with the task's own runs."""
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
 
     def config(budget, recent):
         return {"feedback": {"budget": budget, "recent_episodes": recent}}
@@ -223,7 +223,7 @@ def test_each_row_is_paired_with_the_nearest_settings_that_hold_its_method(tmp_p
 def test_the_online_figure_colours_by_method_styles_by_settings_and_labels_only_what_differs(tmp_path, monkeypatch):
     import matplotlib.pyplot as plt
 
-    from pref_torchrl.benchmark import online
+    from pref_torchrl.evaluation import online
 
     for seed in range(2):
         for method, evals in (("true_reward", [100, 100]), ("no_feedback", [0, 0]), ("mine", [20, 50])):
@@ -248,7 +248,7 @@ def test_the_online_figure_colours_by_method_styles_by_settings_and_labels_only_
 
 
 def test_evaluations_table_gives_every_evaluation_seed_by_seed(tmp_path):
-    from pref_torchrl.benchmark.online import evaluations_table
+    from pref_torchrl.evaluation.online import evaluations_table
 
     write_online_run(tmp_path, "true_reward", 0, [50, 200, 200])
     write_online_run(tmp_path, "true_reward", 1, [40, 190, 210])
@@ -279,7 +279,7 @@ def _mine(runs: Path, config: dict, score=100, method="mine") -> None:
 
 def test_a_bound_run_under_other_frames_never_normalizes_the_rows(tmp_path):
     """A true_reward run at total_frames=5000 used to normalize methods run at 15000 (0.9 instead of 0.53)."""
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
 
     long, short = {"total_frames": 15000}, {"total_frames": 5000}
     _bounds(tmp_path / "short", short, upper=(110, 108, 112))
@@ -303,7 +303,7 @@ def test_a_bound_run_under_other_frames_never_normalizes_the_rows(tmp_path):
 
 def test_bounds_of_another_env_are_refused(tmp_path):
     """Pendulum's bounds used to normalize CartPole's methods (1.19)."""
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
 
     _bounds(tmp_path / "pendulum", {"env": {"name": "pendulum"}})
     _mine(tmp_path / "cartpole", {"env": {"name": "cartpole"}})
@@ -327,7 +327,7 @@ def test_bounds_of_another_env_are_refused(tmp_path):
 
 def test_only_the_settings_of_the_query_loop_may_differ_between_the_bounds_and_a_row(tmp_path):
     """Bounds evaluated on 1 episode used to normalize methods evaluated on 5; the query loop's settings may differ."""
-    from pref_torchrl.benchmark.online import QUERY_LOOP_SETTINGS, bound_settings, scores_table
+    from pref_torchrl.evaluation.online import QUERY_LOOP_SETTINGS, bound_settings, scores_table
 
     base = {"total_frames": 15000, "eval": {"episodes": 5}, "reward_model": {"lr": 0.001, "num_cells": [64, 64]},
             "agent": {"lr": 0.0003, "recent_share": 0.0}, "feedback": {"budget": 100, "recent_episodes": None},
@@ -371,7 +371,7 @@ def test_only_the_settings_of_the_query_loop_may_differ_between_the_bounds_and_a
 ])
 def test_a_margin_that_is_noise_or_next_to_nothing_is_refused_not_divided_by(tmp_path, upper, lower, match):
     """A margin of 0.001 used to give scores of 100000."""
-    from pref_torchrl.benchmark.online import scores_table
+    from pref_torchrl.evaluation.online import scores_table
 
     _bounds(tmp_path, {}, upper, lower)
     write_online_run(tmp_path, "mine", 0, [0, 110, 110, 110])
@@ -384,7 +384,7 @@ def test_a_margin_that_is_noise_or_next_to_nothing_is_refused_not_divided_by(tmp
 
 def test_a_run_without_an_evaluation_is_listed_and_the_others_tabled(tmp_path):
     """One history without true_return used to abort every online table."""
-    from pref_torchrl.benchmark.online import evaluations_table, scores_table
+    from pref_torchrl.evaluation.online import evaluations_table, scores_table
 
     _bounds(tmp_path, {})
     _mine(tmp_path, {})
@@ -403,7 +403,7 @@ def test_every_table_refuses_a_method_without_runs(tmp_path, capsys):
         with pytest.raises(SystemExit) as exit_:
             main([str(tmp_path), *what, "--methods", "mine,bald_pairs", "--reference", "mine"])
         assert exit_.value.code == 2
-        assert (f"python -m pref_torchrl.benchmark.online: error: no runs under {tmp_path} for method(s) "
+        assert (f"pref-torchrl-online: error: no runs under {tmp_path} for method(s) "
                 "['bald_pairs']; found ['mine', 'no_feedback', 'true_reward']") in capsys.readouterr().err
     # directories that are not there are named as they were given (it printed [PosixPath('nonexist'), ...])
     with pytest.raises(SystemExit) as exit_:
@@ -417,7 +417,7 @@ def test_every_table_refuses_a_method_without_runs(tmp_path, capsys):
 def test_the_report_writes_no_online_table_of_a_task_whose_bounds_are_not_the_rows(tmp_path, capsys):
     """The report used to write scores.md with a true_reward run at 5000 frames as the bound of runs at 15000,
     while it refused the rho table of the same runs."""
-    from pref_torchrl.benchmark import report
+    import report
 
     results = tmp_path / "online"
     runs = results / "runs_online_cartpole"
@@ -450,7 +450,7 @@ def test_the_report_writes_no_online_table_of_a_task_whose_bounds_are_not_the_ro
 def test_an_evaluation_whose_rho_is_nan_still_scores_the_policy(tmp_path):
     """A NaN reward rho (the ensemble's predictions all equal) says nothing of the policy's return: such
     evaluations count in the scores (load_runs' rho curve leaves their rows out; the scores read every row)."""
-    from pref_torchrl.benchmark.online import load_online_runs, run_scores
+    from pref_torchrl.evaluation.online import load_online_runs, run_scores
 
     _bounds(tmp_path, {})
     _mine(tmp_path, {})

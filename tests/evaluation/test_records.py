@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pref_torchrl.benchmark.records import RECORD_NAME, pack_runs, read_record, run_directories, unpack_runs
+from pref_torchrl.evaluation.records import RECORD_NAME, pack_runs, read_record, run_directories, unpack_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,7 +110,7 @@ def _tracked_copy(scale: str, dest: Path) -> Path:
 def test_the_online_tables_are_regenerated_unchanged_from_the_tracked_record_alone(tmp_path, monkeypatch):
     """End to end, as on a clean clone: the report restores the runs from results/online/runs.jsonl.gz and
     rewrites every tracked table of the scale byte for byte; the record it writes back is the same file."""
-    from pref_torchrl.benchmark import report
+    import report
 
     copy = _tracked_copy("online", tmp_path)
     assert not any(copy.glob("runs_*")), "the copy must start without run directories"

@@ -1,11 +1,11 @@
 """The report's experiments: every scale of ``run_all`` as a table of :class:`Experiment` s.
 
 ``launch/run_all.py --scale NAME`` runs the experiments of ``SCALES[NAME]``;
-``pref-torchrl-report results/NAME`` aggregates the same experiments into their tables and
+``python launch/report.py results/NAME`` aggregates the same experiments into their tables and
 draws the figures, so a scale's tables are regenerated from its tracked runs alone.
 
 Examples:
-    >>> from pref_torchrl.benchmark.experiments import SCALES
+    >>> from scales import SCALES
     >>> exp = SCALES["feedback"]["feedback_door_open"]
     >>> exp.pool, exp.reference, exp.also_at
     ('door_open', 'pebble_uniform', (0.98,))
@@ -34,7 +34,7 @@ ABLATIONS = ["hybrid", "hybrid_paired", "no_transitivity", "no_ucb_lcb", "no_det
 # door-open is learnt within 10-20 queries: evaluate every 2 queries to tell the methods apart
 # (the quick scale predates update_at; the feedback scale evaluates every 2 queries up to 20 anyway)
 FINE = ("budget=40", "update_every=2", "update_at=null")
-# issue 13: every method under one protocol (conf/reward_benchmark.yaml), against PEBBLE uniform
+# every method under one protocol (conf/reward_benchmark.yaml), against PEBBLE uniform
 FEEDBACK = ["ranked_insertion", "closure_gain", "lire_insertion", "hybrid", "seqrank_root", "pebble_uniform",
             "pebble_disagreement"]
 # the tie-rule comparison: the graph methods most and least touched by ties, against both PEBBLE rules
@@ -114,9 +114,9 @@ def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=Fals
                       label, tuple(also_at), first_seed, runs)
 
 
-# issue 21: the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
+# the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
 SUITE_METHODS = ["pebble_uniform", "pebble_disagreement", "hybrid", "ranked_insertion"]
-# issue 22: the best two of the screened leads (docs/suite.md), run on every suite pool beside the references
+# the best two of the screened leads (results/suite/README.md), run on every suite pool beside the references
 SUITE_LEADS = ["bald_pairs", "epig_pairs"]
 #: the candidate pools of the suite (conf/pool/graded_*.yaml); pref-torchrl-screen decides which enter it
 #: (results/suite/screen.json), the others are tabled apart as "easy"
@@ -131,18 +131,18 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
                "graded_door_open_q80", "graded_drawer_open_q75", "graded_pendulum_q65", "graded_door_open_offset"]
 
 
-# issue 22: each lead (a conf/method file) is screened with 5 seeds on 4 suite pools against PEBBLE
+# each lead (a conf/method file) is screened with 5 seeds on 4 suite pools against PEBBLE
 # disagreement (whose seeds 0-4 the suite's runs already hold: the same runs directory, paired by seed)
 LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs",
          "hybrid_balanced"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
 LEAD_SEEDS = 5
-# issue 22's stability lead: PEBBLE disagreement (falls after its best on 12 of 80 suite runs, at train
+# the stability lead: PEBBLE disagreement (falls after its best on 12 of 80 suite runs, at train
 # accuracy 1.0) with a smaller learning rate, and with weight decay, on the lead pools
 STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.001"}
 
 
-# issue 23: the online table of each task: the bounds, both PEBBLE baselines, the benchmark's best
+# the online table of each task: the bounds, both PEBBLE baselines, the benchmark's best
 # (bald_pairs: the suite's highest IQM AUC, tied with disagreement, and the fewest queries to 0.9) and the
 # thesis's hybrid; ONLINE_QPA: the policy-aligned options (conf/preset/qpa.yaml's settings), in their own runs
 # directory, on the best method online (the hybrid: CartPole's highest normalized IQM of the learners, 0.97 at 5
@@ -171,7 +171,7 @@ ONLINE_LEARNERS = ["pebble_uniform", "pebble_disagreement", "hybrid", "bald_pair
 # seeds 5-9 of those three join the budget's runs
 ONLINE_SMALL_BUDGET_MORE_SEEDS = {"pendulum": ["pebble_uniform", "pebble_disagreement", "hybrid"]}
 # after the hybrid lost drawer-close (its final reward ordered the failing windows backwards, the star of
-# "champion > X" labels: python -m pref_torchrl.benchmark.buffer_ranking), the hybrid with SeqRank's sequential
+# "champion > X" labels: python launch/buffer_ranking.py), the hybrid with SeqRank's sequential
 # defender (conf/method/hybrid_sequential.yaml), tried as a probe on drawer-close's seeds 0-2 first (0.00, 0.93,
 # 1.00 success over the last three evaluations), then run into each task's runs beside the others
 ONLINE_SEQUENTIAL = {"drawer_close": ("online_drawer_close", 5, (ONLINE_METAWORLD_PRESET,)),
@@ -218,7 +218,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                      "SAC from preferences, door-open, SHORTENED to 6k frames",
                                      ("total_frames=6000", "eval.every=1000"), online=True),
     },
-    "feedback": {  # issue 13: feedback efficiency under the fair protocol, 10 seeds per method and pool
+    "feedback": {  # feedback efficiency under the fair protocol, 10 seeds per method and pool
         # the pools that saturate at 0.9 are also tabled at a higher threshold
         **{f"feedback_{pool}": _e(pool, "oracle", FEEDBACK, 10, 0.9, f"feedback efficiency, {pool}",
                                   reference="pebble_uniform", also_at=also_at)
@@ -234,7 +234,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
                               "SAC from preferences, CartPole (preset cartpole_online)", ("preset=cartpole_online",),
                               online=True, reference="pebble_uniform"),
     },
-    "suite": {  # issue 21: episode-split held-out, graded-skill pools, 10 seeds; pref-torchrl-suite tables them
+    "suite": {  # episode-split held-out, graded-skill pools, 10 seeds; pref-torchrl-suite tables them
         f"suite_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*SUITE_METHODS, *SUITE_LEADS], 10, 0.9,
                                                    f"the suite, {pool} (episode split)",
                                                    reference="pebble_disagreement", also_at=(0.95,))
@@ -245,14 +245,14 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                     "the suite, graded_sweep_into (episode split), budget 200", ("budget=200",),
                                     reference="pebble_disagreement", also_at=(0.95,))} | {
         f"lead_{pool.removeprefix('graded_')}": _e(pool, "oracle", [*LEADS, "pebble_disagreement"], LEAD_SEEDS, 0.9,
-                                                  f"issue 22's leads, {pool} (episode split)",
+                                                  f"the suite's leads, {pool} (episode split)",
                                                   reference="pebble_disagreement", also_at=(0.95,))
         for pool in LEAD_POOLS} | {
         f"stability_{key}_{pool.removeprefix('graded_')}": _e(pool, "oracle", ["pebble_disagreement"], LEAD_SEEDS, 0.9,
-                                                             f"issue 22's stability lead ({override}), {pool}",
+                                                             f"the stability lead ({override}), {pool}",
                                                              (override,), reference="pebble_disagreement")
         for key, override in STABILITY.items() for pool in LEAD_POOLS},
-    "online": {  # issue 23: SAC from preferences between the bounds; pref-torchrl-report tables their scores
+    "online": {  # SAC from preferences between the bounds; launch/report.py tables their scores
         **{f"online_{task}": _e(task, "oracle", ONLINE_METHODS, ONLINE_SEEDS, 0.9,
                                 f"SAC from preferences, {task} ({preset})", (preset,), online=True,
                                 reference="pebble_disagreement")
@@ -294,7 +294,7 @@ SCALES: dict[str, dict[str, Experiment]] = {
                                     overrides, online=True, reference="pebble_disagreement", runs=runs)
            for task, (runs, seeds, overrides) in ONLINE_SEQUENTIAL.items()},
     },
-    # issue 23: the PEBBLE-scale MetaWorld table (B-Pref's button-press settings: 1M frames, 10,000 queries,
+    # the PEBBLE-scale MetaWorld table (B-Pref's button-press settings: 1M frames, 10,000 queries,
     # 3 x 256 SAC), for a machine with a GPU (about 7 h per run on 2 CPU cores); one command:
     # python launch/run_all.py --scale online_gpu --jobs 1
     "online_gpu": {
@@ -330,6 +330,6 @@ SCALES: dict[str, dict[str, Experiment]] = {
     },
 }
 FULL_OVERRIDES = ["reward_model.max_steps=300"]  # the full scale trains each update to convergence
-#: the scales measured before issue 21 held out windows of the candidates' episodes: they keep that protocol
+#: the scales measured before the suite's episode split held out windows of the candidates' episodes (kept so)
 SCALE_OVERRIDES = {"smoke": ["eval_split=window"], "quick": ["eval_split=window"], "feedback": ["eval_split=window"],
                    "full": [*FULL_OVERRIDES, "eval_split=window"], "suite": [], "online": [], "online_gpu": []}

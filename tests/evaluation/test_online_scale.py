@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from pref_torchrl.benchmark import report
-from pref_torchrl.benchmark.experiments import ONLINE_METHODS, QPA, SCALES, Experiment
+import report
+from scales import ONLINE_METHODS, QPA, SCALES, Experiment
 
 from conftest import run_all_main, write_online_run
 
@@ -109,7 +109,7 @@ def test_the_gpu_table_is_one_command_that_runs_at_a_tiny_size_on_the_cpu(tmp_pa
         summary = json.loads((runs / method / "seed0" / "summary.json").read_text())
         assert summary["frames"] == 400
         assert summary["queries"] == (0 if method in ("true_reward", "no_feedback") else 4)
-    from pref_torchrl.benchmark.online import online_table
+    from pref_torchrl.evaluation.online import online_table
 
     assert "| bald_pairs |" in online_table(runs, reference="pebble_disagreement")  # the raw table, on its own
     # 400 frames succeed at nothing, so the bounds do not bound: the report says so instead of dividing by 0, and

@@ -1,7 +1,7 @@
-"""The online table of docs/feedback_efficiency.md: SAC runs from preferences, one row per method.
+"""The online table of results/feedback/README.md: SAC runs from preferences, one row per method.
 
-    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole
-    python -m pref_torchrl.benchmark.online results/feedback/runs_online_cartpole \
+    pref-torchrl-online results/feedback/runs_online_cartpole
+    pref-torchrl-online results/feedback/runs_online_cartpole \
         --out results/feedback/online_cartpole/online.md
 
 Reads the runs of a ``python -m pref_torchrl -m ... 'hydra.sweep.subdir=${method.name}/seed${seed}'``
@@ -73,7 +73,7 @@ for (``--methods``) that has no run is refused, in every table.
 Examples:
     >>> import json, tempfile
     >>> from pathlib import Path
-    >>> from pref_torchrl.benchmark.online import online_table
+    >>> from pref_torchrl.evaluation.online import online_table
     >>> runs = Path(tempfile.mkdtemp())
     >>> for method, returns in {"a": [10, 20], "b": [30, 45]}.items():
     ...     for seed, ret in enumerate(returns):
@@ -127,7 +127,7 @@ def load_online_runs(runs: Path | list[Path], left_out: list[str] | None = None)
 
     A row is a method, or, when the runs differ in settings other than method and seed, a method
     and the settings of its group (``"hybrid (teacher.preset='mistake')"``; ``group`` holds the
-    part in brackets). The runs are read by :func:`~pref_torchrl.benchmark.aggregate.load_runs`
+    part in brackets). The runs are read by :func:`~pref_torchrl.evaluation.aggregate.load_runs`
     (summary plus ``history.csv``); a broken or incomplete run, or one whose history holds no
     evaluation (no ``true_return``), is logged and left out, its line (``"<dir>: <why>"``) appended
     to ``left_out``.
@@ -171,7 +171,7 @@ def bound_settings(run: dict) -> dict:
     (:data:`QUERY_LOOP_SETTINGS`), and its env (the summary's where the run records no config).
 
     Examples:
-        >>> from pref_torchrl.benchmark.online import bound_settings
+        >>> from pref_torchrl.evaluation.online import bound_settings
         >>> bound_settings({"env": "cartpole", "config": {"total_frames": 15000, "feedback": {"budget": 20},
         ...                                               "reward_model": {"lr": 0.001, "num_cells": [64]}}})
         {'total_frames': 15000, 'reward_model.num_cells': [64], 'env.name': 'cartpole'}
@@ -233,7 +233,7 @@ def _rows_in_order(found: dict[str, dict[int, dict]], methods: list[str]) -> lis
 
 def _history(run: dict) -> list[dict]:
     """Every row of a run's ``history.csv``: the policy's evaluations count where the reward's rho is NaN too
-    (:func:`~pref_torchrl.benchmark.aggregate.load_runs`' ``curve`` keeps the rows with a rho)."""
+    (:func:`~pref_torchrl.evaluation.aggregate.load_runs`' ``curve`` keeps the rows with a rho)."""
     return run["rows"]
 
 
@@ -586,7 +586,7 @@ def _seeds(rows: dict[int, dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Prints the online table, or writes it to ``--out``."""
-    p = argparse.ArgumentParser(prog="python -m pref_torchrl.benchmark.online", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="pref-torchrl-online", description=__doc__.splitlines()[0])
     p.add_argument("runs", type=Path, nargs="+", help="the multirun's sweep directory (<runs>/<method>/seed<k>/), "
                    "or several (--scores: runs of one task)")
     p.add_argument("--methods", default=None, help="comma-separated rows, in order (default: every method found)")
@@ -616,6 +616,3 @@ def main(argv: list[str] | None = None) -> int:
         print(text)  # the CLI's own output
     return 0
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,8 +1,8 @@
 """The reward-learning benchmark, one job: one method, one seed, one segment pool; no RL.
 
     pref-torchrl-benchmark method=hybrid seed=0
-    python -m pref_torchrl.benchmark -m method=hybrid,pebble_uniform,seqrank_root 'seed=range(10)'
-    python launch/reward_benchmark.py ...     # the same, from a checkout
+    pref-torchrl-benchmark -m method=hybrid,pebble_uniform,seqrank_root 'seed=range(10)'
+    pref-torchrl-benchmark ...     # the same, from a checkout
 
 Each job writes ``curve.csv`` (one row per ensemble update: queries, rho, label counts by
 source, R_aug, auto-label precision) and ``summary.json`` into its Hydra job directory;
@@ -42,7 +42,7 @@ from ..trainers import run_reward_learning
 from ..trainers.checkpoint import save_checkpoint
 from ..trainers.run_lock import RunDirLock
 
-log = logging.getLogger("pref_torchrl.benchmark")
+log = logging.getLogger("pref_torchrl.evaluation")
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="reward_benchmark")

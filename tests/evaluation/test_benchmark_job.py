@@ -1,4 +1,4 @@
-"""The benchmark job (pref_torchrl.benchmark.job): jobs sharing a directory keep their own runs."""
+"""The benchmark job (pref_torchrl.evaluation.job): jobs sharing a directory keep their own runs."""
 from __future__ import annotations
 
 import pytest
@@ -13,7 +13,7 @@ def test_two_benchmarks_in_one_job_directory_do_not_mix(tmp_path, monkeypatch):
 
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
     from pref_torchrl.trainers.run_lock import RunDirLocked
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[2] / "conf"), version_base=None):
@@ -36,7 +36,7 @@ def _job(tmp_path, *overrides):
 
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[2] / "conf"), version_base=None):
         cfg = compose("reward_benchmark", overrides=["pool=navigation", "budget=10", "method=hybrid", "seed=0",
@@ -190,7 +190,7 @@ def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatc
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
-    from pref_torchrl.benchmark import job
+    from pref_torchrl.evaluation import job
     from pref_torchrl.pools import get_pool
 
     cfg = _compose(*_TINY, "pool.cache_dir=pools", hydra=True)

@@ -1,6 +1,6 @@
 """How an online run's final learned reward ranks what its agent actually did.
 
-    python -m pref_torchrl.benchmark.buffer_ranking results/online/runs_online_drawer_close \
+    python launch/buffer_ranking.py results/online/runs_online_drawer_close \
         --out results/online/drawer_close/buffer_ranking.md
 
 The held-out rho of a run (``history.csv``) ranks a fixed set of segments cut before training. This
@@ -13,7 +13,7 @@ trajectory (a trajectory's remainder shorter than that is dropped), and for each
 * ``rho_failures``: the same among the windows with no success step (where the env reports
   ``success``), or else among the lower half of the true returns: the order a reward must get
   right for SAC to climb from failing behaviour towards the task, and the order a star of
-  "champion > X" labels leaves unconstrained (docs/feedback_efficiency.md, "the hybrid's
+  "champion > X" labels leaves unconstrained (results/feedback/README.md, "the hybrid's
   collapse");
 * ``auc_success``: the probability that a step with success gets a higher learned reward than
   one without (Mann-Whitney), where the env reports success.
@@ -27,7 +27,7 @@ checkpoint cut short or of another kind, a summary cut short, no trajectory as l
 
 Examples:
     >>> import torch
-    >>> from pref_torchrl.benchmark.buffer_ranking import window_returns, ranking
+    >>> from buffer_ranking import window_returns, ranking
     >>> true = torch.arange(8.0)                                    # one trajectory of 8 steps
     >>> w = window_returns({"next.reward": true, "next.pref_reward": -true,
     ...                     "collector.traj_ids": torch.zeros(8, dtype=torch.long)}, segment_length=2)
@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..trainers.checkpoint import load_checkpoint
+from pref_torchrl.trainers.checkpoint import load_checkpoint
 
 logger = logging.getLogger(__name__)
 
@@ -244,7 +244,7 @@ def ranking_table(runs_dirs: list[str | Path], segment_length: int = 50) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m pref_torchrl.benchmark.buffer_ranking",
+    p = argparse.ArgumentParser(prog="python launch/buffer_ranking.py",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", help="runs directories (<runs>/<method>/seed<k>/checkpoint.pt)")
     p.add_argument("--segment-length", type=int, default=50, help="steps per window (default 50)")

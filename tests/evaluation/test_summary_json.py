@@ -1,12 +1,11 @@
 """summary.json is strict JSON: a metric that is not a finite number is written as null.
 
 Python's json writes bare ``NaN`` / ``Infinity``, which other JSON readers (jq, JavaScript,
-pandas with a strict parser) refuse. The benchmark, the trainer and launch/aggregate.py agree
+pandas with a strict parser) refuse. The benchmark, the trainer and pref-torchrl-aggregate agree
 on null: aggregate reads it back as NaN where it computes.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
 import math
@@ -59,7 +58,7 @@ def test_training_summary_json_holds_null_for_nan(tmp_path):
 def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monkeypatch, caplog):
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
 
     run = tmp_path / "sweep" / "job"
     run.mkdir(parents=True)
@@ -73,13 +72,12 @@ def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monke
     # oracle answers: no wrong direct label (spread 0/0) and no pseudo-label to check
     assert summary["spread"] is None and summary["auto_precision"] is None
     assert summary["config"]["graph"]["max_depth"] is None  # null settings stay null
-    with caplog.at_level(logging.INFO, logger="pref_torchrl.benchmark"):
+    with caplog.at_level(logging.INFO, logger="pref_torchrl.evaluation"):
         main(cfg)  # skip_done reads it back
     assert "already holds summary.json; skipping" in caplog.text
 
-    spec = importlib.util.spec_from_file_location("aggregate", LAUNCH / "aggregate.py")
-    aggregate = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(aggregate)
+    from pref_torchrl.evaluation import aggregate
+
     runs, skipped = aggregate.load_runs([tmp_path / "sweep"])
     assert skipped == [] and len(runs) == 1
     assert math.isnan(runs[0]["spread"]) and math.isnan(runs[0]["auto_precision"])
@@ -87,9 +85,8 @@ def test_benchmark_summary_json_is_strict_and_aggregate_reads_it(tmp_path, monke
 
 
 def test_aggregate_reads_null_metrics_as_nan(tmp_path):
-    spec = importlib.util.spec_from_file_location("aggregate", LAUNCH / "aggregate.py")
-    aggregate = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(aggregate)
+    from pref_torchrl.evaluation import aggregate
+
     for seed, r_aug in enumerate([None, 1.0, 1.0]):
         d = tmp_path / f"seed{seed}"
         d.mkdir()

@@ -1,7 +1,7 @@
 """The pool screen: which pools can tell methods apart, and the most any method could get from each.
 
     pref-torchrl-screen graded_cartpole graded_door_open ... --out results/suite/screen.json
-    python -m pref_torchrl.benchmark.screen ...            # the same
+    pref-torchrl-screen ...            # the same
 
 A pool enters the benchmark suite only if it is not learnt before the question is asked:
 
@@ -112,7 +112,7 @@ def _compose(pool: str, overrides: list[str]):
 
 
 def _ensemble(cfg, pool, seed: int):
-    """The benchmark job's own reward model and trainer (:func:`~pref_torchrl.benchmark.job.make_reward_model`)."""
+    """The benchmark job's own reward model and trainer (:func:`~pref_torchrl.evaluation.job.make_reward_model`)."""
     from .job import make_reward_model
 
     return make_reward_model(cfg, pool, seed)[:2]
@@ -336,6 +336,3 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             os.replace(tmp, args.out)
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -17,7 +17,7 @@ def screened(tmp_path_factory):
 
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main, screen
+    from pref_torchrl.evaluation import main, screen
 
     root = tmp_path_factory.mktemp("screened")
     assert screen.main(["navigation", "--seeds", "1", "--queries", "4", "--ceiling-seeds", "1", "--ceiling-steps",
@@ -36,7 +36,7 @@ def screened(tmp_path_factory):
 
 
 def test_a_screen_row_records_its_settings_and_the_pools(screened):
-    from pref_torchrl.benchmark.aggregate import load_runs
+    from pref_torchrl.evaluation.aggregate import load_runs
     from pref_torchrl.run_settings import comparison_settings
 
     row = json.loads((screened / "screen.json").read_text())["navigation"]
@@ -55,7 +55,7 @@ def test_a_screen_row_records_its_settings_and_the_pools(screened):
 
 
 def test_the_suite_takes_a_screen_of_the_runs_settings_and_refuses_another(screened, tmp_path, capsys):
-    from pref_torchrl.benchmark import screen, suite
+    from pref_torchrl.evaluation import screen, suite
 
     args = [str(screened / "runs"), "--methods", "pebble_uniform", "--baselines", "pebble_uniform", "--out",
             str(tmp_path / "out"), "--screen"]

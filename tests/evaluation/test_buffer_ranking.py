@@ -1,4 +1,4 @@
-"""The replay-buffer ranking of a run's final learned reward (pref_torchrl.benchmark.buffer_ranking)."""
+"""The replay-buffer ranking of a run's final learned reward (buffer_ranking)."""
 from __future__ import annotations
 
 import ast
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from pref_torchrl.benchmark import buffer_ranking
-from pref_torchrl.benchmark.buffer_ranking import ranking, ranking_table, run_ranking, window_returns
+import buffer_ranking
+from buffer_ranking import ranking, ranking_table, run_ranking, window_returns
 from pref_torchrl.trainers.checkpoint import save_checkpoint
 from pref_torchrl.trainers.pbrl import train
 
@@ -143,7 +143,7 @@ def test_a_crafted_checkpoint_runs_no_code_and_is_named(tmp_path, capsys):
         buffer_ranking.main([str(tmp_path / "runs"), "--segment-length", "20"])
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and not marker.exists()
-    assert f"python -m pref_torchrl.benchmark.buffer_ranking: error: no run under {tmp_path / 'runs'} could be " \
+    assert f"python launch/buffer_ranking.py: error: no run under {tmp_path / 'runs'} could be " \
            f"tabled: {run}/checkpoint.pt is not a readable pref_torchrl checkpoint" in err and "Traceback" not in err
 
 
@@ -228,6 +228,6 @@ def test_a_bad_run_is_listed_with_its_reason_and_the_others_are_tabled(tiny_run,
     n = tiny_run[1]["frames"]
     assert exit_.value.code == 2 and "Traceback" not in err and err.startswith("usage: ")
     message = err.strip().splitlines()[-1]  # one line, after the usage
-    assert message.startswith(f"python -m pref_torchrl.benchmark.buffer_ranking: error: no run under {runs} could")
+    assert message.startswith(f"python launch/buffer_ranking.py: error: no run under {runs} could")
     assert f"could be tabled: {str(ckpt).format(0)}: segment_length=101: no trajectory in the buffer has 101 " \
            f"steps (the longest of its {n} steps has 100); {str(ckpt).format(1)} {unreadable}" in message

@@ -1,6 +1,6 @@
-"""pref_torchrl.benchmark.aggregate on synthetic run directories: tables, censoring, CIs, paired t-test, skips;
-launch/reward_benchmark.py as a job (resume, refusing a different config); the report's tables
-(pref_torchrl.benchmark.report) regenerated from runs, and the tracked ones from the tracked runs."""
+"""pref_torchrl.evaluation.aggregate on synthetic run directories: tables, censoring, CIs, paired t-test, skips;
+pref-torchrl-benchmark as a job (resume, refusing a different config); the report's tables
+(report) regenerated from runs, and the tracked ones from the tracked runs."""
 from __future__ import annotations
 
 import csv
@@ -16,10 +16,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pref_torchrl.benchmark import aggregate, report, tables
-from pref_torchrl.benchmark.experiments import SCALES, Experiment
+import feedback_tables as tables
+import report
+from pref_torchrl.evaluation import aggregate
+from scales import SCALES, Experiment
 
-from conftest import run_all_main
+from conftest import BENCHMARK, run_all_main
 
 ROOT = Path(__file__).parents[2]
 LAUNCH = ROOT / "launch"
@@ -91,7 +93,7 @@ def test_iqm_ci_beside_the_mean():
 
 
 def _bench(tmp_path, *overrides):
-    cmd = [sys.executable, str(LAUNCH / "reward_benchmark.py"), "-m", f"hydra.sweep.dir={tmp_path}/sweep",
+    cmd = [BENCHMARK, "-m", f"hydra.sweep.dir={tmp_path}/sweep",
            f"pool.cache_dir={tmp_path}/pools", "pool.episodes=6", "budget=10", "update_every=5", "update_at=null",
            "eval_size=20", "num_candidates=20", "reward_model.max_steps=5", "method.num_members=3", *overrides]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
@@ -115,14 +117,14 @@ def test_reward_benchmark_jobs_resume_and_refuse_other_settings(tmp_path, monkey
     assert again.returncode == 0 and "skipping" in again.stderr + again.stdout
     assert json.loads((job / "summary.json").read_text()) == summary
     # a bad setting: the launch script itself fails with the setting named on stderr
-    bad = subprocess.run([sys.executable, str(LAUNCH / "reward_benchmark.py"), f"hydra.run.dir={tmp_path}/bad",
+    bad = subprocess.run([BENCHMARK, f"hydra.run.dir={tmp_path}/bad",
                           "pool.name=atari"], capture_output=True, text=True, timeout=600)
     assert bad.returncode != 0 and "pool.name='atari' is not allowed" in bad.stderr
     # a directory reused by hand for other settings is refused, naming what differs (in this process, which saves
     # a launch: Hydra's main takes a composed config, run in the job's directory)
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
         cfg = compose("reward_benchmark", overrides=[
@@ -157,7 +159,7 @@ def test_run_all_dry_run_lists_one_hydra_multirun_per_experiment_shard(tmp_path,
     code, stdout, stderr = run_all_main(["--scale", "quick", "--jobs", "2", "--dry-run", "--out", str(tmp_path)],
                                         capsys)
     assert code == 0, stderr
-    cmds = [line for line in stdout.splitlines() if line.startswith("python ")]
+    cmds = [line for line in stdout.splitlines() if line.startswith(("python ", "pref-torchrl-benchmark "))]
     h3 = [c for c in cmds if "method=seqrank_root,proximity,no_ucb_lcb,hybrid" in c]
     assert len(h3) == 2 and "seed=0,2,4,6,8,10,12,14,16,18" in h3[0] and "seed=1,3,5" in h3[1]  # 20 seeds, 2 shards
     assert any("pool=door_open" in c and "update_every=2" in c and "runs_h1_door_open_fine" in c for c in cmds)
@@ -267,7 +269,7 @@ def test_run_all_seeds_shortcut_and_its_bad_value(tmp_path, capsys):
     code, stdout, stderr = run_all_main(["--scale", "feedback", "--seeds", "4", "--only", "feedback_drawer_open",
                                      "--dry-run", "--out", str(tmp_path)], capsys)
     assert code == 0, stderr
-    cmds = [line for line in stdout.splitlines() if line.startswith("python ") and "-m pool=" in line]
+    cmds = [line for line in stdout.splitlines() if line.startswith("pref-torchrl-benchmark ") and "-m pool=" in line]
     assert len(cmds) == 2 and "seed=0,2 " in cmds[0] and "seed=1,3 " in cmds[1]  # 4 seeds, not the 10 configured
     code, _, stderr = run_all_main(["--seeds", "0", "--dry-run"], capsys)
     assert code != 0 and "--seeds must be >= 1, got 0" in stderr
@@ -281,7 +283,7 @@ def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
     assert aggregate.main([str(sweep), "--out", str(base / "feedback_cartpole"), "--pool", "cartpole",
                            "--teacher", "oracle", "--methods", "ranked_insertion,pebble_uniform",
                            "--reference", "pebble_uniform"]) == 0
-    out = subprocess.run([sys.executable, "-m", "pref_torchrl.benchmark.tables", str(base)], capture_output=True,
+    out = subprocess.run([sys.executable, str(LAUNCH / "feedback_tables.py"), str(base)], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -303,8 +305,8 @@ def test_feedback_tables_print_the_readme_columns(tmp_path, capsys):
     with pytest.raises(SystemExit):  # a directory that is not there: one line, no FileNotFoundError traceback
         tables.main([str(base / "nonexist")])
     assert capsys.readouterr().err.splitlines()[-1] == (
-        f"pref-torchrl-tables: error: {base / 'nonexist'}: no such directory (the feedback scale's output, e.g. "
-        "results/feedback)")
+        f"python launch/feedback_tables.py: error: {base / 'nonexist'}: no such directory (the feedback scale's "
+        "output, e.g. results/feedback)")
     assert tables.tables_markdown(base, tables.experiments(base)) == out.stdout  # what report writes to tables.md
 
 
@@ -361,22 +363,23 @@ def test_the_tracked_feedback_tables_are_what_the_tracked_runs_give(tmp_path, mo
 
 
 def test_launch_scripts_call_the_package():
-    """launch/ keeps thin scripts: each one's --help is its package module's (make_pendulum_pool.py, a plain
-    script over pref_torchrl.pools, its own)."""
-    code = ("import runpy, sys\n"
+    """launch/'s experiment scripts start from a checkout: each one's --help runs (the report, its compact
+    tables, the label-structure inquiry, the Pendulum pool and the thesis's checkpoint figures)."""
+    code = ("import os, runpy, sys\n"
+            "sys.path.insert(0, os.path.dirname(sys.argv[1]))\n"  # as `python launch/x.py` puts launch/ first
             "for script in sys.argv[1:]:\n"
             "    sys.argv = [script, '--help']\n"
             "    try:\n"
             "        runpy.run_path(script, run_name='__main__')\n"
             "    except SystemExit as e:\n"
             "        assert e.code == 0, script\n")
-    scripts = ["aggregate", "report", "feedback_tables", "label_structure", "make_pendulum_pool", "checkpoints"]
+    scripts = ["report", "feedback_tables", "label_structure", "make_pendulum_pool", "checkpoints"]
     out = subprocess.run([sys.executable, "-c", code, *(str(LAUNCH / f"{s}.py") for s in scripts)],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    for prog in ("pref-torchrl-aggregate", "pref-torchrl-report", "pref-torchrl-tables",
-                 "pref_torchrl.benchmark.label_structure", "make_pendulum_pool.py",
-                 "pref_torchrl.benchmark.checkpoints"):
+    for prog in ("python launch/report.py", "python launch/feedback_tables.py",
+                 "python launch/label_structure.py", "make_pendulum_pool.py",
+                 "python launch/checkpoints.py"):
         assert f"usage: {prog}" in out.stdout or f"usage: python -m {prog}" in out.stdout, prog
 
 
@@ -425,7 +428,7 @@ def test_a_run_stopped_before_its_frames_is_listed_as_incomplete_never_tabled(tm
     short = _job(tmp_path / "bench" / "hybrid" / "seed0", "hybrid", 0, [0.5, 0.6])
     summary = json.loads((short / "summary.json").read_text())
     (short / "summary.json").write_text(json.dumps({**summary, "config": {**summary["config"], "budget": 30}}))
-    with caplog.at_level("WARNING", logger="pref_torchrl.benchmark.aggregate"):
+    with caplog.at_level("WARNING", logger="pref_torchrl.evaluation.aggregate"):
         found, skipped = aggregate.load_runs([runs, tmp_path / "bench"])
     assert sorted((r["dir"].split("/")[-3], r["seed"]) for r in found) == [
         ("bench", 0), ("runs", 0), ("runs", 1), ("runs", 3), ("runs", 4)]
@@ -501,7 +504,7 @@ def test_nan_evaluations_are_named_and_the_run_kept(tmp_path, caplog):
     for seed in range(2):
         _job(sweep / "hybrid" / f"seed{seed}", "hybrid", seed, [0.5, 0.6, 0.7, 0.8], auc=None)
     odd = _job(sweep / "hybrid" / "seed2", "hybrid", 2, [0.5, float("nan"), float("nan"), 0.9], auc=None)
-    with caplog.at_level("WARNING", logger="pref_torchrl.benchmark.aggregate"):
+    with caplog.at_level("WARNING", logger="pref_torchrl.evaluation.aggregate"):
         runs, skipped = aggregate.load_runs([sweep])
     assert skipped == [] and len(runs) == 3  # a collapsed model is no reason to leave its run out
     assert caplog.messages == [f"{odd}: rho is NaN at 2 of its 4 evaluations (queries 20, 30): undefined, as the "
@@ -537,7 +540,7 @@ def test_small_budgets_table_without_warnings(tmp_path, capsys):
 def test_a_reference_that_needs_no_query_has_no_queries_ratio():
     """An online bound reaches the threshold at 0 queries: the ratio to it is undefined (NaN), with no warning
     (it was numpy's 'invalid value encountered in divide' and inf or NaN as it fell)."""
-    from pref_torchrl.benchmark.aggregate import summarize
+    from pref_torchrl.evaluation.aggregate import summarize
 
     def runs(method, firsts):  # the queries at which each seed first reaches rho 0.95
         return [{"method": method, "seed": s, "final_rho": 0.9 + 0.01 * s + 0.001 * q, "r_aug": 1.0, "auto": 0,
@@ -573,7 +576,7 @@ def test_runs_csv_names_run_directories_portably(tmp_path, monkeypatch):
 def test_the_suite_report_does_not_count_pools_the_screen_left_out_as_failures(tmp_path, capsys):
     """Only the pools that pass the screen are run: one left out by it that has no runs is named, not a table
     'not written' (the documented pref-torchrl-report results/suite exited 1 for them); one that was run is tabled."""
-    from pref_torchrl.benchmark.experiments import _e
+    from scales import _e
 
     base = tmp_path / "suite"
     (base / "runs" / "graded_b").mkdir(parents=True)  # screened out, but run: tabled as before

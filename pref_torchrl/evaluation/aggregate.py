@@ -2,7 +2,7 @@
 
     pref-torchrl-aggregate results/quick/runs --out results/quick/h1_cartpole \
         --pool cartpole --teacher oracle --methods hybrid,pebble_uniform,seqrank_root --threshold 0.9
-    python -m pref_torchrl.benchmark.aggregate ...     # the same; launch/aggregate.py from a checkout
+    pref-torchrl-aggregate ...     # the same; pref-torchrl-aggregate from a checkout
 
 Reads every ``*/summary.json`` + ``*/curve.csv`` below the given directories (or
 ``history.csv`` of an online run of ``python -m pref_torchrl``, whose env stands for the pool;
@@ -42,7 +42,7 @@ The table itself is :func:`summarize` (one row per method) and :func:`write_tabl
 figure is :func:`pref_torchrl.viz.plot_learning_curves` (matplotlib, imported when drawn).
 
 Examples:
-    >>> from pref_torchrl.benchmark.aggregate import queries_to, summarize
+    >>> from pref_torchrl.evaluation.aggregate import queries_to, summarize
     >>> curve = [{"queries": 10, "rho": 0.5}, {"queries": 20, "rho": 0.95}, {"queries": 50, "rho": 0.97}]
     >>> queries_to(curve, 0.9)
     20.0
@@ -252,7 +252,7 @@ def incomparable(runs: list[dict]) -> list[str]:
     other keys; a ``pool.*`` setting names the pool, ``pool``, too).
 
     Examples:
-        >>> from pref_torchrl.benchmark.aggregate import incomparable
+        >>> from pref_torchrl.evaluation.aggregate import incomparable
         >>> run = lambda method, budget: {"method": method, "config": {"budget": budget, "graph": {"max_depth": 2}}}
         >>> incomparable([run("hybrid", 10), run("pebble_uniform", 20)])
         ['budget']
@@ -568,6 +568,3 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "skipped.txt").write_text("\n".join(skipped) + "\n")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

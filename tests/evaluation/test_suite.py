@@ -101,7 +101,7 @@ def test_episode_split_spreads_the_held_out_episodes_over_skill():
 def test_the_job_records_the_split_and_the_metrics_that_do_not_saturate(tmp_path, monkeypatch):
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark import main
+    from pref_torchrl.evaluation import main
     from pref_torchrl.metrics import normalized_auc
 
     def job(where, *overrides):
@@ -139,7 +139,7 @@ def test_bad_split_and_behaviour_settings_are_refused():
 
 
 def test_runs_before_the_episode_split_are_not_resumed_under_it():
-    from pref_torchrl.benchmark.job import job_settings
+    from pref_torchrl.evaluation.job import job_settings
 
     old = job_settings({"budget": 10, "method": {"name": "hybrid"}, "teacher": {"preset": "oracle"}})
     new = job_settings({"budget": 10, "method": {"name": "hybrid"}, "teacher": {"preset": "oracle"},
@@ -172,8 +172,8 @@ def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
 def test_every_suite_pool_config_is_a_graded_pool_the_benchmark_accepts():
     from hydra import compose, initialize_config_dir
 
-    from pref_torchrl.benchmark.experiments import SCALES, SUITE_POOLS
     from pref_torchrl.config import check_benchmark_config
+    from scales import SCALES, SUITE_POOLS
 
     assert len(SUITE_POOLS) >= 8 and {"graded_cartpole", "graded_pendulum"} <= set(SUITE_POOLS)
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
@@ -277,7 +277,7 @@ def test_the_stratified_interval_is_scipys_bootstrap_with_one_sample_per_pool():
 
 # ------------------------------------------------------------------------------------------ the commands
 def test_the_screen_prints_each_pools_figures(tmp_path, capsys):
-    from pref_torchrl.benchmark import screen
+    from pref_torchrl.evaluation import screen
 
     out = tmp_path / "screen.json"
     assert screen.main(["navigation", "--seeds", "2", "--queries", "4", "--ceiling-seeds", "1",
@@ -338,7 +338,7 @@ def _fake_run(root, pool, method, seed, rhos, budget=20, settings=None, source=N
 
 
 def test_the_suite_table_over_screened_pools(tmp_path, capsys):
-    from pref_torchrl.benchmark import suite
+    from pref_torchrl.evaluation import suite
     from pref_torchrl.metrics.across_tasks import iqm_difference_with_ci, iqm_with_ci, probability_of_improvement
 
     runs = tmp_path / "runs"
@@ -378,7 +378,7 @@ def test_the_suite_table_over_screened_pools(tmp_path, capsys):
 
 
 def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
-    from pref_torchrl.benchmark import screen
+    from pref_torchrl.evaluation import screen
 
     row = {"pool": "p", "segments": 10, "episodes": 4, "untrained_median": 0.3, "uniform_median": 0.85,
            "ceiling_mean": 0.97, "shared_steps": 0, "heldout_steps": 40, "window_shared_steps": 30,
@@ -394,8 +394,8 @@ def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
 
 def test_the_suite_report_draws_each_pools_curves_of_the_methods_it_ran(tmp_path, monkeypatch):
     from pref_torchrl import viz
-    from pref_torchrl.benchmark.experiments import SCALES, SUITE_LEADS, SUITE_METHODS
-    from pref_torchrl.benchmark.report import draw_figures
+    from report import draw_figures
+    from scales import SCALES, SUITE_LEADS, SUITE_METHODS
 
     drawn = {}  # figure title -> (methods asked for, methods drawn)
     original = viz.plot_learning_curves
@@ -424,7 +424,7 @@ def test_the_suite_report_draws_each_pools_curves_of_the_methods_it_ran(tmp_path
 # ------------------------------------------------------------------------------------------ what the suite refuses
 def _suite(tmp_path, runs, screen, *args):
     """``pref-torchrl-suite`` over ``runs`` and the screen rows ``screen`` (a dict, or the text of the file)."""
-    from pref_torchrl.benchmark import suite
+    from pref_torchrl.evaluation import suite
 
     path = tmp_path / "screen.json"
     path.write_text(screen if isinstance(screen, str) else json.dumps(screen))
@@ -479,7 +479,7 @@ def _pool_runs(runs, pool="p1", episodes=64, source="/cache/cartpole-graded-e64-
 
 
 def _measured(pool="p1", episodes=64, source="/elsewhere/cartpole-graded-e64-p3", eval_size=100, **extra):
-    """What pref-torchrl-screen records of its figures (pref_torchrl.benchmark.screen.measured_settings)."""
+    """What pref-torchrl-screen records of its figures (pref_torchrl.evaluation.screen.measured_settings)."""
     config = {"pool.name": "cartpole", "pool.episodes": episodes, "pool.label": pool, "eval_size": eval_size,
               "eval_split": "episode", "budget": 10, "teacher.preset": "oracle"}
     return {"overrides": [], "source": source, "config": config, **extra}
@@ -624,7 +624,7 @@ def test_the_suite_pools_unequal_seed_counts_as_they_are(tmp_path, capsys):
 
 
 def test_a_cut_screen_json_is_one_line_naming_it(tmp_path, capsys):
-    from pref_torchrl.benchmark import screen
+    from pref_torchrl.evaluation import screen
 
     runs = tmp_path / "runs"
     _pool_runs(runs)
