@@ -122,5 +122,7 @@ def test_the_online_tables_are_regenerated_unchanged_from_the_tracked_record_alo
     assert len(runs) == len(read_record(copy / RECORD_NAME)) > 100
     changed = [k for k, v in tracked.items() if now.get(k) != v]
     assert not changed, f"tables differ from the tracked ones: {changed[:5]}"
-    new = [k for k in now if k not in tracked and not any(k.startswith(r + "/") for r in runs)]
+    # (the PDF twins of the PNG figures are written but not tracked: .gitignore's results/**/*.pdf)
+    new = [k for k in now if k not in tracked and not k.endswith(".pdf")
+           and not any(k.startswith(r + "/") for r in runs)]
     assert not new, f"files the tracked scale does not hold: {new[:5]}"
