@@ -24,7 +24,7 @@ from pref_torchrl.teachers import LoggedTeacher, PreferenceLog, ScriptedTeacher
 from pref_torchrl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from pref_torchrl.trainers.pbrl import train
 
-from conftest import BENCHMARK, make_segments, train_cfg
+from conftest import AGGREGATE, BENCHMARK, make_segments, train_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -311,7 +311,7 @@ def test_multirun_with_a_failing_job_finishes_the_others_and_reports_it(tmp_path
     assert len(done) == 2 and all("num_candidates=500" not in d for d in done)
     status = json.loads((Path(jobs[1]["dir"]) / "job_status.json").read_text())
     assert status["status"] == "FAILED" and re.search(r"exceeds the \d+ training segments", status["traceback"])
-    agg = subprocess.run([sys.executable, str(ROOT / "launch" / "aggregate.py"), str(sweep), "--out",
+    agg = subprocess.run([AGGREGATE, str(sweep), "--out",
                           str(tmp_path / "tables")], capture_output=True, text=True)
     assert agg.returncode == 0, agg.stderr[-2000:]
     skipped = (tmp_path / "tables" / "skipped.txt").read_text()

@@ -20,7 +20,7 @@ from pref_torchrl.config import parse_config
 from pref_torchrl.envs import make_parallel_env
 from pref_torchrl.trainers.pbrl import train
 
-from conftest import BENCHMARK, train_cfg
+from conftest import AGGREGATE, BENCHMARK, train_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = str(ROOT / "conf")
@@ -114,7 +114,7 @@ def test_sweeps_through_submitit_local_and_joblib_then_aggregate_across_machines
         (dup / name).write_text((src / name).read_text())
 
     tables = tmp_path / "tables"
-    agg = subprocess.run([sys.executable, str(ROOT / "launch" / "aggregate.py"), str(a), str(b), "--out", str(tables),
+    agg = subprocess.run([AGGREGATE, str(a), str(b), "--out", str(tables),
                           "--pool", "navigation", "--teacher", "oracle"], capture_output=True, text=True)
     assert agg.returncode == 0, agg.stderr[-2000:]
     runs = (tables / "runs.csv").read_text().splitlines()
@@ -184,7 +184,7 @@ def test_run_all_sends_each_experiment_through_a_launcher(tmp_path):
                           "--launcher-override", "hydra.launcher.partition=gpu"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    cmds = [line for line in out.stdout.splitlines() if line.startswith("python ")]
+    cmds = [line for line in out.stdout.splitlines() if line.startswith(("python ", "pref-torchrl-benchmark "))]
     sweeps = [c for c in cmds if " -m " in c]
     assert len(sweeps) == 2  # one multirun per experiment, every seed in it: the launcher spreads the jobs
     assert all("hydra/launcher=slurm hydra.launcher.partition=gpu" in c for c in sweeps)
