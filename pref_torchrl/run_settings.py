@@ -193,6 +193,7 @@ def settings_diff(old: Mapping | None, new: Mapping | None) -> list[str]:
 
 
 def _is_number(v) -> bool:
+    """A JSON number of a summary (``True`` is not one); the tables read summaries through this one check."""
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 

@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import json
 import os
+import sys
+from pathlib import Path
 
 # pytest -n 2 (pyproject.toml's addopts) runs two test processes on the 2 cores: one thread each, and the
 # same for the runs they start as subprocesses, else four threads contend for two cores
@@ -12,15 +14,15 @@ import pytest  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDict
 
-#: the reward benchmark's job, as its console script (the one way to start it; installed beside this python)
-BENCHMARK = str(__import__("pathlib").Path(__import__("sys").executable).with_name("pref-torchrl-benchmark"))
+#: the reward benchmark's job, as its console script (the one way to start it; installed beside this python),
+BENCHMARK = str(Path(sys.executable).with_name("pref-torchrl-benchmark"))
+#: and the tables of a sweep's runs, as ``pref-torchrl-aggregate``
+AGGREGATE = str(Path(sys.executable).with_name("pref-torchrl-aggregate"))
 
 
 def pytest_sessionstart(session):
     """The tracked runs are one record per scale (``results/<scale>/runs.jsonl.gz``): tests that read a scale's
     runs (its tables, figures, online scores) find them restored beside it, as the report restores them."""
-    from pathlib import Path
-
     from pref_torchrl.evaluation.records import unpack_runs
 
     for record in sorted((Path(__file__).resolve().parents[1] / "results").glob("*/runs.jsonl.gz")):
@@ -61,8 +63,6 @@ def lock_holder(run_dir, name="run.lock"):
     """A process that holds the lock file ``run_dir / name`` (a run directory's ``RunDirLock`` by default; it
     loads pref_torchrl/locks.py alone: no torch import)."""
     import subprocess
-    import sys
-    from pathlib import Path
 
     import pref_torchrl.locks as locks
 
@@ -195,8 +195,6 @@ def write_online_run(runs, method: str, seed: int, evals: list[float], queries: 
                      **summary) -> None:
     """An online run's files as the trainer writes them: ``<runs>/<method>/seed<k>/`` summary.json and
     history.csv, one evaluation (true return ``evals[i]``, ``queries[i]`` asked) every 1,000 frames."""
-    from pathlib import Path
-
     run = Path(runs) / method / f"seed{seed}"
     run.mkdir(parents=True)
     queries = queries or [0] * len(evals)
@@ -212,7 +210,6 @@ def write_online_run(runs, method: str, seed: int, evals: list[float], queries: 
 def run_all_main(argv, capsys):
     """launch/run_all.py's main in this process (a dry run only prints): (exit status, stdout, stderr)."""
     import importlib.util
-    from pathlib import Path
 
     spec = importlib.util.spec_from_file_location("run_all", Path(__file__).parents[1] / "launch" / "run_all.py")
     run_all = importlib.util.module_from_spec(spec)

@@ -16,7 +16,7 @@ ABOVE_CONFIG = ("pref_torchrl.cli", "pref_torchrl.__main__", "pref_torchrl.demo"
 
 #: the package's layers, bottom first: a module may import modules of its own layer and those below, never
 #: above (lazy imports inside functions included). A module's layer is that of its longest listed dotted
-#: prefix (``pref_torchrl.pools.cache`` sits above the rest of ``pref_torchrl.pools``); a listed name not
+#: prefix (``pref_torchrl.config.schema`` is ``pref_torchrl.config``'s, not the root's); a listed name not
 #: (yet) in the package is no error, a module of the package under no listed name is.
 LAYERS = (
     # foundations: the package root (its version), the graph, the transforms, the acquisition rules, file locks
@@ -26,13 +26,12 @@ LAYERS = (
     ("pref_torchrl.reward",),  # the reward ensemble and its Bradley-Terry trainer
     ("pref_torchrl.teachers",),  # scripted and replayed teachers, the preference log every answer goes to
     ("pref_torchrl.envs",),  # the environments (fixed-horizon CartPole, Pendulum, MetaWorld)
-    ("pref_torchrl.pools",),  # segment pools: made from the envs, saved, split and filtered
+    ("pref_torchrl.pools",),  # segment pools: made from the envs, saved, split, filtered and cached
     ("pref_torchrl.metrics",),  # rank correlations, augmentation, calibration, the ground-truth evaluator
     ("pref_torchrl.collectors",),  # query rounds: acquisition -> teacher -> graph -> ensemble update
     ("pref_torchrl.labeler",),  # the web labeler, its renderer and the human teacher it serves
     ("pref_torchrl.validation",),  # the thesis's checkpoints 1-4
     ("pref_torchrl.config",),  # the configs: schema, checks, methods and teachers built from their groups
-    ("pref_torchrl.pools.cache",),  # the benchmark's pools made from the configs' pool group, cached on disk
     ("pref_torchrl.trainers",),  # the training loops: reward-only on a pool, the SAC trainer
     ("pref_torchrl.viz",),  # the report's figures
     ("pref_torchrl.evaluation",),  # the reward benchmark job and the tables of runs: aggregate, suite, screen, online

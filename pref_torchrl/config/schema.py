@@ -794,8 +794,9 @@ class BenchmarkConfig(_FromDict):
         self.teacher = check_teacher(_plain(self.teacher))
         _coerce_groups(self)
         given = _plain(self.pool)
-        # a made pool starts from the settings it is made with (pools.cache.get_pool's), so the config records
-        # them; a pool read from disk has its own segments: the default's length would be recorded as theirs
+        # a made pool starts from the settings it is made with (pools.cache.get_pool makes it from these), so
+        # the config records them; a pool read from disk has its own segments: the default's length would be
+        # recorded as theirs
         default = pool_defaults() if given.get("name") in MADE_POOLS else \
             {k: v for k, v in _BENCHMARK_POOL.items() if given.get("name") != "path" or k == "name"}
         self.pool = check_pool_config({**default, **given})

@@ -68,7 +68,7 @@ import numpy as np
 from scipy import stats
 
 from ..metrics import bootstrap_ci, iqm, mean_ci, normalized_auc, queries_to_threshold
-from ..run_settings import comparison_settings
+from ..run_settings import _is_number, comparison_settings
 
 __all__ = ["RUN_FIELDS", "base_method", "differing_settings", "group_by_settings", "load_runs",
            "main", "queries_to", "rho_at", "run_auc", "select_runs", "summarize", "write_runs",
@@ -91,10 +91,6 @@ _COUNTS = ("human", "auto", "transitive")
 def _numbers_from_null(summary: dict) -> dict:
     """A summary's top-level nulls as NaN: summary.json writes a metric that is not a finite number as null."""
     return {k: float("nan") if v is None and k not in _TEXT_FIELDS else v for k, v in summary.items()}
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _check_summary(summary: dict) -> None:

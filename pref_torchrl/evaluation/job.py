@@ -98,7 +98,7 @@ def run_job(cfg: DictConfig) -> float:
         log.info("%s already holds summary.json; skipping (skip_done=false reruns it)", Path.cwd())
         return float("nan") if done["final_rho"] is None else float(done["final_rho"])  # null: not a number
     torch.manual_seed(cfg.seed)
-    pool, source = get_pool(cfg)
+    pool, source = get_pool(checked["pool"])
     # a pool too small or with constant true returns fails here, before the model and the teacher
     # (teacher=human opens the labeler) are built, not after
     split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,

@@ -159,7 +159,7 @@ def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds:
 
     cfg = _compose(name, ["method=pebble_uniform", f"budget={queries}", *overrides])
     checked = check_benchmark_config(cfg)
-    pool, source = get_pool(cfg)
+    pool, source = get_pool(checked["pool"])
     episodes = pool_episodes(pool)
     out = {"pool": name, "source": source, "segments": int(pool.batch_size[0]),
            "episodes": None if episodes is None else int(episodes.unique().numel()), "eval_split": cfg.eval_split,
@@ -279,6 +279,7 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.ceiling_only:
+        from ..config import check_benchmark_config
         from ..pools.cache import get_pool
 
         rows = read_screen(args.ceiling_only, SHOWN_KEYS)
@@ -286,7 +287,7 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             if args.pools and name not in args.pools:  # pools named: only those
                 continue
             cfg = _compose(name, list(args.override))
-            pool, source = get_pool(cfg)
+            pool, source = get_pool(check_benchmark_config(cfg)["pool"])
             row.update(ceilings(cfg, pool, source, args.ceiling_seeds, args.ceiling_steps, overrides=args.override))
             tmp = args.ceiling_only.with_suffix(".tmp")
             tmp.write_text(strict_json(rows, indent=2))
@@ -294,12 +295,13 @@ def _run(p: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(HEADER + "\n" + "\n".join(format_row(r) for r in rows.values()))  # the command's own output
         return 0
     if args.splits_only:
+        from ..config import check_benchmark_config
         from ..pools.cache import get_pool
 
         rows = read_screen(args.splits_only, SHOWN_KEYS)
         for name, row in rows.items():
             cfg = _compose(name, list(args.override))
-            pool, source = get_pool(cfg)
+            pool, source = get_pool(check_benchmark_config(cfg)["pool"])
             row.update(split_figures(cfg, pool, source))
         tmp = args.splits_only.with_suffix(".tmp")
         tmp.write_text(strict_json(rows, indent=2))

@@ -15,8 +15,8 @@ Each module one job:
 * :mod:`~pref_torchrl.pools.cache`: the benchmark's pools, made once and cached on disk (:func:`get_pool`).
 
 Importing this package loads neither torchrl nor metaworld: the envs are made inside the functions that
-roll them out, and :mod:`~pref_torchrl.pools.cache` (which reads the configs and names the MetaWorld
-task) is imported when one of its names is first asked for.
+roll them out, and :mod:`~pref_torchrl.pools.cache` (which names the MetaWorld task through
+``pref_torchrl.envs``) is imported when one of its names is first asked for.
 
 Examples:
     >>> from pref_torchrl.pools import make_navigation_pool, true_returns
@@ -97,7 +97,7 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # lazy (PEP 562): the cache reads the configs and pref_torchrl.envs (torchrl, gymnasium: seconds to import)
+    # lazy (PEP 562): the cache imports pref_torchrl.envs (torchrl, gymnasium: seconds to import)
     if name in _CACHE:
         return getattr(importlib.import_module(".cache", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,13 +1,13 @@
 """The benchmark's pools, made once and cached on disk in the pool format: :func:`get_pool` makes or loads
-the pool a config names (``cfg.pool``), :func:`pool_settings` what a made pool records."""
+the pool of a checked config's pool settings (``check_benchmark_config(cfg)["pool"]``), :func:`pool_settings`
+what a made pool records."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 
-from ..config.schema import MADE_POOLS, check_pool_config, pool_defaults
 from ..envs.metaworld import normalize_task_name
 from .filters import balance_pool, keep_upper_returns
 from .format import load_pool, save_pool
@@ -38,11 +38,13 @@ def pool_settings(p: dict) -> dict:
             "seed": 0}
 
 
-def get_pool(cfg) -> tuple[torch.Tensor, str]:
-    """The segment pool named by ``cfg.pool``, made once and cached on disk in the pool format.
+def get_pool(p: Mapping) -> tuple[torch.Tensor, str]:
+    """The segment pool of the checked pool settings ``p``, made once and cached on disk in the pool format.
 
-    The pool settings are checked first (:func:`~pref_torchrl.config.schema.check_pool_config`). A
-    made pool's cache directory under ``pool.cache_dir`` is named by every setting that changes it,
+    ``p`` is a benchmark config's ``pool`` group as :func:`~pref_torchrl.config.check_benchmark_config`
+    returns it: checked, a made pool's missing settings filled from ``conf/pool/cartpole.yaml`` (the pool
+    group is checked there, once, before anything is made). A made pool's cache directory under
+    ``pool.cache_dir`` is named by every setting that changes it,
     exactly, and its ``pool.json`` records them (:func:`pool_settings`); a cached pool is used only
     if it was made with this run's settings (a pool copied under another name is refused, naming the
     setting). A cache of an earlier version, which records no ``settings``, is checked on what its
@@ -51,11 +53,6 @@ def get_pool(cfg) -> tuple[torch.Tensor, str]:
     ``pool.min_return_quantile`` and ``pool.max_per_bin`` apply to every pool, the one read from
     ``pool.path`` and the navigation pool too.
     """
-    from omegaconf import DictConfig
-
-    given = OmegaConf.to_container(cfg.pool, resolve=True) if isinstance(cfg.pool, DictConfig) else dict(cfg.pool)
-    # the settings every pool option starts from where a config given as a dict leaves them out
-    p = check_pool_config({**pool_defaults(), **given} if given.get("name") in MADE_POOLS else given)
     quantile = p.get("min_return_quantile", 0.0)
 
     def finish(pool):  # the upper returns, then at most max_per_bin per tenth of the return range

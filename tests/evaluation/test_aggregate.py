@@ -575,7 +575,7 @@ def test_runs_csv_names_run_directories_portably(tmp_path, monkeypatch):
 
 def test_the_suite_report_does_not_count_pools_the_screen_left_out_as_failures(tmp_path, capsys):
     """Only the pools that pass the screen are run: one left out by it that has no runs is named, not a table
-    'not written' (the documented pref-torchrl-report results/suite exited 1 for them); one that was run is tabled."""
+    'not written' (the documented report of results/suite exited 1 for them); one that was run is tabled."""
     from scales import _e
 
     base = tmp_path / "suite"

@@ -102,6 +102,14 @@ def test_a_rerun_under_other_settings_never_replays_the_old_answers(tmp_path, mo
     assert caplog.text.count("is not what the teacher answers now") == 1 and "query 10 (segments" in caplog.text
 
 
+def _pool_of(cfg):
+    """The pool a benchmark job makes or loads for ``cfg``: its pool settings checked first, as the job does."""
+    from pref_torchrl.config import check_benchmark_config
+    from pref_torchrl.pools import get_pool
+
+    return get_pool(check_benchmark_config(cfg)["pool"])
+
+
 def _compose(*overrides, hydra=False):
     from pathlib import Path
 
@@ -122,41 +130,37 @@ def test_a_cached_pool_made_with_other_settings_is_refused(tmp_path):
     import shutil
     from pathlib import Path
 
-    from pref_torchrl.pools import get_pool
-
-    pool, source = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
+    pool, source = _pool_of(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
     assert Path(source).name == "cartpole-e4-h20-l10-s5-b60-p3"  # the name earlier versions gave it
     recorded = json.loads((Path(source) / "pool.json").read_text())["settings"]
     assert recorded == {"name": "cartpole", "task": None, "behaviour": "noise_ladder", "episodes": 4,
                         "random_episodes": 0, "horizon": 20, "segment_length": 10, "stride": 5, "max_level": None,
                         "kinds": None, "min_return_quantile": 0.0, "max_per_bin": 60, "seed": 0}
-    again, _ = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))  # loaded: the same pool
+    again, _ = _pool_of(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))  # loaded: the same pool
     assert again.batch_size == pool.batch_size and (again["observation"] == pool["observation"]).all()
     copied = tmp_path / "cartpole-e8-h20-l10-s5-b60-p3"
     shutil.copytree(source, copied)
     with pytest.raises(ValueError, match=re.escape(f"{copied} was made with other settings (pool.episodes: 4 there, "
                                                    f"8 asked for; recorded in its pool.json): a pool copied or left "
                                                    f"under this name; delete the directory {copied} to have")):
-        get_pool(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
+        _pool_of(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
 
     # a cache of an earlier version records no settings: checked on what its pool.json does record
     for where in (Path(source), copied):
         info = json.loads((where / "pool.json").read_text())
         del info["settings"]
         (where / "pool.json").write_text(json.dumps(info))
-    legacy, _ = get_pool(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
+    legacy, _ = _pool_of(_compose(*_TINY, f"pool.cache_dir={tmp_path}"))
     assert (legacy["observation"] == pool["observation"]).all()
     with pytest.raises(ValueError, match=re.escape("(pool.episodes: 4 there, 8 asked for; recorded in its pool.json)")):
-        get_pool(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
+        _pool_of(_compose(*_TINY, "pool.episodes=8", f"pool.cache_dir={tmp_path}"))
 
 
 def test_pool_cache_names_tell_every_setting_apart(tmp_path):
     """Trust probe round two, case 7: min_return_quantile=0.5000001 and 0.5 shared a directory (written with :g)."""
     from pathlib import Path
 
-    from pref_torchrl.pools import get_pool
-
-    sources = {q: get_pool(_compose(*_TINY, f"pool.min_return_quantile={q}", f"pool.cache_dir={tmp_path}"))[1]
+    sources = {q: _pool_of(_compose(*_TINY, f"pool.min_return_quantile={q}", f"pool.cache_dir={tmp_path}"))[1]
                for q in ("0.5", "0.5000001")}
     assert Path(sources["0.5"]).name == "cartpole-q0.5-e4-h20-l10-s5-b60-p3"  # as before: existing caches are found
     assert Path(sources["0.5000001"]).name == "cartpole-q0.5000001-e4-h20-l10-s5-b60-p3"
@@ -165,21 +169,21 @@ def test_pool_cache_names_tell_every_setting_apart(tmp_path):
 def test_the_upper_returns_and_the_bin_cap_apply_to_the_path_and_navigation_pools(tmp_path):
     """Trust probe round two, case 6: pool=path or pool=navigation with pool.min_return_quantile=0.5 gave the
     whole pool while the config recorded the quantile; settings those pools do not read are refused."""
-    from pref_torchrl.pools import get_pool, make_navigation_pool, save_pool, true_returns
+    from pref_torchrl.pools import make_navigation_pool, save_pool, true_returns
 
     whole = make_navigation_pool(num_segments=400, horizon=10, seed=0)
     save_pool(whole, tmp_path / "mine", env="navigation")
     median = true_returns(whole).quantile(0.5)
     for pool_args in (["pool=path", f"pool.path={tmp_path / 'mine'}"], ["pool=navigation"]):
-        upper, _ = get_pool(_compose(*pool_args, "pool.min_return_quantile=0.5"))
+        upper, _ = _pool_of(_compose(*pool_args, "pool.min_return_quantile=0.5"))
         assert upper.batch_size[0] == 200 and bool((true_returns(upper) >= median).all())
-        capped, _ = get_pool(_compose(*pool_args, "pool.max_per_bin=5"))
+        capped, _ = _pool_of(_compose(*pool_args, "pool.max_per_bin=5"))
         assert capped.batch_size[0] <= 50
     with pytest.raises(ValueError, match=r"^pool.behaviour='graded', pool.max_level=0.5 are not allowed: "
                                          r"pool.name='navigation' does not read them \(pool.behaviour: read by "
                                          r"pool.name cartpole, metaworld, pendulum; pool.max_level: read by pool.name "
                                          r"cartpole, metaworld, pendulum with pool.behaviour=graded\); remove them"):
-        get_pool(_compose("pool=navigation", "pool.min_return_quantile=0.5", "pool.behaviour=graded",
+        _pool_of(_compose("pool=navigation", "pool.min_return_quantile=0.5", "pool.behaviour=graded",
                           "pool.max_level=0.5"))
 
 
@@ -191,7 +195,6 @@ def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatc
     from omegaconf import open_dict
 
     from pref_torchrl.evaluation import job
-    from pref_torchrl.pools import get_pool
 
     cfg = _compose(*_TINY, "pool.cache_dir=pools", hydra=True)
     with open_dict(cfg):
@@ -206,5 +209,5 @@ def test_a_relative_pool_cache_dir_is_the_launch_directorys(tmp_path, monkeypatc
     finally:
         HydraConfig.instance().cfg = None
     assert seen["cache_dir"] == str(tmp_path / "launch" / "pools")
-    _, source = get_pool(_compose(*_TINY, "pool.cache_dir=pools"))
+    _, source = _pool_of(_compose(*_TINY, "pool.cache_dir=pools"))
     assert source == str(tmp_path / "job" / "pools" / "cartpole-e4-h20-l10-s5-b60-p3")

@@ -164,8 +164,7 @@ def test_pool_kinds_is_checked_and_names_its_cache(tmp_path):
         cfg = compose("reward_benchmark", overrides=["pool=graded_cartpole", "+pool.kinds=[offset]",
                                                      "pool.episodes=4", "pool.horizon=20", "pool.segment_length=10",
                                                      "pool.stride=10", f"pool.cache_dir={tmp_path}"])
-    check_benchmark_config(cfg)
-    _, source = get_pool(cfg)
+    _, source = get_pool(check_benchmark_config(cfg)["pool"])
     assert Path(source).name.startswith("cartpole-graded-koffset-e4-h20-l10-s10-")
 
 
