@@ -134,7 +134,10 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
 # each lead (a conf/method file) is screened with 5 seeds on 4 suite pools against PEBBLE
 # disagreement (whose seeds 0-4 the suite's runs already hold: the same runs directory, paired by seed)
 LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs",
-         "hybrid_balanced"]
+         "hybrid_balanced",
+         # learning from the segments nobody labelled (SURF, REED, the UCB/LCB pseudo-labels spread over the
+         # pool, their combinations), and the informed-selection reference (reads the true returns)
+         "informed_oracle", "spread_pseudo_labels", "reed", "surf", "reed_surf", "spread_surf"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
 LEAD_SEEDS = 5
 # the stability lead: PEBBLE disagreement (falls after its best on 12 of 80 suite runs, at train

@@ -19,7 +19,9 @@ from .confidence import (
     win_probability,
 )
 from .graph_wide import ClosureGainPairs, RankedInsertion, pairwise_win_probability, position_entropy
+from .informed import InformedPairs
 from .selection import DefenderChallengerAcquisition, PairAcquisition
+from .spread import SpreadPseudoLabels
 
 __all__ = [
     "Acquisition", "QueryContext", "ChallengerSelector", "ConfidenceFilter",
@@ -28,5 +30,5 @@ __all__ = [
     "ActiveDethroning", "RandomChallenger", "ProximityChallenger", "segment_features",
     "DefenderChallengerAcquisition", "PairAcquisition", "Selection",
     "RankedInsertion", "ClosureGainPairs", "pairwise_win_probability", "position_entropy",
-    "TemperatureScaling", "AdaptiveBeta",
+    "TemperatureScaling", "AdaptiveBeta", "InformedPairs", "SpreadPseudoLabels",
 ]

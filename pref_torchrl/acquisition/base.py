@@ -71,6 +71,9 @@ class QueryContext:
             been trained on any label).
         compared: ``compared(a, b)`` is true when the graph already has an answer for the pair;
             defaults to ``graph.compared`` when a graph is given.
+        true_returns: the candidates' true returns ``[M]`` (a tensor, or a callable computing them on
+            first use), for reference rules that read the truth (:class:`~pref_torchrl.acquisition.InformedPairs`,
+            refused with any teacher but a scripted one); ``None`` where the segments carry no reward.
 
     Examples:
         >>> import torch
@@ -92,6 +95,7 @@ class QueryContext:
     defender_features: torch.Tensor | Callable[[], torch.Tensor | None] | None = None
     allow_auto: bool = True
     compared: Callable[[int, int], bool] | None = None
+    true_returns: torch.Tensor | Callable[[], torch.Tensor | None] | None = None
 
     def __post_init__(self) -> None:
         if self.compared is None and self.graph is not None:
@@ -104,6 +108,12 @@ class QueryContext:
         if callable(self.defender_features):
             self.defender_features = self.defender_features()
         return self.candidate_features, self.defender_features
+
+    def truth(self) -> torch.Tensor | None:
+        """:attr:`true_returns`, computing a lazy one once."""
+        if callable(self.true_returns):
+            self.true_returns = self.true_returns()
+        return self.true_returns
 
 
 @runtime_checkable

@@ -74,6 +74,14 @@ def _without_self_pairs(sel: Selection) -> Selection:
     return dataclasses.replace(sel, queries=sel.queries[~same_q], auto=sel.auto[~same_a])
 
 
+def _true_returns(candidates: TensorDictBase) -> torch.Tensor | None:
+    """The candidates' true returns (sum of ``("next", "reward")``), or ``None`` where they carry none."""
+    reward = candidates.get(("next", "reward"), None)
+    if reward is None:
+        return None
+    return (reward.squeeze(-1) if reward.ndim == candidates.batch_dims + 1 else reward).sum(-1)
+
+
 class PreferenceCollector:
     """Runs query rounds for one method and turns answers into preference-graph labels.
 
@@ -250,7 +258,8 @@ class PreferenceCollector:
             returns_of=returns_of, allow_auto=allow_auto, compared=graph.compared,
             # features only for a rule that reads them (proximity): computed on first use
             candidate_features=lambda: segment_features(candidates.get("observation")),
-            defender_features=lambda: segment_features(d_seg.get("observation"))[0] if d_seg is not None else None)
+            defender_features=lambda: segment_features(d_seg.get("observation"))[0] if d_seg is not None else None,
+            true_returns=lambda: _true_returns(candidates))
 
     # ------------------------------------------------------------------ labels out
     def preferences(self) -> TensorDictBase:

@@ -112,7 +112,9 @@ def query_and_update(
     for _ in range(max_rounds):
         if asked >= max_queries:
             break
-        stats = collector.round(candidates(), max_queries=max_queries - asked)
+        batch = candidates()
+        reward_trainer.add_unlabelled(batch)  # a method that learns from unlabelled segments sees every draw
+        stats = collector.round(batch, max_queries=max_queries - asked)
         rounds += 1
         asked += stats["queries"]
         auto += stats["auto"]

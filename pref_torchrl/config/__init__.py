@@ -25,6 +25,7 @@ from .methods import (
     METHODS,
     Method,
     build_method,
+    build_model_parts,
     check_method,
     make_method,
     method_config,
@@ -59,6 +60,7 @@ __all__ = [
     "RewardModelConfig", "TrainConfig", "DEFAULTS", "GRAPH_DEFAULTS", "MAX_CANDIDATES",
     "RELABEL_MODES", "check_benchmark_config", "check_graph", "check_reward_model", "defaults_of",
     "make_graph", "parse_config",
-    "DEFAULT_METHOD", "METHODS", "Method", "build_method", "check_method", "make_method", "method_config",
+    "DEFAULT_METHOD", "METHODS", "Method", "build_method", "build_model_parts", "check_method", "make_method",
+    "method_config",
     "method_config_dir", "HUMAN_TEACHERS", "check_teacher", "make_teacher",
 ]

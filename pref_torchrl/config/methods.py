@@ -47,7 +47,7 @@ if TYPE_CHECKING:  # for the annotations only: building a method imports its par
 
 __all__ = ["Method", "build_method", "check_method", "make_method", "method_config", "method_config_dir",
            "AGENT_REWARDS", "BOUNDS", "METHODS", "DEFAULT_METHOD", "PART_METHODS", "locate", "targets",
-           "carries_parts", "instantiate_part"]
+           "carries_parts", "instantiate_part", "build_model_parts", "check_truth_reader", "MODEL_PARTS"]
 
 
 @dataclass
@@ -62,6 +62,11 @@ class Method:
         label_weights: a callable on the training preference batch (TensorDict in, TensorDict
             out) that sets its ``weight``, e.g. :class:`~pref_torchrl.graph.SourceWeights`;
             ``None``: the graph's weights as they are.
+        semi_supervised: a reward-training term on unlabelled pairs, e.g. SURF's
+            :class:`~pref_torchrl.reward.ConfidentPairLabels` (``None``: labelled pairs only).
+        augmentation: a view of each training pair, e.g. :class:`~pref_torchrl.reward.TemporalCrop`.
+        representation: a self-supervised pretraining of the reward model that also makes it, e.g.
+            REED's :class:`~pref_torchrl.reward.SelfFutureConsistency` (``None``: the plain ensemble).
         agent_reward: what the SAC trainer's agent learns from after the warm-up (one of
             :data:`AGENT_REWARDS`): ``"learned"``, the preference ensemble (every PbRL method);
             ``"env"``, the env's own reward (the ``true_reward`` upper bound); ``"untrained"``, the
@@ -80,6 +85,9 @@ class Method:
     include_transitive: bool
     label_weights: Callable[[TensorDictBase], TensorDictBase] | None = None
     agent_reward: str = "learned"
+    semi_supervised: Any = None
+    augmentation: Any = None
+    representation: Any = None
 
     @property
     def uses_defender(self) -> bool:
@@ -93,7 +101,7 @@ METHODS = (
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
     "ranked_insertion", "lire_insertion", "closure_gain", "disagreement_closure",
     "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs", "hybrid_balanced",
-    "hybrid_sequential",
+    "hybrid_sequential", "surf", "reed", "spread_pseudo_labels", "reed_surf", "spread_surf", "informed_oracle",
 )
 
 #: the online bounds, ``conf/method/<name>.yaml`` too: SAC on the env's reward, and on a frozen
@@ -114,6 +122,9 @@ PART_METHODS = {
     "confidence_filter": ("decide", "decide_pairs"),
     "selector": ("select",),
     "label_weights": ("__call__",),
+    "semi_supervised": ("pseudo_labels", "loss"),
+    "augmentation": ("__call__",),
+    "representation": ("make_ensemble", "update", "state_dict", "load_state_dict"),
 }
 
 #: what a refusal says each part needs (its protocol)
@@ -124,12 +135,19 @@ _NEEDS = {
                           "decide_pairs(returns_0, returns_1)"),
     "selector": "a challenger selector needs select(defender_returns, candidate_returns, generator, ...)",
     "label_weights": "label weights are called on the training preference batch (TensorDict in, TensorDict out)",
+    "semi_supervised": "a semi-supervised term needs pseudo_labels(clean_0, clean_1) and loss(...)",
+    "augmentation": "an augmentation is called with (members, pairs, horizon, generator) and returns two masks",
+    "representation": "a representation needs make_ensemble(**args), update(ensemble, segments), state_dict, "
+                      "load_state_dict",
 }
 _PROTOCOL_NAMES = {"acquisition": "pref_torchrl.acquisition.Acquisition",
                    "defender": "subclass pref_torchrl.graph.DefenderStrategy",
                    "confidence_filter": "pref_torchrl.acquisition.ConfidenceFilter",
                    "selector": "pref_torchrl.acquisition.ChallengerSelector",
-                   "label_weights": "e.g. pref_torchrl.graph.SourceWeights"}
+                   "label_weights": "e.g. pref_torchrl.graph.SourceWeights",
+                   "semi_supervised": "e.g. pref_torchrl.reward.ConfidentPairLabels",
+                   "augmentation": "e.g. pref_torchrl.reward.TemporalCrop",
+                   "representation": "e.g. pref_torchrl.reward.SelfFutureConsistency"}
 
 
 def method_config_dir():
@@ -359,7 +377,10 @@ def check_method(m: dict, where: str = "method.") -> dict:
             f"one of {list(AGENT_REWARDS)} (what the SAC agent learns from after the warm-up)")
     require(carries_parts(m), f"{where}acquisition", m.get("acquisition"),
             "a part with a _target_: the import path of its class, e.g. pref_torchrl.acquisition.PairAcquisition")
-    optional = {"defender": "pref_torchrl.graph.RootPairwise", "label_weights": "pref_torchrl.graph.SourceWeights"}
+    optional = {"defender": "pref_torchrl.graph.RootPairwise", "label_weights": "pref_torchrl.graph.SourceWeights",
+                "semi_supervised": "pref_torchrl.reward.ConfidentPairLabels",
+                "augmentation": "pref_torchrl.reward.TemporalCrop",
+                "representation": "pref_torchrl.reward.SelfFutureConsistency"}
     for key, example in optional.items():
         part = m.get(key)
         require(part is None or isinstance(part, dict) and "_target_" in part, f"{where}{key}", part,
@@ -402,8 +423,45 @@ def build_method(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> M
     acquisition = instantiate_part(c["acquisition"], seed, f"{where}acquisition")
     defender = instantiate_part(c.get("defender"), seed, f"{where}defender")
     weights = instantiate_part(c.get("label_weights"), seed, f"{where}label_weights")
+    model_side = {key: instantiate_part(c.get(key), seed, f"{where}{key}") for key in MODEL_PARTS}
     return Method(str(c["name"]), acquisition, defender, bool(c["include_transitive"]), weights,
-                  str(c.get("agent_reward", "learned")))
+                  str(c.get("agent_reward", "learned")), **model_side)
+
+
+#: a method's parts that change the reward model and its training, not which pairs are asked
+MODEL_PARTS = ("semi_supervised", "augmentation", "representation")
+
+
+def build_model_parts(method_cfg: Any, seed: int = 0, *, where: str = "method.") -> dict:
+    """The method's :data:`MODEL_PARTS`, built (``None`` where it has none): what
+    :func:`~pref_torchrl.reward.make_reward_model` takes besides the ensemble's and trainer's settings.
+
+    Examples:
+        >>> from pref_torchrl.config import build_model_parts
+        >>> parts = build_model_parts({"name": "surf"}, seed=0)
+        >>> type(parts["semi_supervised"]).__name__, type(parts["augmentation"]).__name__, parts["representation"]
+        ('ConfidentPairLabels', 'TemporalCrop', None)
+    """
+    c = check_method(method_config(method_cfg, where=where), where)
+    return {key: instantiate_part(c.get(key), seed, f"{where}{key}") for key in MODEL_PARTS}
+
+
+def check_truth_reader(method: dict, teacher: dict, where: str = "method.") -> None:
+    """Refuses a method whose acquisition reads the true reward (``reads_true_reward``, e.g. the
+    ``informed_oracle`` reference) with a teacher that is not a scripted one: its "oracle" would read
+    a reward the person answering does not see.
+
+    Raises:
+        ValueError: naming the method, the teacher and what is allowed.
+    """
+    from .teachers import HUMAN_TEACHERS
+
+    target = (method.get("acquisition") or {}).get("_target_")
+    if target is None or not getattr(locate(target), "reads_true_reward", False):
+        return
+    require(teacher.get("preset") not in HUMAN_TEACHERS, "teacher.preset", teacher.get("preset"),
+            f"{where}name={method.get('name')!r} ({target}) reads the true returns, a reference for scripted "
+            "teachers only: use one of the B-Pref presets (e.g. teacher=oracle)")
 
 
 def make_method(name: str, *, seed: int = 0, **overrides: Any) -> Method:

@@ -508,12 +508,13 @@ class TrainConfig(_FromDict):
         _check_logger_installed(self.logger)
         _coerce_groups(self)
         from ..envs.make import parse_env_cfg
-        from .methods import check_method
+        from .methods import check_method, check_truth_reader
         from .teachers import check_teacher
 
         self.env = parse_env_cfg(self.env)  # names the offending env key and the allowed values
         self.method = check_method(_plain(self.method))  # filled from conf/method/<name>.yaml
         self.teacher = check_teacher(_plain(self.teacher))
+        check_truth_reader(self.method, self.teacher)
         if self.teacher["preset"] == "human" and self.env["name"] == "metaworld":
             self.env["record_sim_state"] = True  # the labeler draws MetaWorld segments from each step's scene
         f = self.feedback
@@ -783,7 +784,7 @@ class BenchmarkConfig(_FromDict):
         for key in ("skip_done", "save_model"):
             is_bool(g, key, "")
         require(self.calibration in CALIBRATIONS, "calibration", self.calibration, f"one of {list(CALIBRATIONS)}")
-        from .methods import check_method
+        from .methods import check_method, check_truth_reader
         from .teachers import check_teacher
 
         self.method = check_method(_plain(self.method))  # filled from conf/method/<name>.yaml
@@ -792,6 +793,7 @@ class BenchmarkConfig(_FromDict):
                 f"agent_reward={self.method.get('agent_reward')!r} and asks none (an online bound: run it with "
                 "python -m pref_torchrl)")
         self.teacher = check_teacher(_plain(self.teacher))
+        check_truth_reader(self.method, self.teacher)
         _coerce_groups(self)
         given = _plain(self.pool)
         # a made pool starts from the settings it is made with (pools.cache.get_pool makes it from these), so

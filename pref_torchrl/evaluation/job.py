@@ -15,6 +15,7 @@ import csv
 import json
 import logging
 import os
+import time
 from pathlib import Path
 
 import hydra
@@ -32,10 +33,12 @@ from ..config import (  # CONF_DIR: pref_torchrl/conf in a wheel, the repository
     method_config,
     resolve_launch_paths,
 )
+from ..config.methods import MODEL_PARTS
 from ..metrics import normalized_auc, queries_to_threshold, strict_json
 from ..pools.cache import get_pool
 from ..pools.splits import check_benchmark_pool, true_returns
 from ..reward import EnsembleTrainer, RewardEnsemble
+from ..reward import make_reward_model as build_reward_model
 from ..run_settings import result_settings, settings_diff
 from ..teachers import LoggedTeacher
 from ..trainers import run_reward_learning
@@ -56,17 +59,18 @@ def main(cfg: DictConfig) -> float:
         return run_job(cfg)
 
 
-def make_reward_model(cfg, pool, seed: int) -> tuple[RewardEnsemble, EnsembleTrainer, dict]:
+def make_reward_model(cfg, pool, seed: int, parts: dict | None = None) -> tuple[RewardEnsemble, EnsembleTrainer, dict]:
     """The benchmark's reward ensemble for ``pool`` (one-hot actions: a discrete head), its trainer,
-    and the ensemble's constructor arguments (what ``model.pt`` records), seeded by ``seed``."""
+    and the ensemble's constructor arguments (what ``model.pt`` records), seeded by ``seed``; ``parts``:
+    the method's model parts (:func:`~pref_torchrl.config.build_model_parts`; none: the plain model)."""
     act = pool.get("action")
     discrete = not torch.is_floating_point(act) or ((act == 0) | (act == 1)).all() and act.shape[-1] > 1
     reward_model = OmegaConf.to_container(cfg.reward_model)
     ensemble_args = {"observation_dim": pool.get("observation").shape[-1], "action_dim": act.shape[-1],
                      "num_members": cfg.method.num_members, "num_actions": act.shape[-1] if discrete else None,
                      "num_cells": reward_model.pop("num_cells")}
-    ensemble = RewardEnsemble(**ensemble_args, seed=seed)
-    return ensemble, EnsembleTrainer(ensemble, seed=seed, **reward_model), ensemble_args
+    ensemble, trainer = build_reward_model(ensemble_args, reward_model, seed=seed, **(parts or {}))
+    return ensemble, trainer, ensemble_args
 
 
 def job_settings(config: dict) -> dict:
@@ -104,9 +108,11 @@ def run_job(cfg: DictConfig) -> float:
     split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
                                  eval_bins=cfg.eval_bins, seed=cfg.seed, name=source, eval_split=cfg.eval_split)
     log.info("held-out split %s", split.summary())
-    ensemble, trainer, ensemble_args = make_reward_model(cfg, pool, cfg.seed)
     m = cfg.method
     method = build_method(checked["method"], cfg.seed)
+    parts = {key: getattr(method, key) for key in MODEL_PARTS}
+    ensemble, trainer, ensemble_args = make_reward_model(cfg, pool, cfg.seed, parts)
+    started = time.perf_counter()
     # answers go to preferences.jsonl as they come; a rerun of a killed job with the same settings replays
     # them (the run is seeded); a log made under other settings is set aside, never replayed
     log_path = Path("preferences.jsonl").resolve()  # Hydra chdirs into the job's directory
@@ -148,6 +154,10 @@ def run_job(cfg: DictConfig) -> float:
                 "reasked", "wrong_human", "wrong_auto", "wrong_transitive", "wrong_transitive_mass", "spread",
                 "labelled_segments", "top_segment_share", "top5_segment_share")},
                "reward_saturation": rows[-1]["saturation"],  # > 0.5: a warning in the log (learning rate)
+               # the compute a method spends besides its answers (a run resumed from its log counts its rest)
+               "seconds": round(time.perf_counter() - started, 1), "train_steps": trainer.total_steps,
+               "pretrain_steps": 0 if method.representation is None else method.representation.total_steps,
+               "rows_forwarded": trainer.rows_forwarded,
                "replayed": teacher.num_replayed, "replay_mismatches": teacher.replay_mismatches,
                "set_aside_logs": [p.name for p in teacher.set_aside_logs],
                "config": settings}

@@ -13,9 +13,10 @@ A pool enters the benchmark suite only if it is not learnt before the question i
   leaves nothing for an acquisition rule to gain.
 
 Pools that fail are "easy": still runnable, reported apart. For each pool the screen also
-measures the **ceiling**, the rho of the same reward model trained to convergence on every pair
-of the training candidates (true labels; the most any acquisition rule could get from this model
-on this pool), over ``--ceiling-seeds`` seeds, and the held-out steps shared with candidates
+measures the **ceiling**, the best held-out rho of the same reward model trained on true labels of
+the training candidates, every pair of them and random subsets the size of the budget
+(:func:`ceiling_rho`; the most an acquisition rule could get from this model on this pool), over
+``--ceiling-seeds`` seeds, and the held-out steps shared with candidates
 under the episode and the window split. Every pool is made (and cached) as the benchmark makes
 it; each figure is printed as it is measured, and the whole screen is written to ``--out``.
 
@@ -49,7 +50,7 @@ UNTRAINED_MAX = 0.5  # the untrained ensemble's median |rho| a suite pool may ha
 UNIFORM_MAX = 0.8  # PEBBLE uniform's median rho after 10 queries a suite pool may have
 #: how the ceiling's training stops (recorded with every ceiling; a screen without it used the first
 #: rule, which read held-out rho, and is marked in the table)
-CEILING_RULE = "train accuracy gain < 0.002 per 250 steps"
+CEILING_RULE = "best held-out rho over every pair and 3 x budget random pairs, read every 100 steps"
 
 
 #: what every screen row holds (``passes`` a bool, ``pool`` the pool config's name)
@@ -118,38 +119,51 @@ def _ensemble(cfg, pool, seed: int):
     return make_reward_model(cfg, pool, seed)[:2]
 
 
-def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 2000, check_every: int = 250,
-                tolerance: float = 0.002) -> tuple[float, int]:
-    """(rho, gradient steps): the benchmark's reward model trained on every pair of the training
-    candidates, labelled by the true returns (ties 0.5), to convergence: until its train accuracy on
-    those pairs gains less than ``tolerance`` over ``check_every`` steps (or ``steps`` are spent).
-    The stop reads the training pairs only, never the held-out set, so rho is not selected on it."""
+def ceiling_rho(cfg, pool, split, seed: int, *, steps: int = 1000, check_every: int = 100,
+                subsets: int = 3, subset_size: int | None = None) -> tuple[float, int, str]:
+    """(rho, gradient steps, label set): the best held-out rho the benchmark's reward model reaches
+    with true labels of the training candidates, an optimistic ceiling.
+
+    Every method of the benchmark trains this model on some of the training pairs, so its best is
+    the best over label sets, not only over all of them: the model is trained on every pair of the
+    training candidates (true labels, ties 0.5), and on ``subsets`` draws of ``subset_size`` random
+    pairs (default: the run's budget), each for ``steps`` steps, and rho on the held-out set is read
+    every ``check_every`` steps; the ceiling is the largest. (Training on every pair overfits the
+    training episodes: on the suite's CartPole pool, seed 0, its held-out rho peaks at 0.75 after 200
+    steps and falls to 0.62 by 3,000, while 100 labels of PEBBLE uniform end at 0.81.) The stop reads
+    the held-out set, so this is a ceiling, never a score."""
     from tensordict import TensorDict
 
     from ..pools.splits import true_returns
 
-    ensemble, trainer = _ensemble(cfg, pool, seed)
-    trainer.max_steps = check_every
     train = pool[split.train]
     ids = train.get("segment_id")[:, 0]
     ret = true_returns(train)
     i, j = torch.triu_indices(ids.numel(), ids.numel(), offset=1)
     label = (ret[j] > ret[i]).float() + 0.5 * (ret[j] == ret[i]).float()
-    prefs = TensorDict({"seg_0": ids[i], "seg_1": ids[j], "label": label}, [i.numel()])
-    accuracy, done = -1.0, 0
-    while done < steps:
-        result = trainer.train(prefs, train)
-        done += check_every
-        if result.accuracy < accuracy + tolerance:
-            break
-        accuracy = result.accuracy
     held = pool[split.eval]
-    with torch.no_grad():
-        return spearman_rho(ensemble.segment_stats(held)[0], true_returns(held)), done
+    held_true = true_returns(held)
+    gen = torch.Generator().manual_seed(seed)
+    size = int(cfg.budget if subset_size is None else subset_size)
+    label_sets = {"every pair": torch.arange(i.numel())}
+    for draw in range(subsets):
+        label_sets[f"{size} random pairs ({draw})"] = torch.randperm(i.numel(), generator=gen)[:size]
+    best = (-2.0, 0, "")
+    for name, pick in label_sets.items():
+        ensemble, trainer = _ensemble(cfg, pool, seed)
+        trainer.max_steps = check_every
+        prefs = TensorDict({"seg_0": ids[i[pick]], "seg_1": ids[j[pick]], "label": label[pick]}, [pick.numel()])
+        for done in range(check_every, steps + 1, check_every):
+            trainer.train(prefs, train)
+            with torch.no_grad():
+                rho = spearman_rho(ensemble.segment_stats(held)[0], held_true)
+            if rho > best[0]:
+                best = (rho, done, name)
+    return best
 
 
 def screen_pool(name: str, *, seeds: int = 10, queries: int = 10, ceiling_seeds: int = 3,
-                ceiling_steps: int = 2000, overrides: list[str] = ()) -> dict:
+                ceiling_steps: int = 1000, overrides: list[str] = ()) -> dict:
     """The screen's figures for the pool config ``name`` (``conf/pool/<name>.yaml``)."""
     from ..collectors import PreferenceCollector
     from ..config import build_method, check_benchmark_config, make_graph, make_teacher
@@ -214,14 +228,15 @@ def ceilings(cfg, pool, source: str, seeds: int, steps: int, overrides=(), measu
     ``measured``: :func:`measured_settings` of them, where the caller has it)."""
     from ..pools.splits import check_benchmark_pool
 
-    out = {"ceiling": [], "ceiling_steps": []}
+    out = {"ceiling": [], "ceiling_steps": [], "ceiling_labels": []}
     for seed in range(seeds):
         split = check_benchmark_pool(pool, eval_size=cfg.eval_size, num_candidates=cfg.num_candidates,
                                      eval_bins=cfg.eval_bins, seed=seed, name=source, eval_split=cfg.eval_split)
-        rho, done = ceiling_rho(cfg, pool, split, seed, steps=steps, check_every=min(250, steps))
+        rho, done, labels = ceiling_rho(cfg, pool, split, seed, steps=steps, check_every=min(100, steps))
         out["ceiling"].append(rho)
         out["ceiling_steps"].append(done)
-        log.info("%s seed %d: ceiling %.3f after %d steps", source, seed, rho, done)
+        out["ceiling_labels"].append(labels)
+        log.info("%s seed %d: ceiling %.3f after %d steps on %s", source, seed, rho, done, labels)
     out["ceiling_mean"] = statistics.fmean(out["ceiling"]) if out["ceiling"] else None
     out["ceiling_rule"] = CEILING_RULE
     out["ceiling_settings"] = {"ceiling_seeds": seeds, "ceiling_steps": steps,
@@ -233,7 +248,7 @@ def format_row(r: dict) -> str:
     """One pool's line of the screen table (Markdown)."""
     ceiling = "n/a" if r.get("ceiling_mean") is None else f"{r['ceiling_mean']:.3f}"
     if r.get("ceiling_mean") is not None and r.get("ceiling_rule") != CEILING_RULE:
-        ceiling += " (first rule)"  # stopped on held-out rho: not comparable
+        ceiling += " (earlier rule)"  # measured under another rule: not comparable
     return (f"| {r['pool']} | {r['segments']} | {r['episodes']} | {r['untrained_median']:.3f} | "
             f"{r['uniform_median']:.3f} | {ceiling} | {r['shared_steps']}/{r['heldout_steps']} | "
             f"{r['window_shared_steps']}/{r['window_heldout_steps']} | {'suite' if r['passes'] else 'easy'} |")
@@ -257,8 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--queries", type=int, default=10, help="PEBBLE uniform's queries before its rho is read")
     p.add_argument("--ceiling-seeds", type=int, default=3, help="seeds (splits) the ceiling is measured on")
-    p.add_argument("--ceiling-steps", type=int, default=2000,
-                   help="at most this many gradient steps of the ceiling's training (checked every 250)")
+    p.add_argument("--ceiling-steps", type=int, default=1000,
+                   help="gradient steps of each of the ceiling's trainings (held-out rho read every 100)")
     p.add_argument("--out", type=Path, default=None, help="write the screen as JSON here (kept pools are merged)")
     p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
                    help="benchmark settings for every pool, e.g. eval_size=50")

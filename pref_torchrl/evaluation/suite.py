@@ -133,8 +133,28 @@ def suite_rows(runs: list[dict], methods: list[str], baselines: list[str], ceili
         # stability: runs whose rho falls by more than 0.05 below its best after reaching it
         falls = [largest_fall_after_best([c["rho"] for c in by[m][p][s]["curve"]]) for p in pools for s in by[m][p]]
         row["falls_after_best_over_0.05"] = f"{sum(f > FALL for f in falls)}/{len(falls)}"
+        row.update(_labels_and_compute([by[m][p][s] for p in pools for s in by[m][p]]))
         rows.append(row)
     return rows, auc
+
+
+def _median_of(runs: list[dict], key: str, digits: int = 3):
+    """The median of ``key`` over the runs that record it as a number ("" when none does)."""
+    values = [r[key] for r in runs if isinstance(r.get(key), (int, float)) and math.isfinite(r[key])]
+    return round(statistics.median(values), digits) if values else ""
+
+
+def _labels_and_compute(runs: list[dict]) -> dict:
+    """What a method's labels cover, how right its pseudo-labels are, and what it computes besides them:
+    medians over its runs of the distinct labelled segments, the share of the training labels that name
+    one of the 5 most named segments, the pseudo-labels' precision (runs that made any), and the
+    representation's pretraining steps and the run's seconds (runs that record them; seconds are wall
+    time on whatever machine ran them, so compare them within one sweep)."""
+    return {"labelled_segments_median": _median_of(runs, "labelled_segments", 1),
+            "top5_share_median": _median_of(runs, "top5_segment_share"),
+            "auto_precision_median": _median_of([r for r in runs if r.get("auto")], "auto_precision"),
+            "pretrain_steps_median": _median_of(runs, "pretrain_steps", 0),
+            "seconds_median": _median_of(runs, "seconds", 0)}
 
 
 def _is_ceiling(value) -> bool:

@@ -99,7 +99,7 @@ class RewardEnsemble(TensorDictModuleBase):
         self.num_members = int(num_members)
         self.num_cells = tuple(int(c) for c in num_cells)
         template = TensorDictModule(
-            _member_mlp(self.observation_dim + self.action_dim, self.num_cells),
+            self._member_network(),
             in_keys=[_INPUT],
             out_keys=[_OUTPUT],
         )
@@ -113,6 +113,10 @@ class RewardEnsemble(TensorDictModuleBase):
         finally:
             if gen_state is not None:
                 torch.random.set_rng_state(gen_state)
+
+    def _member_network(self) -> nn.Module:
+        """One member's network on ``concat(observation, action)`` (a subclass may give its own)."""
+        return _member_mlp(self.observation_dim + self.action_dim, self.num_cells)
 
     # ----------------------------------------------------------------- inputs
     def member_parameters(self):

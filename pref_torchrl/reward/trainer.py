@@ -11,6 +11,7 @@ from tensordict import TensorDictBase
 from ..graph.segment_store import segment_ids_of
 from .ensemble import RewardEnsemble
 from .loss import bradley_terry_loss, check_preferences, preference_accuracy
+from .unlabelled import UnlabelledSegments
 
 __all__ = ["EnsembleTrainer", "TrainResult", "RewardModelDiverged"]
 
@@ -40,6 +41,8 @@ class TrainResult:
     accuracy: float  # mean over members of the last epoch's train accuracy
     stopped_early: bool
     saturation: float = 0.0  # share of the trained-on steps whose per-member reward sits at the tanh bound
+    confident_share: float = float("nan")  # share of the unlabelled pairs pseudo-labelled (semi_supervised)
+    pretrain_steps: int = 0  # the representation's steps before this update
 
 
 class EnsembleTrainer:
@@ -74,6 +77,14 @@ class EnsembleTrainer:
         distinct_rows (bool): forward each distinct step row once (exact; ``False`` forwards
             every step of every segment, for comparison: ``benchmarks/bench_reward_update.py``).
         seed (int | None): seed of the shuffles.
+        semi_supervised (ConfidentPairLabels | None): SURF's term on random pairs of the unlabelled
+            segments (:meth:`add_unlabelled`), added to every step's loss.
+        augmentation (TemporalCrop | None): every pair's two segments, labelled and unlabelled, are
+            scored on random windows (SURF's temporal cropping).
+        representation (SelfFutureConsistency | None): pretrains the ensemble's encoders on the
+            unlabelled segments' transitions before each update (REED); its ensemble must be the one it
+            made (``representation.make_ensemble``).
+        unlabelled_capacity (int): unlabelled segments kept at most (the newest).
 
     Examples:
         >>> import torch
@@ -105,6 +116,10 @@ class EnsembleTrainer:
         weight_decay: float = 0.0,
         distinct_rows: bool = True,
         seed: int | None = None,
+        semi_supervised=None,
+        augmentation=None,
+        representation=None,
+        unlabelled_capacity: int = 10_000,
     ) -> None:
         if not lr > 0:
             raise ValueError(f"lr must be > 0, got {lr}")
@@ -126,6 +141,19 @@ class EnsembleTrainer:
         self.total_steps = 0
         self.rows_forwarded = 0  # step rows forwarded by all members, over all calls (cost accounting)
         self.saturated_updates = 0  # updates after which most per-step rewards sat at the tanh bound
+        self.semi_supervised, self.augmentation, self.representation = semi_supervised, augmentation, representation
+        self.unlabelled = (UnlabelledSegments(unlabelled_capacity, keys=ensemble.in_keys)
+                           if semi_supervised is not None or representation is not None else None)
+
+    @property
+    def wants_unlabelled(self) -> bool:
+        """Whether a part learns from unlabelled segments (give them with :meth:`add_unlabelled`)."""
+        return self.unlabelled is not None
+
+    def add_unlabelled(self, segments: TensorDictBase) -> None:
+        """Adds segments ``[N, H]`` (with ``segment_id``) nobody labelled; a no-op without a part that reads them."""
+        if self.unlabelled is not None:
+            self.unlabelled.add(segments)
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
@@ -155,8 +183,10 @@ class EnsembleTrainer:
         rows, index = torch.unique(features.reshape(s * h, d), dim=0, return_inverse=True)
         return rows, index.view(s, h)
 
-    def _member_returns(self, rows: torch.Tensor, row_index: torch.Tensor, segs: torch.Tensor) -> torch.Tensor:
-        """Segment returns ``[K, 2b]`` for per-member segment indices ``segs [K, 2b]``.
+    def _member_returns(self, rows: torch.Tensor, row_index: torch.Tensor, segs: torch.Tensor,
+                        masks: torch.Tensor | None = None) -> torch.Tensor:
+        """Segment returns ``[K, 2b]`` for per-member segment indices ``segs [K, 2b]`` (with ``masks
+        [K, 2b, H]``: the per-step rewards of each occurrence as the masks weigh them, e.g. windows).
 
         Every member's distinct step rows are gathered once into a padded ``[K, U, D]``
         tensor (rows are offset by member, so one ``torch.unique`` serves all members), the
@@ -180,8 +210,10 @@ class EnsembleTrainer:
         self.rows_forwarded += int(counts.sum())
         rewards = self.ensemble.member_rewards_from_features(rows[gather], per_member=True)  # [K, U]
         step_slot = slot[row_inverse].view(-1, h)  # [Us, H]
-        seg_returns = rewards[seg_member.unsqueeze(1).expand(-1, h), step_slot].sum(-1)  # [Us]
-        return seg_returns[seg_inverse]
+        step_rewards = rewards[seg_member.unsqueeze(1).expand(-1, h), step_slot]  # [Us, H]
+        if masks is not None:
+            return (step_rewards[seg_inverse] * masks).sum(-1)
+        return step_rewards.sum(-1)[seg_inverse]
 
     # ------------------------------------------------------------------ train
     def train(self, preferences: TensorDictBase, segments: TensorDictBase) -> TrainResult:
@@ -201,7 +233,12 @@ class EnsembleTrainer:
         seg_1 = self._rows_of(preferences.get("seg_1").long(), ids)
         # only the segments the labels name are featurised (a graph's store holds more)
         used, inverse = torch.unique(torch.cat([seg_0, seg_1]), return_inverse=True)
-        features = self.ensemble.features_of(segments[used])  # [S, H, D], computed once per call
+        scored = segments[used]
+        n_unlabelled = len(self.unlabelled) if self.semi_supervised is not None else 0
+        if n_unlabelled >= 2:  # SURF's unlabelled pairs index the rows after the labelled segments
+            keys = list(self.ensemble.in_keys)
+            scored = torch.cat([scored.select(*keys), self.unlabelled.data.select(*keys)], 0)
+        features = self.ensemble.features_of(scored)  # [S, H, D], computed once per call
         if not torch.isfinite(features).all():
             raise ValueError("segments hold NaN or inf in the observation or action entries")
         rows, row_index = self._distinct_rows(features)
@@ -212,7 +249,13 @@ class EnsembleTrainer:
         # the state to go back to if this update diverges (a few MB at most; cheap next to training)
         before = ({k: v.clone() for k, v in self.ensemble.state_dict().items()},
                   copy.deepcopy(self.optimizer.state_dict()), self.generator.get_state(), self.total_steps)
+        pretrain_steps = 0
+        if self.representation is not None:  # REED: the encoders learn the dynamics first
+            source = self.unlabelled.data if len(self.unlabelled) else segments[used]
+            pretrain_steps = self.representation.update(self.ensemble, source)["steps"]
         n = label.shape[0]
+        horizon = features.shape[1]
+        confident = confident_seen = 0.0
         b = min(self.batch_size, n)
         steps = epochs = 0
         stopped_early = False
@@ -225,9 +268,18 @@ class EnsembleTrainer:
             epoch_loss, epoch_steps = 0.0, 0
             for start in range(0, n, b):
                 idx = order[:, start : start + b]  # [K, b]
-                r = self._member_returns(rows, row_index, torch.cat([rows_0[idx], rows_1[idx]], dim=1))
+                masks = None
+                if self.augmentation is not None:
+                    masks = torch.cat(self.augmentation(idx.shape[0], idx.shape[1], horizon, self.generator), dim=1)
+                r = self._member_returns(rows, row_index, torch.cat([rows_0[idx], rows_1[idx]], dim=1), masks)
                 r0, r1 = r[:, : idx.shape[1]], r[:, idx.shape[1] :]
                 loss = bradley_terry_loss(r0, r1, label[idx], weight[idx])
+                if n_unlabelled >= 2:
+                    term, sure = self._unlabelled_term(rows, row_index, used.numel(), n_unlabelled, idx.shape,
+                                                       horizon)
+                    loss = loss + term
+                    confident += sure
+                    confident_seen += 1
                 if not torch.isfinite(loss):
                     self._restore(before)
                     raise RewardModelDiverged(
@@ -263,7 +315,30 @@ class EnsembleTrainer:
         logger.debug("ensemble trained: %d steps, %d epochs, acc %.3f, saturation %.2f", steps, epochs, accuracy,
                      saturation)
         return TrainResult(steps=steps, epochs=epochs, loss=loss_value, accuracy=accuracy, stopped_early=stopped_early,
-                           saturation=saturation)
+                           saturation=saturation, pretrain_steps=pretrain_steps,
+                           confident_share=confident / confident_seen if confident_seen else float("nan"))
+
+    def _unlabelled_term(self, rows, row_index, offset: int, n_unlabelled: int, shape, horizon: int):
+        """SURF's loss on ``ratio x b`` random unlabelled pairs per member, and the share it pseudo-labelled.
+
+        The pseudo-labels come from each member's returns of the whole segments; the loss is on the
+        cropped windows when there is an augmentation (as SURF: labels from the clean view, loss on the
+        augmented one)."""
+        k, b = shape
+        u = self.semi_supervised.ratio * b
+        i = torch.randint(0, n_unlabelled, (k, u), generator=self.generator)
+        j = (i + torch.randint(1, n_unlabelled, (k, u), generator=self.generator)) % n_unlabelled
+        segs = torch.cat([i, j], dim=1) + offset
+        if self.augmentation is None:
+            clean = view = self._member_returns(rows, row_index, segs)
+        else:  # both views in one pass: the rows forwarded are the distinct ones either way
+            crop = torch.cat(self.augmentation(k, u, horizon, self.generator), dim=1)
+            both = self._member_returns(rows, row_index, torch.cat([segs, segs], dim=1),
+                                        torch.cat([torch.ones_like(crop), crop], dim=1))
+            clean, view = both[:, : 2 * u], both[:, 2 * u:]
+        label, sure = self.semi_supervised.pseudo_labels(clean[:, :u], clean[:, u:])
+        term = self.semi_supervised.loss(view[:, :u], view[:, u:], label, sure)
+        return term, float(sure.float().mean())
 
     def _saturation(self, rows: torch.Tensor) -> float:
         """The share of per-member, per-step rewards of the trained-on steps at the tanh bound; warns when most are.
@@ -295,10 +370,15 @@ class EnsembleTrainer:
         self.ensemble.eval()
 
     def state_dict(self) -> dict:
-        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(),
-                "total_steps": self.total_steps}
+        state = {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(),
+                 "total_steps": self.total_steps}
+        if self.representation is not None:
+            state["representation"] = self.representation.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.optimizer.load_state_dict(state["optimizer"])
         self.generator.set_state(state["generator"])
         self.total_steps = state["total_steps"]
+        if self.representation is not None and "representation" in state:
+            self.representation.load_state_dict(state["representation"])

@@ -41,13 +41,14 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
-from ..config import TrainConfig, build_method, make_graph, make_teacher, parse_config
+from ..config import TrainConfig, build_method, build_model_parts, make_graph, make_teacher, parse_config
 from ..envs import env_dims, make_env, make_parallel_env
 from ..graph import check_finite
 from ..metrics import spearman_rho, strict_json
 from ..metrics.ground_truth import GroundTruthEvaluator
 from ..pools.splits import true_returns
 from ..reward import EnsembleTrainer, RewardEnsemble
+from ..reward import make_reward_model as build_reward_model
 from ..teachers import LoggedTeacher, PreferenceLog
 from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
@@ -253,11 +254,13 @@ def make_sac(c: TrainConfig, device: torch.device) -> tuple:
 
 def make_reward_model(c: TrainConfig, dims: dict, device: torch.device) -> tuple[RewardEnsemble, EnsembleTrainer]:
     """The reward ensemble and its trainer (``reward_model.*``)."""
-    ensemble = RewardEnsemble(dims["observation_dim"], dims["action_dim"], num_members=c.method["num_members"],
-                              num_cells=c.reward_model["num_cells"], num_actions=dims["num_actions"],
-                              seed=c.seed).to(device)
+    ensemble_args = {"observation_dim": dims["observation_dim"], "action_dim": dims["action_dim"],
+                     "num_members": c.method["num_members"], "num_cells": c.reward_model["num_cells"],
+                     "num_actions": dims["num_actions"]}
     trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
-    return ensemble, EnsembleTrainer(ensemble, seed=c.seed, **trainer_args)
+    # a method's model parts (SURF's pseudo-labels, REED's encoder) learn from the segments each session draws
+    return build_reward_model(ensemble_args, trainer_args, seed=c.seed, device=device,
+                              **build_model_parts(c.method, c.seed))
 
 
 def make_feedback(c: TrainConfig, ensemble: RewardEnsemble, cleanup: contextlib.ExitStack) -> tuple:

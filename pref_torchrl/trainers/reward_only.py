@@ -156,6 +156,9 @@ def run_reward_learning(
     if collector is None:
         collector = PreferenceCollector(method, ensemble, teacher, min_labels_for_auto=min_labels_for_auto,
                                         calibration=calibration)
+    # the segments nobody labelled, for a method that learns from them: every training candidate
+    # (never a held-out episode's)
+    trainer.add_unlabelled(pool[train_idx])
     truth = GroundTruthEvaluator(collector.graph)
     watching = truth.watch(collector)  # auto-label precision: every pseudo-label as it is made
     returns_true = true_returns(pool)

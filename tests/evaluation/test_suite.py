@@ -384,8 +384,8 @@ def test_the_screen_shows_a_saved_screen(tmp_path, capsys):
            "window_heldout_steps": 40, "passes": False}
     (tmp_path / "s.json").write_text(json.dumps({"p": row}))
     assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
-    # a ceiling measured before its stopping rule was recorded is marked as the first rule's
-    assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 (first rule) | 0/40 | 30/40 | easy |" in capsys.readouterr().out
+    # a ceiling measured under an earlier rule (or before the rule was recorded) is marked as such
+    assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 (earlier rule) | 0/40 | 30/40 | easy |" in capsys.readouterr().out
     (tmp_path / "s.json").write_text(json.dumps({"p": {**row, "ceiling_rule": screen.CEILING_RULE}}))
     assert screen.main(["--show", str(tmp_path / "s.json")]) == 0
     assert "| p | 10 | 4 | 0.300 | 0.850 | 0.970 | 0/40 | 30/40 | easy |" in capsys.readouterr().out

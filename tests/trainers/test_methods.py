@@ -23,6 +23,8 @@ from pref_torchrl.acquisition import (
     ProximityChallenger,
     RandomChallenger,
     RankedInsertion,
+    InformedPairs,
+    SpreadPseudoLabels,
     ThresholdFilter,
     UCBLCBFilter,
 )
@@ -41,6 +43,7 @@ from pref_torchrl.config.methods import BOUNDS
 from pref_torchrl.graph import SourceWeights, make_defender
 from pref_torchrl.metrics.ground_truth import GroundTruthEvaluator
 from pref_torchrl.pools import make_navigation_pool, true_returns
+from pref_torchrl.reward import ConfidentPairLabels, SelfFutureConsistency, TemporalCrop
 from pref_torchrl.teachers import ScriptedTeacher
 
 CONF = Path(__file__).parents[2] / "conf"
@@ -71,6 +74,22 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
         acq = PairAcquisition(name.removesuffix("_pairs"), num_queries=queries_per_round, oversample=oversample,
                               seed=seed, **extra)
         return Method(name, acq, None, include_transitive=False)
+    if name in ("surf", "reed", "reed_surf", "informed_oracle"):  # PEBBLE disagreement's queries, other models
+        acq = (InformedPairs(num_queries=queries_per_round, oversample=oversample, seed=seed)
+               if name == "informed_oracle" else
+               PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample, seed=seed))
+        surf = name in ("surf", "reed_surf")
+        return Method(name, acq, None, include_transitive=False,
+                      semi_supervised=ConfidentPairLabels(threshold=0.95, ratio=1, weight=1.0) if surf else None,
+                      augmentation=TemporalCrop(window=5, crop_range=5) if surf else None,
+                      representation=SelfFutureConsistency(seed=seed) if name.startswith("reed") else None)
+    if name in ("spread_pseudo_labels", "spread_surf"):
+        base = PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample, seed=seed)
+        acq = SpreadPseudoLabels(base, UCBLCBFilter(beta=beta), pairs_per_round=200, max_per_segment=3, seed=seed)
+        surf = name == "spread_surf"
+        return Method(name, acq, None, include_transitive=False, label_weights=SourceWeights(auto=0.5),
+                      semi_supervised=ConfidentPairLabels() if surf else None,
+                      augmentation=TemporalCrop() if surf else None)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round, oversample=oversample,
                               seed=seed)
@@ -141,6 +160,8 @@ def test_composed_method_is_the_old_one_part_for_part(name):
         assert _state(got.acquisition) == _state(ref.acquisition), (name, over)
         assert _state(got.defender) == _state(ref.defender), (name, over)
         assert _state(got.label_weights) == _state(ref.label_weights), (name, over)
+        for part in ("semi_supervised", "augmentation", "representation"):
+            assert _state(getattr(got, part)) == _state(getattr(ref, part)), (name, part, over)
         assert isinstance(got.acquisition, Acquisition)
 
 
@@ -195,6 +216,15 @@ RECORDED = {
     'hybrid_balanced': (7, 29, 9, '71b66bbe840dae25'),
     # the online scale's sequential defender (it moves on with every challenger; recorded when it was added)
     'hybrid_sequential': (8, 36, 56, '1f9fac0e16d5cf91'),
+    # learning from unlabelled segments: SURF and REED ask what PEBBLE disagreement asks (their parts change
+    # the reward model), so does the informed reference where the model orders every pair right (this stand-in
+    # ensemble does); the spread pseudo-labels add UCB/LCB labels of random pairs (recorded when added)
+    'surf': (14, 0, 0, '3e858f6cbbc35ec5'),
+    'reed': (14, 0, 0, '3e858f6cbbc35ec5'),
+    'spread_pseudo_labels': (14, 66, 0, '405577194995012b'),
+    'reed_surf': (14, 0, 0, '3e858f6cbbc35ec5'),
+    'spread_surf': (14, 66, 0, '405577194995012b'),
+    'informed_oracle': (14, 0, 0, '3e858f6cbbc35ec5'),
 }
 
 

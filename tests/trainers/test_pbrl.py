@@ -94,3 +94,13 @@ def test_metaworld_smoke(tmp_path):
 def test_metaworld_defaults_parse_with_one_episode_per_batch():
     c = parse_config({"env": {"name": "metaworld", "task": "drawer-open"}})
     assert c.env["task"] == "drawer-open-v3" and c.frames_per_batch == 500 == c.episode_length
+
+
+@pytest.mark.parametrize("name", ["surf", "reed"])
+def test_methods_that_learn_from_unlabelled_segments_run_online(name, tmp_path):
+    """SURF's pseudo-labels and REED's encoder learn from the replay buffer's segments each session draws."""
+    summary = train(train_cfg(tmp_path, method={"name": name}))
+    assert summary["queries"] == 12 and -1.0 <= summary["final_rho"] <= 1.0
+    ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
+    if name == "reed":  # the encoder was pretrained, and its optimizer's state is in the checkpoint
+        assert ckpt["reward_trainer"]["representation"]["total_steps"] > 0
