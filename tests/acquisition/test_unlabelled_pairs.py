@@ -29,7 +29,8 @@ def test_spread_labels_follow_the_filter_and_no_segment_passes_its_cap():
     counts = torch.bincount(torch.cat([s0, s1]), minlength=40)
     assert counts.max() <= 2
     coverage = label_coverage(s0, s1)
-    assert coverage["labelled_segments"] >= 38 and coverage["top5_segment_share"] <= 5 * 2 / 36  # labels naming one of the 5 most named
+    # the share of the labels that name one of the 5 most named segments: 5 x 2 of at least 36
+    assert coverage["labelled_segments"] >= 38 and coverage["top5_segment_share"] <= 5 * 2 / 36
     # a resumed rule makes the same next round (its base's state, its draws and its counts)
     state = rule.state_dict()
     fresh = torch.randperm(40, generator=torch.Generator().manual_seed(2))
