@@ -21,6 +21,7 @@ CASES = {
     "bench_online_loop.py": (["--frames", "2200", "--budget", "2", "--updates", "2", "--blocks", "1"],
                              "x the plain update"),
     "bench_reward_update.py": (["--segments", "20", "--direct", "30", "--steps", "2"], "x the baseline"),
+    "bench_model_side.py": (["--episodes", "3", "--labels", "20", "--repeats", "1"], "ratio to plain"),
 }
 
 

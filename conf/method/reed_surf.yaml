@@ -20,7 +20,7 @@ representation:
   max_steps_per_update: null
   batch_size: 128
   lr: 0.0003
-  optimizer: sgd
+  optimizer: adam   # REED: sgd (see reed.yaml)
 semi_supervised:
   _target_: pref_torchrl.reward.ConfidentPairLabels
   threshold: 0.95

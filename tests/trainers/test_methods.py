@@ -82,7 +82,8 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
         return Method(name, acq, None, include_transitive=False,
                       semi_supervised=ConfidentPairLabels(threshold=0.95, ratio=1, weight=1.0) if surf else None,
                       augmentation=TemporalCrop(window=5, crop_range=5) if surf else None,
-                      representation=SelfFutureConsistency(seed=seed) if name.startswith("reed") else None)
+                      representation=SelfFutureConsistency(optimizer="adam", seed=seed) if name.startswith("reed")
+                      else None)
     if name in ("spread_pseudo_labels", "spread_surf"):
         base = PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample, seed=seed)
         acq = SpreadPseudoLabels(base, UCBLCBFilter(beta=beta), pairs_per_round=200, max_per_segment=3, seed=seed)
