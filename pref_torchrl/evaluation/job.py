@@ -111,6 +111,8 @@ def run_job(cfg: DictConfig) -> float:
     m = cfg.method
     method = build_method(checked["method"], cfg.seed)
     parts = {key: getattr(method, key) for key in MODEL_PARTS}
+    if method.augmentation is not None and hasattr(method.augmentation, "lengths"):
+        method.augmentation.lengths(pool.batch_size[1])  # a crop longer than the segments: said before any update
     ensemble, trainer, ensemble_args = make_reward_model(cfg, pool, cfg.seed, parts)
     started = time.perf_counter()
     # answers go to preferences.jsonl as they come; a rerun of a killed job with the same settings replays

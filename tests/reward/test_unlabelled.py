@@ -95,3 +95,14 @@ def test_unlabelled_segments_keep_distinct_ids_and_the_newest():
     store.add(_segments(4, 4, offset=2))  # ids 2..5: 2 is held already
     assert store.data.get("segment_id")[:, 0].tolist() == [1, 2, 3, 4, 5]
     assert "next" not in store.data.keys()  # only what the reward model reads
+
+
+def test_a_crop_longer_than_the_segments_is_refused_before_any_update(tmp_path):
+    from pref_torchrl.config import parse_config
+    from pref_torchrl.trainers.pbrl import make_reward_model
+
+    from conftest import train_cfg
+
+    c = parse_config(train_cfg(tmp_path, method={"name": "surf"}, feedback={"segment_length": 15}))
+    with pytest.raises(ValueError, match="leaves no step of 15-step segments"):
+        make_reward_model(c, {"observation_dim": 4, "action_dim": 2, "num_actions": 2}, torch.device("cpu"))
