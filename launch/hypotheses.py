@@ -19,10 +19,9 @@ import statistics
 import sys
 from pathlib import Path
 
-from scales import LEAD_POOLS, LEAD_SEEDS
-
 from pref_torchrl.evaluation import records, suite
 from pref_torchrl.evaluation.aggregate import load_runs
+from scales import LEAD_POOLS, LEAD_SEEDS
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "no_transitivity", "no_dethroning", "hybrid"]
