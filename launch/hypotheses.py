@@ -44,14 +44,17 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return centre - half, centre + half
 
 
-def _runs(results: Path, methods: list[str]) -> dict[str, list[dict]]:
+def _runs(results: Path, methods: list[str]) -> tuple[dict[str, list[dict]], list[str]]:
+    """The methods that ran, each with its runs on the lead pools every one of them ran, and those pools."""
     runs, _ = load_runs([results / "runs"])
     out = {m: [] for m in methods}
     for r in runs:
         if r["method"] in out and r.get("pool_label") in LEAD_POOLS and int(r["seed"]) < LEAD_SEEDS \
                 and r.get("teacher") == "oracle":
             out[r["method"]].append(r)
-    return out
+    out = {m: v for m, v in out.items() if v}
+    pools = sorted(set.intersection(*({r["pool_label"] for r in v} for v in out.values()))) if out else []
+    return {m: [r for r in v if r["pool_label"] in pools] for m, v in out.items()}, pools
 
 
 def h2_table(by: dict[str, list[dict]]) -> str:
@@ -101,10 +104,12 @@ def main(argv=None) -> int:
     failed = suite.main([str(args.results / "runs"), "--screen", *screens, "--methods", ",".join(H1),
                          "--baselines", "pebble_uniform,seqrank_root", "--seeds", str(LEAD_SEEDS),
                          "--out", str(out / "h1"), "--title", "H1: the hybrid against PEBBLE uniform and SeqRank"])
-    by2, by3 = _runs(args.results, H2), _runs(args.results, H3)
-    text = (f"#### H2: labels per answer and where they come from (lead pools {', '.join(LEAD_POOLS)}, seeds "
-            f"0-{LEAD_SEEDS - 1}; shares of all runs' training labels)\n\n{h2_table(by2)}\n\n"
-            f"#### H3: runs that converge (lead pools, seeds 0-{LEAD_SEEDS - 1})\n\n{h3_table(by3)}\n")
+    (by2, pools2), (by3, pools3) = _runs(args.results, H2), _runs(args.results, H3)
+    text = (f"#### H2: labels per answer and where they come from (pools {', '.join(pools2)}, seeds "
+            f"0-{LEAD_SEEDS - 1}; shares of all runs' training labels; methods without runs left out)\n\n"
+            f"{h2_table(by2)}\n\n"
+            f"#### H3: runs that converge (pools {', '.join(pools3)}, seeds 0-{LEAD_SEEDS - 1})\n\n"
+            f"{h3_table(by3)}\n")
     (out / "h2_h3.md").write_text(text)
     print(text)
     return 1 if failed else 0
