@@ -101,7 +101,14 @@ def main(argv=None) -> int:
     out = args.results / "hypotheses"
     out.mkdir(exist_ok=True)
     screens = sorted(str(f) for f in args.results.glob("screen*.json"))
-    failed = suite.main([str(args.results / "runs"), "--screen", *screens, "--methods", ",".join(H1),
+    # H1's table pairs seeds: the pools where each of its methods has every seed tabled (a run whose final rho is
+    # undefined, the model scoring every held-out segment alike, is not; it is named in the table's warnings)
+    h1_runs, _ = _runs(args.results, H1)
+    complete = [pool for pool in LEAD_POOLS
+                if all(sorted(int(r["seed"]) for r in h1_runs.get(m, []) if r["pool_label"] == pool)
+                       == list(range(LEAD_SEEDS)) for m in H1)]
+    failed = suite.main([*(str(args.results / "runs" / pool) for pool in complete), "--screen", *screens,
+                         "--methods", ",".join(H1),
                          "--baselines", "pebble_uniform,seqrank_root", "--seeds", str(LEAD_SEEDS),
                          "--out", str(out / "h1"), "--title", "H1: the hybrid against PEBBLE uniform and SeqRank"])
     (by2, pools2), (by3, pools3) = _runs(args.results, H2), _runs(args.results, H3)
