@@ -69,7 +69,8 @@ def make_reward_model(cfg, pool, seed: int, parts: dict | None = None) -> tuple[
     ensemble_args = {"observation_dim": pool.get("observation").shape[-1], "action_dim": act.shape[-1],
                      "num_members": cfg.method.num_members, "num_actions": act.shape[-1] if discrete else None,
                      "num_cells": reward_model.pop("num_cells")}
-    ensemble, trainer = build_reward_model(ensemble_args, reward_model, seed=seed, **(parts or {}))
+    ensemble, trainer = build_reward_model(ensemble_args, reward_model, seed=seed, segment_length=pool.batch_size[1],
+                                           **(parts or {}))
     return ensemble, trainer, ensemble_args
 
 
@@ -111,8 +112,6 @@ def run_job(cfg: DictConfig) -> float:
     m = cfg.method
     method = build_method(checked["method"], cfg.seed)
     parts = {key: getattr(method, key) for key in MODEL_PARTS}
-    if method.augmentation is not None and hasattr(method.augmentation, "lengths"):
-        method.augmentation.lengths(pool.batch_size[1])  # a crop longer than the segments: said before any update
     ensemble, trainer, ensemble_args = make_reward_model(cfg, pool, cfg.seed, parts)
     started = time.perf_counter()
     # answers go to preferences.jsonl as they come; a rerun of a killed job with the same settings replays

@@ -10,7 +10,7 @@ __all__ = ["make_reward_model"]
 
 
 def make_reward_model(ensemble_args: dict, trainer_args: dict, *, seed: int, semi_supervised: Any = None,
-                      augmentation: Any = None, representation: Any = None,
+                      augmentation: Any = None, representation: Any = None, segment_length: int | None = None,
                       device=None) -> tuple[RewardEnsemble, EnsembleTrainer]:
     """The ensemble and its trainer, with a method's model parts
     (:func:`~pref_torchrl.config.build_model_parts`).
@@ -22,6 +22,8 @@ def make_reward_model(ensemble_args: dict, trainer_args: dict, *, seed: int, sem
         seed: seeds the members' initialisation and the trainer's shuffles.
         semi_supervised / augmentation / representation: the method's parts; a representation makes
             the ensemble (REED's networks) and pretrains it before each update.
+        segment_length: the segments' length, when known: an augmentation that cannot crop segments of
+            it is refused now, before any update (``TemporalCrop.lengths``).
         device: where the ensemble lives (moved there before its optimizer is made).
 
     Examples:
@@ -31,6 +33,8 @@ def make_reward_model(ensemble_args: dict, trainer_args: dict, *, seed: int, sem
         >>> type(ens).__name__, trainer.wants_unlabelled
         ('DynamicsAwareRewardEnsemble', True)
     """
+    if segment_length is not None and hasattr(augmentation, "lengths"):
+        augmentation.lengths(int(segment_length))
     if representation is not None:
         ensemble = representation.make_ensemble(**ensemble_args, seed=seed)
     else:

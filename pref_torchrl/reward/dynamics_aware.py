@@ -197,7 +197,9 @@ class SelfFutureConsistency:
         self.optimizer: torch.optim.Optimizer | None = None
         self.total_steps, self.seconds = 0, 0.0
         self._pending_optimizer_state: dict | None = None
-        self._cache: tuple[int, int, torch.Tensor, torch.Tensor] | None = None
+        # the segments the transitions were computed from, and those transitions: the trainer's store is
+        # one object between updates until segments are added, so an update featurises only a changed store
+        self._cache: tuple[TensorDictBase, torch.Tensor, torch.Tensor] | None = None
 
     def make_ensemble(self, **ensemble_args) -> DynamicsAwareRewardEnsemble:
         """The method's ensemble (the arguments of :class:`RewardEnsemble`)."""
@@ -223,11 +225,10 @@ class SelfFutureConsistency:
             raise TypeError(f"SelfFutureConsistency trains a DynamicsAwareRewardEnsemble (make_ensemble), got "
                             f"{type(ensemble).__name__}")
         start = time.perf_counter()
-        key = (id(segments), segments.batch_size[0])
-        if self._cache is None or self._cache[:2] != key:  # the same store between updates: featurise once
+        if self._cache is None or self._cache[0] is not segments:
             features, nxt = transitions_of(ensemble, segments)
-            self._cache = (*key, features.detach(), nxt)
-        features, nxt = self._cache[2], self._cache[3]
+            self._cache = (segments, features.detach(), nxt)
+        features, nxt = self._cache[1], self._cache[2]
         n, k = features.shape[0], ensemble.num_members
         b = min(self.batch_size, n)
         steps = int(self.epochs_per_update * max(1, n // b)) if n >= 2 else 0

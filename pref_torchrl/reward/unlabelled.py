@@ -154,23 +154,19 @@ class UnlabelledSegments:
         """Adds ``segments [N, H]`` (those whose id is already held are left out)."""
         from ..graph.segment_store import segment_ids_of
 
-        new = segments.select(*self.keys, "segment_id", strict=False).clone()
+        ids = segment_ids_of(segments)
+        keep = _first_of_each(ids)  # a draw may hold a segment twice
         if self.data is not None:
-            held = segment_ids_of(self.data)
-            keep = ~torch.isin(segment_ids_of(new), held)
-            if not bool(keep.any()):
-                return
-            new = torch.cat([self.data, new[keep]], 0)
-        else:
-            ids = segment_ids_of(new)
-            _, first = _first_of_each(ids)
-            new = new[first]
-        self.data = new[-self.capacity:]
+            keep = keep[~torch.isin(ids[keep], segment_ids_of(self.data))]
+            if keep.numel() == 0:
+                return  # nothing new: the store (and what was computed from it) stays as it is
+        new = segments[keep].select(*self.keys, "segment_id", strict=False).clone()
+        self.data = new if self.data is None else torch.cat([self.data, new], 0)[-self.capacity:]
 
 
-def _first_of_each(ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(distinct values, index of each one's first occurrence)."""
+def _first_of_each(ids: torch.Tensor) -> torch.Tensor:
+    """The index of each distinct value's first occurrence, in order."""
     values, inverse = torch.unique(ids, return_inverse=True)
     first = torch.full((values.numel(),), ids.numel(), dtype=torch.long)
     first.scatter_reduce_(0, inverse, torch.arange(ids.numel()), reduce="amin")
-    return values, first.sort().values
+    return first.sort().values

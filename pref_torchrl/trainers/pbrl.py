@@ -259,10 +259,8 @@ def make_reward_model(c: TrainConfig, dims: dict, device: torch.device) -> tuple
                      "num_actions": dims["num_actions"]}
     trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
     # a method's model parts (SURF's pseudo-labels, REED's encoder) learn from the segments each session draws
-    parts = build_model_parts(c.method, c.seed)
-    if parts["augmentation"] is not None and hasattr(parts["augmentation"], "lengths"):
-        parts["augmentation"].lengths(c.feedback["segment_length"])  # a crop longer than the segments: said now
-    return build_reward_model(ensemble_args, trainer_args, seed=c.seed, device=device, **parts)
+    return build_reward_model(ensemble_args, trainer_args, seed=c.seed, device=device,
+                              segment_length=c.feedback["segment_length"], **build_model_parts(c.method, c.seed))
 
 
 def make_feedback(c: TrainConfig, ensemble: RewardEnsemble, cleanup: contextlib.ExitStack) -> tuple:

@@ -50,6 +50,10 @@ def test_pretraining_lowers_the_consistency_loss_and_leaves_the_target_without_g
     assert first["steps"] == again["steps"] == 20 * (40 * 11 // 64)
     assert again["loss_last"] < first["loss_first"] - 0.2
     assert rep.total_steps == 2 * first["steps"]
+    # another store of the same size (an online buffer at capacity) is featurised afresh, not read from the cache
+    other = _rollouts(40, 12, seed=1)
+    rep.update(ens, other)
+    assert rep._cache[0] is other and torch.equal(rep._cache[2], transitions_of(ens, other)[1])
     # the target (the next state's projection) is detached: a loss on it alone moves no parameter
     x = ens.features(torch.randn(3, 2), torch.randn(3, 2))
     out = ens.members(TensorDict({"_reward_input": torch.cat([x, torch.randn(3, 2)], -1).expand(2, 3, 6)}, [2, 3]))

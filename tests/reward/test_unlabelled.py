@@ -95,6 +95,9 @@ def test_unlabelled_segments_keep_distinct_ids_and_the_newest():
     store.add(_segments(4, 4, offset=2))  # ids 2..5: 2 is held already
     assert store.data.get("segment_id")[:, 0].tolist() == [1, 2, 3, 4, 5]
     assert "next" not in store.data.keys()  # only what the reward model reads
+    twice = UnlabelledSegments(capacity=10, keys=("observation",))
+    twice.add(torch.cat([_segments(3, 4, offset=7), _segments(3, 4, offset=7)], 0))  # a draw holding each twice
+    assert twice.data.get("segment_id")[:, 0].tolist() == [7, 8, 9]
 
 
 def test_a_crop_longer_than_the_segments_is_refused_before_any_update(tmp_path):
