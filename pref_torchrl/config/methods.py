@@ -101,7 +101,8 @@ METHODS = (
     "pebble_uniform", "pebble_disagreement", "pebble_entropy",
     "ranked_insertion", "lire_insertion", "closure_gain", "disagreement_closure",
     "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs", "hybrid_balanced",
-    "hybrid_sequential", "surf", "reed", "spread_pseudo_labels", "reed_surf", "spread_surf", "informed_oracle",
+    "hybrid_sequential", "surf", "reed", "spread_pseudo_labels", "reed_surf", "spread_surf",
+    "reed_spread", "informed_oracle",
 )
 
 #: the online bounds, ``conf/method/<name>.yaml`` too: SAC on the env's reward, and on a frozen

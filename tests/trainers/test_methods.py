@@ -84,13 +84,15 @@ def _reference(name, *, beta=3.0, epsilon=0.1, reset_every=50, reset_top_k=3, ga
                       augmentation=TemporalCrop(window=5, crop_range=5) if surf else None,
                       representation=SelfFutureConsistency(optimizer="adam", seed=seed) if name.startswith("reed")
                       else None)
-    if name in ("spread_pseudo_labels", "spread_surf"):
+    if name in ("spread_pseudo_labels", "spread_surf", "reed_spread"):
         base = PairAcquisition("disagreement", num_queries=queries_per_round, oversample=oversample, seed=seed)
         acq = SpreadPseudoLabels(base, UCBLCBFilter(beta=beta), pairs_per_round=200, max_per_segment=3, seed=seed)
         surf = name == "spread_surf"
         return Method(name, acq, None, include_transitive=False, label_weights=SourceWeights(auto=0.5),
                       semi_supervised=ConfidentPairLabels() if surf else None,
-                      augmentation=TemporalCrop() if surf else None)
+                      augmentation=TemporalCrop() if surf else None,
+                      representation=SelfFutureConsistency(optimizer="adam", seed=seed) if name == "reed_spread"
+                      else None)
     if name.startswith("pebble_"):
         acq = PairAcquisition(name.removeprefix("pebble_"), num_queries=queries_per_round, oversample=oversample,
                               seed=seed)
@@ -225,6 +227,7 @@ RECORDED = {
     'spread_pseudo_labels': (14, 66, 0, '405577194995012b'),
     'reed_surf': (14, 0, 0, '3e858f6cbbc35ec5'),
     'spread_surf': (14, 66, 0, '405577194995012b'),
+    'reed_spread': (14, 66, 0, '405577194995012b'),
     'informed_oracle': (14, 0, 0, '3e858f6cbbc35ec5'),
 }
 
