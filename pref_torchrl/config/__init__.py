@@ -23,6 +23,7 @@ from __future__ import annotations
 from .methods import (
     DEFAULT_METHOD,
     METHODS,
+    MODEL_PARTS,
     Method,
     build_method,
     build_model_parts,
@@ -60,7 +61,8 @@ __all__ = [
     "RewardModelConfig", "TrainConfig", "DEFAULTS", "GRAPH_DEFAULTS", "MAX_CANDIDATES",
     "RELABEL_MODES", "check_benchmark_config", "check_graph", "check_reward_model", "defaults_of",
     "make_graph", "parse_config",
-    "DEFAULT_METHOD", "METHODS", "Method", "build_method", "build_model_parts", "check_method", "make_method",
+    "DEFAULT_METHOD", "METHODS", "MODEL_PARTS", "Method", "build_method", "build_model_parts", "check_method",
+    "make_method",
     "method_config",
     "method_config_dir", "HUMAN_TEACHERS", "check_teacher", "make_teacher",
 ]

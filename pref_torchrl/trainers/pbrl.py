@@ -41,7 +41,16 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
-from ..config import TrainConfig, build_method, build_model_parts, make_graph, make_teacher, parse_config
+from ..config import (
+    MODEL_PARTS,
+    Method,
+    TrainConfig,
+    build_method,
+    build_model_parts,
+    make_graph,
+    make_teacher,
+    parse_config,
+)
 from ..envs import env_dims, make_env, make_parallel_env
 from ..graph import check_finite
 from ..metrics import spearman_rho, strict_json
@@ -252,23 +261,28 @@ def make_sac(c: TrainConfig, device: torch.device) -> tuple:
         _compiler(agent_cfg.compile)
 
 
-def make_reward_model(c: TrainConfig, dims: dict, device: torch.device) -> tuple[RewardEnsemble, EnsembleTrainer]:
-    """The reward ensemble and its trainer (``reward_model.*``)."""
+def make_reward_model(c: TrainConfig, dims: dict, device: torch.device,
+                      parts: dict | None = None) -> tuple[RewardEnsemble, EnsembleTrainer]:
+    """The reward ensemble and its trainer (``reward_model.*``); ``parts``: the method's model parts
+    (:data:`~pref_torchrl.config.MODEL_PARTS` of a built method; none: built from ``c.method``)."""
     ensemble_args = {"observation_dim": dims["observation_dim"], "action_dim": dims["action_dim"],
                      "num_members": c.method["num_members"], "num_cells": c.reward_model["num_cells"],
                      "num_actions": dims["num_actions"]}
     trainer_args = {k: v for k, v in c.reward_model.items() if k != "num_cells"}
     # a method's model parts (SURF's pseudo-labels, REED's encoder) learn from the segments each session draws
     return build_reward_model(ensemble_args, trainer_args, seed=c.seed, device=device,
-                              segment_length=c.feedback["segment_length"], **build_model_parts(c.method, c.seed))
+                              segment_length=c.feedback["segment_length"],
+                              **(parts if parts is not None else build_model_parts(c.method, c.seed)))
 
 
-def make_feedback(c: TrainConfig, ensemble: RewardEnsemble, cleanup: contextlib.ExitStack) -> tuple:
+def make_feedback(c: TrainConfig, ensemble: RewardEnsemble, cleanup: contextlib.ExitStack,
+                  method: Method | None = None) -> tuple:
     """The teacher behind its log, the preference collector (method, graph, ensemble) and the ground-truth check
     of its pseudo-labels. Every answer reaches preferences.jsonl before it is used, and a resume replays the ones
     after the checkpoint (``teacher=human``: the web labeler writes each answer there before the browser hears
-    "saved"); a log written under other settings is set aside, not replayed (the same check as the checkpoint's)."""
-    method = build_method(c.method, c.seed)
+    "saved"); a log written under other settings is set aside, not replayed (the same check as the checkpoint's).
+    ``method``: the run's built method (none: built from ``c.method``)."""
+    method = method if method is not None else build_method(c.method, c.seed)
     log_path = Path(c.run_dir) / "preferences.jsonl"
     answerer = make_teacher(c.teacher, seed=c.seed, log_path=log_path, env_name=c.env["name"],
                             budget=c.feedback["budget"], task=c.env.get("task"))
@@ -323,8 +337,12 @@ def make_heldout(c: TrainConfig, eval_env) -> tuple[TensorDictBase, torch.Tensor
 def make_run(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) -> _Run:
     """Everything :func:`train` builds, in the order the RNG draws follow."""
     env, eval_env, dims, agent_cfg, actor, loss, target, optimizer, compiled = make_sac(c, device)
-    ensemble, reward_trainer = make_reward_model(c, dims, device)
-    teacher, prefs, truth = make_feedback(c, ensemble, cleanup)
+    # one build of the method: its model parts go to the reward model (a REED encoder, SURF's pseudo-labels),
+    # the same objects then sit in the method the collector runs (its parts draw from their own generators,
+    # so building it before the ensemble leaves the global RNG's order as it was)
+    method = build_method(c.method, c.seed)
+    ensemble, reward_trainer = make_reward_model(c, dims, device, {key: getattr(method, key) for key in MODEL_PARTS})
+    teacher, prefs, truth = make_feedback(c, ensemble, cleanup, method)
     step_ids = StepIds()  # the collector's postproc: global frame ids, the segments' ids
     pref_reward, rb, entropy_reward, segments, recent_frames = make_replay_buffer(c, agent_cfg, ensemble, device)
     heldout, heldout_true = make_heldout(c, eval_env)

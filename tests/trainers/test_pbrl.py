@@ -1,13 +1,15 @@
 """The three-phase trainer end to end (tiny budgets), config validation, resume equivalence."""
 from __future__ import annotations
 
+import contextlib
 import json
 
 import pytest
+import torch
 
 from pref_torchrl.config import parse_config
 from pref_torchrl.trainers.checkpoint import load_checkpoint
-from pref_torchrl.trainers.pbrl import train
+from pref_torchrl.trainers.pbrl import make_run, train
 
 from conftest import train_cfg
 
@@ -104,3 +106,16 @@ def test_methods_that_learn_from_unlabelled_segments_run_online(name, tmp_path):
     ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
     if name == "reed":  # the encoder was pretrained, and its optimizer's state is in the checkpoint
         assert ckpt["reward_trainer"]["representation"]["total_steps"] > 0
+
+
+@pytest.mark.parametrize("name", ["surf", "reed"])
+def test_the_online_run_builds_its_method_once(name, tmp_path):
+    """The reward trainer's model parts are the very objects of the method the collector runs: one build,
+    no second copy of SURF's pseudo-labeller or REED's encoder that nothing uses."""
+    c = parse_config(train_cfg(tmp_path, method={"name": name}))
+    with contextlib.ExitStack() as cleanup:
+        run = make_run(c, torch.device("cpu"), cleanup)
+        method, trainer = run.prefs.method, run.reward_trainer
+        parts = ("semi_supervised", "augmentation") if name == "surf" else ("representation",)
+        for part in parts:
+            assert getattr(method, part) is not None and getattr(trainer, part) is getattr(method, part)
