@@ -264,7 +264,12 @@ class SelfFutureConsistency:
     def load_state_dict(self, state: dict) -> None:
         self.generator.set_state(state["generator"])
         self.total_steps, self.seconds = state["total_steps"], state["seconds"]
-        self._pending_optimizer_state = state["optimizer"]
+        if self.optimizer is None:  # built at the first update, over the ensemble's parameters
+            self._pending_optimizer_state = state["optimizer"]
+        elif state["optimizer"] is None:  # the state of before the first update: a fresh optimizer then
+            self.optimizer, self._pending_optimizer_state = None, None
+        else:  # already built (a trainer restoring the state of before a diverged update)
+            self.optimizer.load_state_dict(state["optimizer"])
 
     def __repr__(self) -> str:
         return (f"SelfFutureConsistency(epochs_per_update={self.epochs_per_update}, batch_size={self.batch_size}, "

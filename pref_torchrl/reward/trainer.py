@@ -247,8 +247,10 @@ class EnsembleTrainer:
         weight = preferences.get("weight").float() if "weight" in preferences.keys() else torch.ones_like(label)
 
         # the state to go back to if this update diverges (a few MB at most; cheap next to training)
+        # (REED's pretraining optimizer and generator too: the pretraining below moves them first)
         before = ({k: v.clone() for k, v in self.ensemble.state_dict().items()},
-                  copy.deepcopy(self.optimizer.state_dict()), self.generator.get_state(), self.total_steps)
+                  copy.deepcopy(self.optimizer.state_dict()), self.generator.get_state(), self.total_steps,
+                  None if self.representation is None else copy.deepcopy(self.representation.state_dict()))
         pretrain_steps = 0
         if self.representation is not None:  # REED: the encoders learn the dynamics first
             source = self.unlabelled.data if len(self.unlabelled) else segments[used]
@@ -362,11 +364,13 @@ class EnsembleTrainer:
         return saturation
 
     def _restore(self, before) -> None:
-        weights, optimizer, generator, total_steps = before
+        weights, optimizer, generator, total_steps, representation = before
         self.ensemble.load_state_dict(weights)
         self.optimizer.load_state_dict(optimizer)
         self.generator.set_state(generator)
         self.total_steps = total_steps
+        if representation is not None:
+            self.representation.load_state_dict(representation)
         self.ensemble.eval()
 
     def state_dict(self) -> dict:

@@ -1,6 +1,8 @@
 """REED's dynamics-aware ensemble: its consistency objective by hand, its pretraining, and the trainer that runs it."""
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -9,6 +11,7 @@ from pref_torchrl.reward import (
     DynamicsAwareRewardEnsemble,
     EnsembleTrainer,
     RewardEnsemble,
+    RewardModelDiverged,
     SelfFutureConsistency,
     make_reward_model,
 )
@@ -94,3 +97,47 @@ def test_the_trainer_pretrains_before_each_update_and_resumes_its_state():
         SelfFutureConsistency(optimizer="rmsprop")
     plain = EnsembleTrainer(RewardEnsemble(2, 2, num_members=2, num_cells=[8]))
     assert not plain.wants_unlabelled
+
+
+def test_a_diverged_update_restores_the_pretraining_state_too(monkeypatch):
+    """An update whose loss turns NaN after REED's pretraining leaves everything as before it: the
+    members' weights, the trainer's optimizer, and the pretraining's optimizer, generator and step count,
+    so the retried update runs as the first try would have."""
+    import pref_torchrl.reward.trainer as reward_trainer
+
+    segments = _rollouts(30, 8)
+    true = segments.get(("next", "reward")).sum((-1, -2))
+    i, j = torch.triu_indices(30, 30, 1)
+    prefs = TensorDict({"seg_0": i, "seg_1": j, "label": (true[j] > true[i]).float()}, [i.numel()])
+    args = {"observation_dim": 2, "action_dim": 2, "num_members": 2, "num_cells": [16]}
+
+    def fresh():
+        rep = SelfFutureConsistency(max_steps_per_update=4, batch_size=32, optimizer="adam", seed=0)  # has moments
+        _, trainer = make_reward_model(args, {"max_steps": 3}, seed=0, representation=rep)
+        trainer.add_unlabelled(segments)
+        trainer.train(prefs, segments)  # one good update: the pretraining optimizer has moments now
+        return trainer, rep
+
+    trainer, rep = fresh()
+    before = copy.deepcopy(rep.state_dict()), copy.deepcopy(trainer.ensemble.state_dict())
+    loss = reward_trainer.bradley_terry_loss
+    monkeypatch.setattr(reward_trainer, "bradley_terry_loss", lambda *a, **k: loss(*a, **k) * float("nan"))
+    with pytest.raises(RewardModelDiverged):
+        trainer.train(prefs, segments)
+    after = rep.state_dict()
+    assert after["total_steps"] == before[0]["total_steps"] == 4
+    assert torch.equal(after["generator"], before[0]["generator"])
+    states = after["optimizer"]["state"], before[0]["optimizer"]["state"]
+    assert states[0].keys() == states[1].keys() and states[0]
+    for a, b in zip(states[0].values(), states[1].values(), strict=True):
+        assert torch.equal(a["exp_avg"], b["exp_avg"]) and a["step"] == b["step"]
+    assert all(torch.equal(v, before[1][k]) for k, v in trainer.ensemble.state_dict().items())
+    # the retry matches an update of a trainer that never diverged
+    monkeypatch.setattr(reward_trainer, "bradley_terry_loss", loss)
+    retried = trainer.train(prefs, segments)
+    twin, _ = fresh()
+    clean = twin.train(prefs, segments)
+    assert retried.loss == clean.loss
+    # (the members' stacked parameters: the state dict also holds EnsembleModule's unused template module)
+    assert all(torch.equal(a, b) for a, b in zip(trainer.ensemble.member_parameters(),
+                                                  twin.ensemble.member_parameters(), strict=True))
