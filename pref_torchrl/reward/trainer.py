@@ -378,6 +378,10 @@ class EnsembleTrainer:
                  "total_steps": self.total_steps}
         if self.representation is not None:
             state["representation"] = self.representation.state_dict()
+        if self.unlabelled is not None and len(self.unlabelled):
+            # the segments SURF / REED learn from: a resumed run's next update sees what it would have
+            # (online: the sessions' draws so far, at most unlabelled_capacity segments)
+            state["unlabelled"] = self.unlabelled.data
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -386,3 +390,5 @@ class EnsembleTrainer:
         self.total_steps = state["total_steps"]
         if self.representation is not None and "representation" in state:
             self.representation.load_state_dict(state["representation"])
+        if self.unlabelled is not None and state.get("unlabelled") is not None:
+            self.unlabelled.data = state["unlabelled"]

@@ -109,6 +109,20 @@ def test_methods_that_learn_from_unlabelled_segments_run_online(name, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["surf", "reed"])
+def test_a_resumed_run_of_a_method_that_learns_from_unlabelled_segments_matches_the_uninterrupted_one(name, tmp_path):
+    """The segments SURF and REED learn from are in the checkpoint: a resumed run's next update learns from
+    what the uninterrupted run's does, so both end with the same model."""
+    full = train(train_cfg(tmp_path / "full", method={"name": name}))
+    train(train_cfg(tmp_path / "part", method={"name": name}, stop_after_checkpoint=1))
+    held = load_checkpoint(tmp_path / "part" / "checkpoint.pt")["reward_trainer"]["unlabelled"]
+    assert held.batch_size[0] > 0
+    resumed = train(train_cfg(tmp_path / "part", method={"name": name}, resume=True))
+    for key in ("queries", "human", "frames"):
+        assert resumed[key] == full[key], key
+    assert resumed["final_rho"] == pytest.approx(full["final_rho"], abs=1e-5)
+
+
+@pytest.mark.parametrize("name", ["surf", "reed"])
 def test_the_online_run_builds_its_method_once(name, tmp_path):
     """The reward trainer's model parts are the very objects of the method the collector runs: one build,
     no second copy of SURF's pseudo-labeller or REED's encoder that nothing uses."""
