@@ -119,14 +119,15 @@ class PlainSAC:
             torch._foreach_lerp_(list(self.targets.parameters()), list(self.qs.parameters()), self.tau)
 
 
-def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = False):
-    """The trainer's update step (``rb.sample`` + ``_sac_update``) on a filled buffer; ``compile_loss``:
-    the TorchRL loss module's forward through ``torch.compile``."""
+def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = False, update: str | None = None):
+    """The trainer's update step (``rb.sample`` + ``_sac_update``) on a filled buffer, its losses computed as
+    ``update`` says (``agent.update``: ``plain``, the default, or ``torchrl``); ``compile_loss``: that forward
+    through ``torch.compile``."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from pref_torchrl.envs import env_dims, make_env
     from pref_torchrl.trainers.agent import make_agent, make_loss, make_optimizers, make_qvalue
-    from pref_torchrl.trainers.pbrl import _sac_update
+    from pref_torchrl.trainers.pbrl import _compiler, _sac_update
     from pref_torchrl.trainers.throughput import _random_transitions
 
     env = make_env(env_cfg, seed=0)
@@ -140,7 +141,7 @@ def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = Fa
             group["fused"], group["foreach"] = True, False
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20_000), batch_size=agent_cfg.batch_size)
     rb.extend(_random_transitions(20_000, dims["observation_dim"], env.action_spec))
-    step = torch.compile(loss) if compile_loss else loss
+    step = _compiler(compile_loss, update or agent_cfg.update)(loss)
     return lambda: _sac_update(step, optimizer, target, rb.sample()), dims
 
 
@@ -193,9 +194,25 @@ def whole_loop(preset: str, frames: int, budget: int) -> tuple[float, dict, int]
     return summary["frames"] / wall, totals, summary["frames"]
 
 
+#: the presets the benchmark runs, and the env each one's update loops are measured on
+PRESETS = {"cartpole_online": "cartpole", "pendulum_online": "pendulum", "drawer_close_online": "drawer_close"}
+
+
+def preset_settings(preset: str) -> tuple[dict, object]:
+    """The preset's env config and its agent settings (:class:`~pref_torchrl.config.AgentConfig`)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from pref_torchrl.config import CONF_DIR, AgentConfig
+
+    with initialize_config_dir(config_dir=str(Path(CONF_DIR).resolve()), version_base=None):
+        cfg = OmegaConf.to_container(compose(config_name="config", overrides=[f"preset={preset}"]), resolve=True)
+    return cfg["env"], AgentConfig(**cfg["agent"])
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="cartpole_online", choices=["cartpole_online", "pendulum_online"])
+    p.add_argument("--preset", default="cartpole_online", choices=list(PRESETS))
     p.add_argument("--frames", type=int, default=4000, help="frames of the whole-loop run (> 2000)")
     p.add_argument("--budget", type=int, default=20, help="queries of the whole-loop run")
     p.add_argument("--updates", type=int, default=300, help="updates per update loop per block")
@@ -203,21 +220,20 @@ def main(argv=None) -> None:
     p.add_argument("--compile", action="store_true", help="also time torch.compile of the plain update's loss")
     args = p.parse_args(argv)
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-    from pref_torchrl.config import AgentConfig
-
-    env_cfg = {"cartpole_online": {"name": "cartpole"}, "pendulum_online": {"name": "pendulum"}}[args.preset]
-    agent_cfg = AgentConfig(hidden=(64, 64))  # both presets' agent: 2 x 64, batch 256
+    env_cfg, agent_cfg = preset_settings(args.preset)
     fps, parts, frames = whole_loop(args.preset, args.frames, args.budget)
     ours, dims = _ours(env_cfg, agent_cfg)
-    ours_fused, _ = _ours(env_cfg, agent_cfg, fused=True)
     discrete = dims["discrete"]
     make = lambda **kw: PlainSAC(dims["observation_dim"], dims["action_dim"], discrete, agent_cfg.hidden,  # noqa: E731
                                  agent_cfg.batch_size, **kw).update
+    default = f"our trainer's update (agent.update={agent_cfg.update}, the default)"
     loops = {"plain PyTorch SAC update (Adam foreach)": make(),
              "plain PyTorch SAC update (Adam fused)": make(adam="fused"),
              "plain PyTorch SAC update (Adam for-loop)": make(adam="loop"),
-             "our trainer's update (rb.sample + _sac_update)": ours,
-             "our trainer's update, Adam fused": ours_fused}
+             default: ours,
+             "our trainer's update, agent.update=torchrl (TorchRL's loss)": _ours(env_cfg, agent_cfg,
+                                                                                 update="torchrl")[0],
+             "our trainer's update, Adam fused": _ours(env_cfg, agent_cfg, fused=True)[0]}
     if args.compile:
         loops["plain PyTorch SAC update, torch.compile'd loss"] = make(compile_loss=True)
         loops["our trainer's update, torch.compile'd loss"] = _ours(env_cfg, agent_cfg, compile_loss=True)[0]
@@ -233,7 +249,8 @@ def main(argv=None) -> None:
             seconds[name] += time.perf_counter() - start
     n = args.updates * args.blocks
     base = n / seconds["plain PyTorch SAC update (Adam foreach)"]
-    print(f"{args.preset}: {'discrete' if discrete else 'continuous'} SAC, 2 x 64 networks, batch "
+    widths = " x ".join(map(str, agent_cfg.hidden))
+    print(f"{args.preset}: {'discrete' if discrete else 'continuous'} SAC, {widths} networks, batch "
           f"{agent_cfg.batch_size}; update loops: {n} updates each in {args.blocks} alternating blocks")
     for name, s in seconds.items():
         print(f"  {name:52s} {n / s:7.1f} updates/s = {n / s / base:.2f}x the plain update")
@@ -242,6 +259,9 @@ def main(argv=None) -> None:
     total = sum(parts.values())
     for name, s in sorted(parts.items(), key=lambda kv: -kv[1]):
         print(f"  {name:55s} {1000 * s / frames:6.2f} ms  ({100 * s / total:4.1f}%)")
+    # the goal's two numbers, measured in this process: the default update's rate and the whole loop's
+    # frames per second, each over the plain eager update's rate
+    print(f"ratio: update {n / seconds[default] / base:.2f} frames {fps / base:.2f}")
 
 
 if __name__ == "__main__":

@@ -153,6 +153,9 @@ NOT_RESULT_SETTINGS = (
     "run_dir", "resume", "progress", "stop_after_checkpoint", "device", "logger",
     "skip_done", "save_model", "pool.cache_dir",
     "teacher.host", "teacher.port", "teacher.timeout", "teacher.render_stride", "teacher.render_width",
+    # how the SAC losses are computed: the plain path and TorchRL's module give the same bits on CPU
+    # (tests/trainers/test_plain_sac.py; whole runs too), so runs of either compare and resume as one
+    "agent.update",
 )
 
 

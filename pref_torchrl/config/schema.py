@@ -66,6 +66,8 @@ MAX_CANDIDATES = 5000
 
 #: where the buffer's ``pref_reward`` is written (the ``mode`` of ``PreferenceReward``)
 RELABEL_MODES = ("eager", "lazy")
+#: how the SAC losses are computed (``agent.update``): plain tensor operations, or TorchRL's loss module
+SAC_UPDATES = ("plain", "torchrl")
 
 _LOGGERS = ("", "csv", "tensorboard", "wandb", "mlflow")
 
@@ -171,10 +173,17 @@ class AgentConfig(_Group):
         recent_share: QPA's hybrid experience replay: this share of each SAC batch is drawn from the
             last ``feedback.recent_episodes`` episodes (the rest uniformly from the whole buffer) while
             query budget is left; 0: uniform batches (PEBBLE). QPA uses 0.5 (``preset=qpa``).
-        compile: run the SAC loss's forward through ``torch.compile`` (1.9-2.1x the update rate of the eager
-            loss for the online presets' 2 x 64 networks on 2 CPU cores, ``benchmarks/bench_online_loop.py``; a
-            one-off compilation of about half a minute per loss); its numerics differ from the eager
-            loss's in the last bits, so it is a setting of the results, off by default.
+        update: how the SAC losses are computed: ``plain`` (:class:`~pref_torchrl.trainers.plain_sac.PlainSACLoss`:
+            the same losses from the same parameters in plain tensor operations) or ``torchrl`` (TorchRL's
+            ``DiscreteSACLoss`` / ``SACLoss`` module, which every run made before this setting used). On CPU both
+            give the same bits, losses, gradients and whole runs alike, so it is not a setting of the results;
+            ``plain`` is the faster (``benchmarks/bench_online_loop.py``; docs/performance.md). A network it does
+            not compute is refused before the run starts.
+        compile: run the SAC loss's forward through ``torch.compile`` (TorchRL's module: 1.9-2.1x the update
+            rate of its eager forward for the online presets' 2 x 64 networks on 2 CPU cores,
+            ``benchmarks/bench_online_loop.py``; a one-off compilation of about half a minute per loss); its
+            numerics differ from the eager loss's in the last bits, so it is a setting of the results, off by
+            default.
 
     Examples:
         >>> from pref_torchrl.config import AgentConfig
@@ -197,6 +206,7 @@ class AgentConfig(_Group):
     batch_size: int = 256
     utd_ratio: float = 1.0
     recent_share: float = 0.0
+    update: str = "plain"
     compile: bool = False
 
     def __post_init__(self) -> None:
@@ -214,6 +224,7 @@ class AgentConfig(_Group):
         self.batch_size = int_at_least(g, "batch_size", w, 1)
         require(0 <= number(g, "recent_share", w) < 1, f"{w}recent_share", self.recent_share,
                  "must be in [0, 1) (QPA's hybrid experience replay uses 0.5)")
+        require(self.update in SAC_UPDATES, f"{w}update", self.update, f"one of {list(SAC_UPDATES)}")
         is_bool(g, "compile", w)
 
     def validate(self) -> None:

@@ -97,8 +97,10 @@ def make_optimizers(cfg: AgentConfig, loss) -> torch.optim.Optimizer:
     """
     actor_params = list(loss.actor_network_params.flatten_keys().values())
     critic_params = list(loss.qvalue_network_params.flatten_keys().values())
+    # foreach: one fused kernel per step over each group's tensors (on CPU torch defaults to the per-tensor
+    # loop); the same arithmetic, bit for bit (tests/trainers/test_plain_sac.py)
     return group_optimizers(
-        torch.optim.Adam(actor_params, lr=cfg.lr),
-        torch.optim.Adam(critic_params, lr=cfg.lr),
-        torch.optim.Adam([loss.log_alpha], lr=cfg.lr),
+        torch.optim.Adam(actor_params, lr=cfg.lr, foreach=True),
+        torch.optim.Adam(critic_params, lr=cfg.lr, foreach=True),
+        torch.optim.Adam([loss.log_alpha], lr=cfg.lr, foreach=True),
     )

@@ -63,6 +63,7 @@ from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
 from .heldout import make_heldout_segments
+from .plain_sac import PlainSACLoss, foreach_soft_update
 from .run_lock import RunDirLock
 
 __all__ = ["SAC_REWARD_KEYS", "evaluate_policy", "recent_indices", "sample_sac_batch", "train"]
@@ -110,13 +111,14 @@ def _set_rng_state(state: dict) -> None:
 
 
 def _sac_update(loss, optimizer, target, batch) -> dict[str, float]:
-    """One SAC step on ``batch``; ``optimizer`` is ``make_optimizers``'s grouped Adam."""
+    """One SAC step on ``batch``: ``loss`` (TorchRL's module or :class:`PlainSACLoss`), ``optimizer``
+    (``make_optimizers``'s grouped Adam), ``target`` (TorchRL's ``SoftUpdate``, stepped as one foreach lerp)."""
     out = loss(batch)
     total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     optimizer.step()
-    target.step()
+    foreach_soft_update(target)
     return {"loss_actor": out["loss_actor"].item(), "loss_qvalue": out["loss_qvalue"].item(),
             "alpha": out["alpha"].item()}
 
@@ -165,17 +167,21 @@ def sample_sac_batch(rb: TensorDictReplayBuffer, batch_size: int, recent_share: 
     return rb[index]
 
 
-def _compiler(enabled: bool):
-    """``loss -> the module SAC's update calls``: ``loss`` itself, or (``agent.compile``) the
-    ``torch.compile`` of it, made once per loss module (the compiled module shares its parameters)."""
-    if not enabled:
+def _compiler(enabled: bool, update: str = "torchrl"):
+    """``loss -> what SAC's update calls``: the TorchRL module itself (``agent.update=torchrl``) or its
+    :class:`PlainSACLoss` (``plain``), or (``agent.compile``) the ``torch.compile`` of either, made once per
+    loss module (they share its parameters)."""
+    if not enabled and update == "torchrl":
         return lambda loss: loss
     made: dict[int, Any] = {}
 
     def compiled(loss):
         if id(loss) not in made:
             made.clear()  # the warm-up's loss is gone once the critic is reset
-            made[id(loss)] = torch.compile(loss)
+            forward = PlainSACLoss(loss) if update == "plain" else loss
+            # (a PlainSACLoss is not a module: its __call__ is what dynamo traces)
+            made[id(loss)] = (torch.compile(forward if update == "torchrl" else forward.__call__) if enabled
+                              else forward)
         return made[id(loss)]
 
     return compiled
@@ -257,8 +263,10 @@ def make_sac(c: TrainConfig, device: torch.device) -> tuple:
     actor = make_agent(agent_cfg, env.action_spec_unbatched, dims, device=device)
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
+    if agent_cfg.update == "plain":  # refused here, before any frame, if the networks are not what it computes
+        PlainSACLoss(loss)
     return env, eval_env, dims, agent_cfg, actor, loss, target, make_optimizers(agent_cfg, loss), \
-        _compiler(agent_cfg.compile)
+        _compiler(agent_cfg.compile, agent_cfg.update)
 
 
 def make_reward_model(c: TrainConfig, dims: dict, device: torch.device,

@@ -1,0 +1,216 @@
+"""SAC's losses in plain tensor operations on the parameters of a TorchRL SAC loss module.
+
+TorchRL's :class:`~torchrl.objectives.DiscreteSACLoss` / :class:`~torchrl.objectives.SACLoss` spend most of
+an update in their plumbing, not in arithmetic: on the online presets' 2 x 64 networks and batch 256 on
+these 2-core machines, the module's forward takes 9.5 ms (CartPole) and 13 ms (Pendulum) where its
+matrix products take about 1 (``torch.vmap`` over the two critics, ``to_module`` parameter swaps and
+TensorDicts built per call: ``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the
+same three losses from the same parameter tensors (the loss module's actor, its two stacked critics
+and their targets, ``log_alpha``) with the actor's own ``nn`` module, one batched matrix product per
+critic layer for both critics, and the actor's own distribution class. The optimizer, the target
+updater and the checkpoint stay TorchRL's, so the two are interchangeable (``agent.update``); the
+losses and gradients agree to float precision (``tests/trainers/test_plain_sac.py`` states the
+tolerance).
+
+It is written by hand because TorchRL has no such path: its ``torch.compile`` option removes part of
+the overhead at a one-off compilation per loss module, :class:`~tensordict.nn.CudaGraphModule` needs
+a GPU.
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.objectives import DiscreteSACLoss, SACLoss
+from torchrl.objectives.sac import compute_rsample_log_prob
+
+__all__ = ["PlainSACLoss", "foreach_soft_update"]
+
+
+class PlainSACLoss:
+    """TorchRL's SAC loss (discrete or continuous, version 2) without its plumbing: batch in, losses out.
+
+    Reads, as the TorchRL module does, ``observation``, ``action``, ``("next", observation)``,
+    ``("next", <reward key>)`` and ``("next", "terminated")``, and returns ``loss_actor``,
+    ``loss_qvalue``, ``loss_alpha`` and ``alpha`` (what ``loss(batch)`` holds; the sum of the three
+    losses is what one update minimises). The gradients reach the module's own parameters: give the
+    optimizer what you gave it before.
+
+    Supported: the networks :func:`~pref_torchrl.trainers.agent.make_agent` and
+    :func:`~pref_torchrl.trainers.agent.make_qvalue` build (MLP critics of ``Linear`` and ``ReLU``
+    layers, two of them, TD(0) targets, no priority weights, ``reduction="mean"``, done states kept).
+    Anything else is refused when the object is made, naming what differs (use ``agent.update=torchrl``).
+
+    Args:
+        loss (DiscreteSACLoss | SACLoss): the TorchRL loss module whose parameters are used.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import OneHot
+        >>> from pref_torchrl.trainers.agent import AgentConfig, make_agent, make_loss, make_qvalue
+        >>> from pref_torchrl.trainers.plain_sac import PlainSACLoss
+        >>> cfg, dims = AgentConfig(hidden=(16,)), {"observation_dim": 4, "discrete": True, "num_actions": 2,
+        ...                                         "action_dim": 2}
+        >>> loss, _ = make_loss(cfg, make_agent(cfg, OneHot(2), dims), make_qvalue(cfg, dims), dims, "reward")
+        >>> batch = TensorDict({"observation": torch.randn(8, 4), "action": torch.eye(2)[torch.arange(8) % 2],
+        ...                     "next": {"observation": torch.randn(8, 4), "reward": torch.randn(8, 1),
+        ...                              "done": torch.zeros(8, 1, dtype=torch.bool),
+        ...                              "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        >>> ours, theirs = PlainSACLoss(loss)(batch), loss(batch.clone())
+        >>> all(torch.allclose(ours[k], theirs[k], atol=1e-6) for k in ("loss_actor", "loss_qvalue", "loss_alpha"))
+        True
+    """
+
+    def __init__(self, loss: DiscreteSACLoss | SACLoss) -> None:
+        self.discrete = isinstance(loss, DiscreteSACLoss)
+        if not self.discrete and not isinstance(loss, SACLoss):
+            raise TypeError(f"PlainSACLoss computes DiscreteSACLoss or SACLoss, got {type(loss).__name__}")
+        _check_supported(loss, self.discrete)
+        self.loss = loss
+        actor = loss.actor_network
+        self.actor_net = actor.module[0].module  # the nn module behind the actor's TensorDictModule
+        self.dist_class, self.dist_kwargs = actor.module[-1].distribution_class, actor.module[-1].distribution_kwargs
+        keys = loss.tensor_keys
+        self.reward_key, self.terminated_key, self.action_key = ("next", keys.reward), ("next", keys.terminated), \
+            keys.action
+        self.obs_key = actor.in_keys[0]
+        # the critics' layers in order: (weight, bias) of each Linear, stacked over the two critics [2, ...]
+        self.critic = _linear_layers(loss.qvalue_network.module, loss.qvalue_network_params)
+        self.target_critic = _linear_layers(loss.qvalue_network.module, loss.target_qvalue_network_params)
+
+    @property
+    def tensor_keys(self):
+        """The keys the loss reads (its TorchRL module's ``tensor_keys``)."""
+        return self.loss.tensor_keys
+
+    def _alpha(self) -> torch.Tensor:
+        loss = self.loss
+        if loss.min_log_alpha is not None or loss.max_log_alpha is not None:  # as TorchRL's ``_alpha``
+            loss.log_alpha.data.clamp_(loss.min_log_alpha, loss.max_log_alpha)
+        with torch.no_grad():
+            return loss.log_alpha.exp()
+
+    def _dist(self, observation: torch.Tensor):
+        out = self.actor_net(observation)
+        return self.dist_class(logits=out, **self.dist_kwargs) if self.discrete else \
+            self.dist_class(*out, **self.dist_kwargs)
+
+    def __call__(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        obs, next_obs = batch.get(self.obs_key), batch.get(("next", self.obs_key))
+        action = batch.get(self.action_key)
+        reward, terminated = batch.get(self.reward_key), batch.get(self.terminated_key)
+        loss = self.loss
+        alpha = self._alpha()
+        not_terminated = (~terminated).int()
+        gamma = loss.value_estimator.gamma
+        if self.discrete:
+            with torch.no_grad():  # the target: the exact expectation over the actions
+                next_prob = self._dist(next_obs).probs
+                next_log_prob = torch.log(torch.where(next_prob == 0, 1e-8, next_prob))
+                next_q = _stacked_mlp(self.target_critic, next_obs)  # [2, B, A]
+                next_value = (next_prob * (next_q.min(0)[0] - alpha * next_log_prob)).sum(-1).unsqueeze(-1)
+                target = (reward + gamma * not_terminated * next_value).squeeze(-1)
+            q = _stacked_mlp(self.critic, obs)  # [2, B, A]
+            chosen = (q * action.to(torch.float)).sum(-1)
+            loss_qvalue = nn.functional.mse_loss(chosen, target.expand_as(chosen), reduction="none").sum(0).mean()
+            dist = self._dist(obs)
+            prob, log_prob = dist.probs, dist.logits
+            # the actor's critic is detached (TorchRL: detached parameters, the same values)
+            loss_actor = (prob * (alpha * log_prob - q.detach().min(0)[0])).sum(-1).mean()
+            entropy_term = (log_prob * prob).sum(-1).detach()
+        else:
+            with torch.no_grad():
+                next_action, next_log_prob = compute_rsample_log_prob(self._dist(next_obs))
+                next_q = _stacked_mlp(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
+                next_value = (next_q - alpha * next_log_prob.unsqueeze(-1)).min(0)[0]
+                target = (reward + gamma * not_terminated * next_value).squeeze(-1)
+            q = _stacked_mlp(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
+            loss_qvalue = nn.functional.mse_loss(q, target.expand_as(q), reduction="none").sum(0).mean()
+            new_action, log_prob = compute_rsample_log_prob(self._dist(obs))
+            detached = [(w.detach(), b.detach()) for w, b in self.critic]
+            q_pi = _stacked_mlp(detached, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
+            loss_actor = (alpha * log_prob - q_pi).mean()
+            entropy_term = log_prob.detach()
+        target_entropy = loss.target_entropy
+        loss_alpha = (-loss.log_alpha * (entropy_term + target_entropy)).mean()
+        return {"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, "loss_alpha": loss_alpha, "alpha": alpha}
+
+
+def _check_supported(loss, discrete: bool) -> None:
+    """Refuses a loss module whose forward :class:`PlainSACLoss` does not reproduce, naming what differs."""
+    from torchrl.objectives.value import TD0Estimator
+
+    problems = []
+    if loss.num_qvalue_nets != 2:
+        problems.append(f"num_qvalue_nets={loss.num_qvalue_nets} (2 supported)")
+    if loss.loss_function != "l2":
+        problems.append(f"loss_function={loss.loss_function!r} ('l2' supported)")
+    if loss.reduction != "mean":
+        problems.append(f"reduction={loss.reduction!r} ('mean' supported)")
+    if getattr(loss, "skip_done_states", False):
+        problems.append("skip_done_states=True")
+    if not discrete and getattr(loss, "_version", 2) != 2:
+        problems.append("SAC version 1 (a value network)")
+    if discrete and loss.action_space not in ("one-hot", "one_hot"):
+        problems.append(f"action_space={loss.action_space!r} ('one-hot' supported)")
+    if not isinstance(loss.value_estimator, TD0Estimator) or loss.value_estimator.average_rewards:
+        problems.append(f"value estimator {type(loss.value_estimator).__name__} (TD0 without reward averaging "
+                        "supported)")
+    if getattr(loss, "use_prioritized_weights", False) not in (False, "auto"):
+        problems.append("prioritized weights")
+    try:
+        _linear_layers(loss.qvalue_network.module, loss.qvalue_network_params)
+    except ValueError as err:
+        problems.append(str(err))
+    if len(loss.actor_network.in_keys) != 1:
+        problems.append(f"an actor reading {loss.actor_network.in_keys} (one observation key supported)")
+    if problems:
+        raise ValueError("agent.update='plain' cannot compute this SAC loss: " + "; ".join(problems)
+                         + ". Use agent.update=torchrl (TorchRL's loss module) for it")
+
+
+def _linear_layers(net: nn.Module, params: TensorDictBase) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """``[(weight [K, out, in], bias [K, out]), ...]`` of an MLP of ``Linear`` layers with ``ReLU`` between
+    them, read from ``params`` (the loss module's stacked parameters of ``net``) in the layers' order."""
+    modules = list(net)
+    flat = params.flatten_keys(".")
+    layers = []
+    for index, module in enumerate(modules):
+        if isinstance(module, nn.Linear):
+            if module.bias is None:
+                raise ValueError(f"a critic Linear layer without bias (layer {index})")
+            layers.append((flat[f"module.{index}.weight"], flat[f"module.{index}.bias"]))
+        elif not isinstance(module, nn.ReLU):
+            raise ValueError(f"a critic layer {type(module).__name__} (Linear and ReLU supported)")
+    if not layers or not isinstance(modules[-1], nn.Linear):
+        raise ValueError("a critic that does not end with a Linear layer")
+    return layers
+
+
+def _stacked_mlp(layers, x: torch.Tensor) -> torch.Tensor:
+    """The K critics at once on the shared input ``x [B, D]``: ``[K, B, out]`` (one batched product per layer)."""
+    k = layers[0][0].shape[0]
+    h = x.expand(k, *x.shape)
+    for i, (w, b) in enumerate(layers):
+        h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+        if i < len(layers) - 1:
+            h = torch.relu(h)
+    return h
+
+
+def foreach_soft_update(target) -> None:
+    """TorchRL's :class:`~torchrl.objectives.SoftUpdate` step, one ``torch._foreach_lerp_`` over all its
+    parameter pairs instead of a loop over a TensorDict (the same ``lerp_``, so the same numbers; 0.6 ms of
+    the update's 8 down to a few microseconds for 2 x 64 critics)."""
+    if not target.initialized:
+        raise RuntimeError("the target updater must be initialized (init_()) before its first step")
+    pairs = getattr(target, "_foreach_pairs", None)
+    if pairs is None:
+        sources, targets = [], []
+        for key, param in target._sources.items(True, True):
+            sources.append(param.data)
+            targets.append(target._targets.get(("target_" + key) if isinstance(key, str)
+                                               else ("target_" + key[0], *key[1:])).data)
+        pairs = target._foreach_pairs = (targets, sources)
+    torch._foreach_lerp_(pairs[0], pairs[1], 1 - target.eps)

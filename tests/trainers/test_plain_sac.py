@@ -1,0 +1,138 @@
+"""agent.update=plain: SAC's losses in plain tensor operations are TorchRL's, to the bit, on the trainer's networks.
+
+The tolerance is zero: on the networks make_agent / make_qvalue build, PlainSACLoss performs the same
+operations on the same tensors in the same order as TorchRL's DiscreteSACLoss / SACLoss (the critics' two
+matrix products as one batched product, which on these CPU kernels gives the same bits), so the losses,
+their gradients and a run of updates are asserted equal, not close.
+"""
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, OneHot
+from torchrl.modules import MLP, ValueOperator
+
+from pref_torchrl.config import AgentConfig
+from pref_torchrl.run_settings import settings_diff
+from pref_torchrl.trainers.agent import make_agent, make_loss, make_optimizers, make_qvalue
+from pref_torchrl.trainers.pbrl import _compiler, _sac_update, train
+from pref_torchrl.trainers.plain_sac import PlainSACLoss, foreach_soft_update
+
+from conftest import train_cfg
+
+#: (name, dims, action spec): CartPole's discrete SAC, Pendulum's box [-2, 2], and a MetaWorld-like [-1, 1]^4
+CASES = [
+    ("discrete", {"observation_dim": 4, "discrete": True, "num_actions": 2, "action_dim": 2}, OneHot(2)),
+    ("box_2", {"observation_dim": 3, "discrete": False, "action_dim": 1}, Bounded(-2.0, 2.0, shape=(1,))),
+    ("box_1", {"observation_dim": 39, "discrete": False, "action_dim": 4}, Bounded(-1.0, 1.0, shape=(4,))),
+]
+
+
+def _setup(dims, spec, seed=0, log_alpha=-0.7):
+    cfg = AgentConfig(hidden=(32, 32))
+    torch.manual_seed(seed)
+    loss, target = make_loss(cfg, make_agent(cfg, spec, dims), make_qvalue(cfg, dims), dims, reward_key="reward")
+    with torch.no_grad():
+        loss.log_alpha.fill_(log_alpha)  # a temperature away from 1, so the alpha terms count
+    return cfg, loss, target
+
+
+def _batch(dims, spec, n=64, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    obs, nxt = torch.randn(n, dims["observation_dim"], generator=g), torch.randn(n, dims["observation_dim"],
+                                                                                 generator=g)
+    if dims["discrete"]:
+        action = torch.eye(dims["num_actions"])[torch.randint(dims["num_actions"], (n,), generator=g)]
+    else:
+        low, high = spec.space.low, spec.space.high
+        action = low + (high - low) * torch.rand(n, dims["action_dim"], generator=g)
+    terminated = torch.rand(n, 1, generator=g) < 0.2  # some bootstraps cut
+    return TensorDict({"observation": obs, "action": action,
+                       "next": {"observation": nxt, "reward": torch.randn(n, 1, generator=g), "done": terminated,
+                                "terminated": terminated}}, [n])
+
+
+@pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
+def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec):
+    _, loss, _ = _setup(dims, spec)
+    batch = _batch(dims, spec)
+    params = [p for p in loss.parameters() if p.requires_grad]
+    results = []
+    for forward in (loss, PlainSACLoss(loss)):
+        torch.manual_seed(5)  # the continuous actor samples: the same noise for both
+        out = forward(batch.clone())
+        grads = torch.autograd.grad(out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"], params)
+        results.append(({k: out[k].detach() for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}, grads))
+    (theirs, their_grads), (ours, our_grads) = results
+    assert theirs["loss_alpha"].abs() > 0 and theirs["alpha"] == pytest.approx(torch.tensor(-0.7).exp().item())
+    for key in theirs:
+        assert torch.equal(ours[key], theirs[key]), (key, ours[key], theirs[key])
+    assert len(our_grads) == len(their_grads) == len(params)
+    for mine, ref in zip(our_grads, their_grads, strict=True):
+        assert torch.equal(mine, ref) and ref.abs().sum() > 0
+
+
+@pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
+def test_a_run_of_updates_is_the_same_with_either_update(name, dims, spec):
+    """40 updates (loss, backward, the grouped Adam, the soft target update) from the same start: the same
+    losses at every step and the same parameters at the end, plain or TorchRL, foreach Adam or not."""
+    runs = []
+    for update, foreach in (("torchrl", False), ("plain", True)):
+        cfg, loss, target = _setup(dims, spec)
+        optimizer = make_optimizers(cfg, loss)
+        for group in optimizer.param_groups:
+            group["foreach"] = foreach
+        step, history = _compiler(False, update)(loss), []
+        torch.manual_seed(11)
+        for i in range(40):
+            history.append(_sac_update(step, optimizer, target, _batch(dims, spec, seed=100 + i)))
+        runs.append((history, [p.detach().clone() for p in loss.parameters()]))
+    (h_ref, p_ref), (h_plain, p_plain) = runs
+    assert h_plain == h_ref
+    assert all(torch.equal(a, b) for a, b in zip(p_plain, p_ref, strict=True))
+
+
+def test_the_foreach_soft_update_is_softupdates_step():
+    dims, spec = CASES[1][1], CASES[1][2]
+    results = []
+    for step in (lambda t: t.step(), foreach_soft_update):
+        _, loss, target = _setup(dims, spec)
+        start = [v.clone() for v in loss.target_qvalue_network_params.values(True, True)]
+        with torch.no_grad():  # move the critics away from their targets
+            for p in loss.qvalue_network_params.values(True, True):
+                p.add_(torch.randn_like(p))
+        for _ in range(3):
+            step(target)
+        moved = [v.clone() for v in loss.target_qvalue_network_params.values(True, True)]
+        assert not any(torch.equal(a, b) for a, b in zip(start, moved, strict=True))
+        results.append(moved)
+    assert all(torch.equal(a, b) for a, b in zip(*results, strict=True))
+
+
+def test_a_network_the_plain_update_does_not_compute_is_refused_by_name():
+    dims = CASES[1][1]
+    cfg = AgentConfig(hidden=(8,))
+    actor = make_agent(cfg, CASES[1][2], dims)
+    tanh_critic = ValueOperator(MLP(in_features=4, out_features=1, num_cells=[8], activation_class=torch.nn.Tanh),
+                                in_keys=["observation", "action"])
+    loss, _ = make_loss(cfg, actor, tanh_critic, dims)
+    with pytest.raises(ValueError, match=r"agent.update='plain' cannot compute this SAC loss: a critic layer Tanh "
+                                         r".*Use agent.update=torchrl"):
+        PlainSACLoss(loss)
+
+
+def test_the_setting_is_checked_and_is_not_a_setting_of_the_results():
+    assert AgentConfig().update == "plain"
+    with pytest.raises(ValueError, match=r"agent.update='fast' is not allowed: one of \['plain', 'torchrl'\]"):
+        AgentConfig(update="fast")
+    # the same bits either way: a run made with TorchRL's module (every run before the setting) compares and
+    # resumes with a plain one
+    old, new = {"agent": {"lr": 3e-4}}, {"agent": {"lr": 3e-4, "update": "plain"}}
+    assert settings_diff(old, new) == [] and settings_diff(new, {"agent": {"lr": 3e-4, "update": "torchrl"}}) == []
+
+
+def test_a_whole_run_is_the_same_with_either_update(tmp_path):
+    summaries = [train(train_cfg(tmp_path / update, agent={"update": update})) for update in ("torchrl", "plain")]
+    keys = ("final_rho", "final_true_return", "queries", "human", "auto", "frames")
+    assert [{k: s[k] for k in keys} for s in summaries][0] == [{k: s[k] for k in keys} for s in summaries][1]
