@@ -63,7 +63,7 @@ from ..transforms import PreferenceReward, StateEntropyReward
 from .agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
 from .checkpoint import load_checkpoint, save_checkpoint
 from .heldout import make_heldout_segments
-from .plain_sac import PlainSACLoss, foreach_soft_update
+from .plain_sac import PlainActor, PlainSACLoss, foreach_soft_update
 from .run_lock import RunDirLock
 
 __all__ = ["SAC_REWARD_KEYS", "evaluate_policy", "recent_indices", "sample_sac_batch", "train"]
@@ -244,6 +244,16 @@ class _Run:
     sac_reward_key: str  # the reward SAC reads after the warm-up (SAC_REWARD_KEYS)
     device: torch.device
 
+    @property
+    def policy(self):
+        """What the collector and the evaluation call: the actor, or (``agent.update=plain``) its
+        :class:`PlainActor` (the same actions from the same draws, without the TensorDict plumbing)."""
+        if self.agent_cfg.update == "torchrl":
+            return self.actor
+        if getattr(self, "_plain_actor", None) is None:
+            self._plain_actor = PlainActor(self.actor)
+        return self._plain_actor
+
     def reset_critic(self) -> None:
         """PEBBLE: a fresh critic (and its optimizer) on the reward SAC reads after the warm-up."""
         qvalue = make_qvalue(self.agent_cfg, self.dims, self.device)
@@ -264,7 +274,7 @@ def make_sac(c: TrainConfig, device: torch.device) -> tuple:
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
     if agent_cfg.update == "plain":  # refused here, before any frame, if the networks are not what it computes
-        PlainSACLoss(loss)
+        PlainSACLoss(loss), PlainActor(actor)
     return env, eval_env, dims, agent_cfg, actor, loss, target, make_optimizers(agent_cfg, loss), \
         _compiler(agent_cfg.compile, agent_cfg.update)
 
@@ -476,7 +486,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
             return {k: float("nan") if v is None else v for k, v in written.items()}
         # (it stopped between its last checkpoint and its summary: the checkpoint holds the run's time)
         return _finish(c, run_dir, run.prefs, run.truth, history, state, state.get("wall_time_s", wall_time()))
-    collector = Collector(run.env, run.actor, frames_per_batch=c.frames_per_batch, total_frames=remaining,
+    collector = Collector(run.env, run.policy, frames_per_batch=c.frames_per_batch, total_frames=remaining,
                           init_random_frames=max(0, c.random_steps - state["frames"]), reset_at_each_iter=True,
                           device=device, postproc=run.step_ids)
     collector.set_seed(c.seed + state["iteration"])  # each batch starts from a reset seeded by its index
@@ -506,7 +516,7 @@ def _train(c: TrainConfig, device: torch.device, cleanup: contextlib.ExitStack) 
             collector.update_policy_weights_()
 
         if frames % c.eval["every"] < n or frames >= c.total_frames:
-            row = _evaluate(c, run.eval_env, run.actor, run.ensemble, run.heldout, run.heldout_true, run.prefs,
+            row = _evaluate(c, run.eval_env, run.policy, run.ensemble, run.heldout, run.heldout_true, run.prefs,
                             run.truth, frames, update_info)
             history.append(row)
             if run.metrics_logger is not None:

@@ -11,13 +11,14 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded, OneHot
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ValueOperator
 
 from pref_torchrl.config import AgentConfig
 from pref_torchrl.run_settings import settings_diff
 from pref_torchrl.trainers.agent import make_agent, make_loss, make_optimizers, make_qvalue
 from pref_torchrl.trainers.pbrl import _compiler, _sac_update, train
-from pref_torchrl.trainers.plain_sac import PlainSACLoss, foreach_soft_update
+from pref_torchrl.trainers.plain_sac import PlainActor, PlainSACLoss, foreach_soft_update
 
 from conftest import train_cfg
 
@@ -93,6 +94,27 @@ def test_a_run_of_updates_is_the_same_with_either_update(name, dims, spec):
     assert all(torch.equal(a, b) for a, b in zip(p_plain, p_ref, strict=True))
 
 
+@pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize("kind", [ExplorationType.RANDOM, ExplorationType.DETERMINISTIC])
+def test_the_plain_actor_writes_what_the_actor_writes(name, dims, spec, kind):
+    """The collector's (RANDOM) and the evaluation's (DETERMINISTIC) calls: the same entries, the same bits,
+    the same draws (the generator's state after the call is the same too)."""
+    _, loss, _ = _setup(dims, spec)
+    actor = loss.actor_network
+    td = _batch(dims, spec).select("observation")
+    outs = []
+    for policy in (actor, PlainActor(actor)):
+        torch.manual_seed(3)
+        with set_exploration_type(kind), torch.no_grad():
+            out = policy(td.clone())
+        outs.append((out, torch.rand(1)))
+    (theirs, after_theirs), (ours, after_ours) = outs
+    assert set(ours.keys(True, True)) == set(theirs.keys(True, True)) and len(list(ours.keys())) > 1
+    for key in theirs.keys(True, True):
+        assert torch.equal(ours[key], theirs[key]) and ours[key].dtype == theirs[key].dtype, key
+    assert torch.equal(after_ours, after_theirs)
+
+
 def test_the_foreach_soft_update_is_softupdates_step():
     dims, spec = CASES[1][1], CASES[1][2]
     results = []
@@ -132,7 +154,16 @@ def test_the_setting_is_checked_and_is_not_a_setting_of_the_results():
     assert settings_diff(old, new) == [] and settings_diff(new, {"agent": {"lr": 3e-4, "update": "torchrl"}}) == []
 
 
-def test_a_whole_run_is_the_same_with_either_update(tmp_path):
-    summaries = [train(train_cfg(tmp_path / update, agent={"update": update})) for update in ("torchrl", "plain")]
+@pytest.mark.parametrize("env", [None, pytest.param({"name": "pendulum", "horizon": 50}, marks=pytest.mark.slow)],
+                         ids=["cartpole", "pendulum"])
+def test_a_whole_run_is_the_same_with_either_update(env, tmp_path):
+    """Updates, collection and evaluation (PlainActor) together: the same run."""
     keys = ("final_rho", "final_true_return", "queries", "human", "auto", "frames")
-    assert [{k: s[k] for k in keys} for s in summaries][0] == [{k: s[k] for k in keys} for s in summaries][1]
+    summaries = []
+    for update in ("torchrl", "plain"):
+        # a cheap method: the agent is what differs (the 40-update test above checks the updates one by one)
+        cfg = train_cfg(tmp_path / update, agent={"update": update}, total_frames=600,
+                        method={"name": "pebble_disagreement", "num_members": 2}, feedback={"budget": 6})
+        cfg["env"] = env or cfg["env"]
+        summaries.append({k: train(cfg)[k] for k in keys})
+    assert summaries[0] == summaries[1]
