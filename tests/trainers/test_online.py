@@ -228,11 +228,12 @@ def test_a_compiled_sac_loss_trains_like_the_eager_one(tmp_path):
         batch = _random_transitions(32, dims["observation_dim"], env.action_spec)
         torch.manual_seed(1)
         eager = loss(batch.clone())
-        torch.manual_seed(1)
-        # continuous SAC samples actions: inductor's own RNG would draw other ones, so compare with eager's
-        with torch._inductor.config.patch(fallback_random=True):
-            compiled = pbrl._compiler(True)(loss)(batch.clone())
-        for key in ("loss_actor", "loss_qvalue", "loss_alpha"):
-            assert torch.allclose(eager[key], compiled[key], rtol=1e-4, atol=1e-5), (env_cfg["name"], key)
+        for update in ("torchrl", "plain"):  # TorchRL's module, and the PlainSACLoss agent.update=plain computes
+            torch.manual_seed(1)
+            # continuous SAC samples actions: inductor's own RNG would draw other ones, so compare with eager's
+            with torch._inductor.config.patch(fallback_random=True):
+                compiled = pbrl._compiler(True, update)(loss)(batch.clone())
+            for key in ("loss_actor", "loss_qvalue", "loss_alpha"):
+                assert torch.allclose(eager[key], compiled[key], rtol=1e-4, atol=1e-5), (env_cfg["name"], update, key)
     summary = train(_tiny(tmp_path, agent={"compile": True}))
     assert summary["queries"] == 4 and summary["config"]["agent"]["compile"] is True
