@@ -18,13 +18,15 @@ a GPU.
 """
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
+from torchrl.modules.distributions.utils import safetanh_noeps
 from torchrl.objectives import DiscreteSACLoss, SACLoss
-from torchrl.objectives.sac import compute_rsample_log_prob
 
 __all__ = ["PlainActor", "PlainSACLoss", "foreach_soft_update"]
 
@@ -77,6 +79,11 @@ class PlainSACLoss:
         self.reward_key, self.terminated_key, self.action_key = ("next", keys.reward), ("next", keys.terminated), \
             keys.action
         self.obs_key = actor.in_keys[0]
+        self.affine = None
+        if not self.discrete:  # TanhNormal's affine part: only for bounds other than [-1, 1]
+            low, high = self.dist_kwargs["low"], self.dist_kwargs["high"]
+            if bool((high != 1.0).any()) or bool((low != -1.0).any()):
+                self.affine = ((high + low) / 2, (high - low) / 2)
         # the critics' layers in order: (weight, bias) of each Linear, stacked over the two critics [2, ...]
         self.critic = _linear_layers(loss.qvalue_network.module, loss.qvalue_network_params)
         self.target_critic = _linear_layers(loss.qvalue_network.module, loss.target_qvalue_network_params)
@@ -92,6 +99,24 @@ class PlainSACLoss:
             loss.log_alpha.data.clamp_(loss.min_log_alpha, loss.max_log_alpha)
         with torch.no_grad():
             return loss.log_alpha.exp()
+
+    def _rsample(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The continuous actor's reparameterised action and its log-probability: TorchRL's
+        ``TanhNormal.rsample_and_log_prob`` written out (its distribution and transform objects, built per
+        call, cost 0.7 ms of a 4.6 ms update here), the same operations in the same order."""
+        loc, scale = self.actor_net(observation)
+        noise = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()  # Normal.rsample's draw
+        preimage = loc + noise * scale
+        # in TanhNormal's order (the order autograd sums the preimage's gradients in): the action, the Normal's
+        # log-density, then TanhTransform's log|det J| plus (bounds other than [-1, 1]) the affine part's
+        squashed = safetanh_noeps(preimage)
+        action = squashed if self.affine is None else self.affine[0] + self.affine[1] * squashed
+        normal = -((preimage - loc) ** 2) / (2 * scale**2) - scale.log() - math.log(math.sqrt(2 * math.pi))
+        normal = normal.sum(-1)
+        ladj = 2.0 * (math.log(2.0) - preimage - nn.functional.softplus(-2.0 * preimage))
+        if self.affine is not None:
+            ladj = ladj + torch.abs(self.affine[1]).log().expand(preimage.shape)
+        return action, normal - ladj.sum(-1)
 
     def _dist(self, observation: torch.Tensor):
         out = self.actor_net(observation)
@@ -123,13 +148,13 @@ class PlainSACLoss:
             entropy_term = (log_prob * prob).sum(-1).detach()
         else:
             with torch.no_grad():
-                next_action, next_log_prob = compute_rsample_log_prob(self._dist(next_obs))
+                next_action, next_log_prob = self._rsample(next_obs)
                 next_q = _stacked_mlp(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
                 next_value = (next_q - alpha * next_log_prob.unsqueeze(-1)).min(0)[0]
                 target = (reward + gamma * not_terminated * next_value).squeeze(-1)
             q = _stacked_mlp(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
             loss_qvalue = nn.functional.mse_loss(q, target.expand_as(q), reduction="none").sum(0).mean()
-            new_action, log_prob = compute_rsample_log_prob(self._dist(obs))
+            new_action, log_prob = self._rsample(obs)
             detached = [(w.detach(), b.detach()) for w, b in self.critic]
             q_pi = _stacked_mlp(detached, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
             loss_actor = (alpha * log_prob - q_pi).mean()
@@ -141,6 +166,7 @@ class PlainSACLoss:
 
 def _check_supported(loss, discrete: bool) -> None:
     """Refuses a loss module whose forward :class:`PlainSACLoss` does not reproduce, naming what differs."""
+    from torchrl.modules import OneHotCategorical, TanhNormal
     from torchrl.objectives.value import TD0Estimator
 
     problems = []
@@ -165,6 +191,13 @@ def _check_supported(loss, discrete: bool) -> None:
         _linear_layers(loss.qvalue_network.module, loss.qvalue_network_params)
     except ValueError as err:
         problems.append(str(err))
+    dist_class = loss.actor_network.module[-1].distribution_class
+    dist_kwargs = set(loss.actor_network.module[-1].distribution_kwargs)
+    if discrete and dist_class is not OneHotCategorical:
+        problems.append(f"a discrete actor's {dist_class.__name__} (OneHotCategorical supported)")
+    if not discrete and (dist_class is not TanhNormal or not dist_kwargs <= {"low", "high"}):
+        problems.append(f"an actor's {dist_class.__name__} with {sorted(dist_kwargs)} (TanhNormal with low and high "
+                        "supported: its defaults, no tanh_loc)")
     if len(loss.actor_network.in_keys) != 1:
         problems.append(f"an actor reading {loss.actor_network.in_keys} (one observation key supported)")
     if problems:
