@@ -25,7 +25,9 @@ from scales import LEAD_POOLS, LEAD_SEEDS
 
 H1 = ["hybrid", "pebble_uniform", "seqrank_root"]
 H2 = ["seqrank_root", "no_ucb_lcb", "no_transitivity", "no_dethroning", "hybrid"]
-H3 = ["no_ucb_lcb", "seqrank_root", "proximity", "hybrid"]
+# dethroning without pseudo-labels against a random challenger and proximity (all three without them), and
+# the hybrid (dethroning with pseudo-labels) against the same with a random challenger (no_dethroning)
+H3 = ["no_ucb_lcb", "seqrank_root", "proximity", "hybrid", "no_dethroning"]
 CONVERGED = 0.85
 
 
@@ -78,18 +80,24 @@ def h3_table(by: dict[str, list[dict]]) -> str:
     def converged(r):
         return any(c["rho"] > CONVERGED for c in r["curve"])
 
-    ref = by.get("no_ucb_lcb") or []
-    k_ref = sum(map(converged, ref))
+    def p_vs(reference, m, k, n):
+        ref = by.get(reference) or []
+        if m == reference or not ref:
+            return ""
+        k_ref = sum(map(converged, ref))
+        return f"{fisher_exact([[k_ref, len(ref) - k_ref], [k, n - k]]).pvalue:.3f}"
+
+    # dethroning against the other challengers: without pseudo-labels (no_ucb_lcb against seqrank_root and
+    # proximity), and with them (the hybrid against no_dethroning, its random-challenger twin)
     lines = [f"| method | runs | converged (rho > {CONVERGED} within the budget) | share [95% Wilson] | "
-             "Fisher's exact p vs no_ucb_lcb |", "| --- | --- | --- | --- | --- |"]
+             "Fisher's exact p vs no_ucb_lcb | vs hybrid |", "| --- | --- | --- | --- | --- | --- |"]
     for m, runs in by.items():
         if not runs:
             continue
         k, n = sum(map(converged, runs)), len(runs)
         lo, hi = wilson(k, n)
-        p = "" if m == "no_ucb_lcb" or not ref else \
-            f"{fisher_exact([[k_ref, len(ref) - k_ref], [k, n - k]]).pvalue:.3f}"
-        lines.append(f"| {m} | {n} | {k}/{n} | {k / n:.2f} [{lo:.2f}, {hi:.2f}] | {p} |")
+        lines.append(f"| {m} | {n} | {k}/{n} | {k / n:.2f} [{lo:.2f}, {hi:.2f}] | {p_vs('no_ucb_lcb', m, k, n)} | "
+                     f"{p_vs('hybrid', m, k, n)} |")
     return "\n".join(lines)
 
 

@@ -136,9 +136,10 @@ SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded
 LEADS = ["disagreement_closure", "disagreement_diverse", "insertion_disagreement", "bald_pairs", "epig_pairs",
          "hybrid_balanced",
          # learning from the segments nobody labelled (SURF, REED, the UCB/LCB pseudo-labels spread over the
-         # pool), and the informed-selection reference (reads the true returns); the combinations reed_surf
-         # and spread_surf (conf/method/) are not screened yet
-         "informed_oracle", "spread_pseudo_labels", "reed", "surf"]
+         # pool), the informed-selection reference (reads the true returns), and the two best model sides
+         # together (reed_spread); the SURF combinations reed_surf and spread_surf (conf/method/) are not
+         # screened (SURF was the worst model side)
+         "informed_oracle", "spread_pseudo_labels", "reed", "surf", "reed_spread"]
 LEAD_POOLS = ["graded_cartpole", "graded_sweep_into", "graded_push_upper", "graded_door_open_q80"]
 LEAD_SEEDS = 5
 # the stability lead: PEBBLE disagreement (falls after its best on 12 of 80 suite runs, at train
