@@ -23,7 +23,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from pref_torchrl.envs import env_dims, make_env
 from pref_torchrl.reward import RewardEnsemble
 from pref_torchrl.trainers.agent import AgentConfig, make_agent, make_loss, make_optimizers, make_qvalue
-from pref_torchrl.trainers.pbrl import _sac_update
+from pref_torchrl.trainers.pbrl import _compiler, _sac_update
 from pref_torchrl.transforms import PreferenceReward
 
 
@@ -32,7 +32,9 @@ def build(env, dims, reward_key: str, seed: int = 0):
     cfg = AgentConfig()
     actor = make_agent(cfg, env.action_spec, dims)
     loss, target = make_loss(cfg, actor, make_qvalue(cfg, dims), dims, reward_key=reward_key)
-    return loss, make_optimizers(cfg, loss), target  # the argument order of _sac_update
+    # ours: what the trainer's update calls by default (agent.update=plain); the baseline: TorchRL's module
+    forward = _compiler(False, cfg.update)(loss) if reward_key == "pref_reward" else loss
+    return forward, make_optimizers(cfg, loss), target  # the argument order of _sac_update
 
 
 def plain_update(loss, optimizer, target, batch) -> None:

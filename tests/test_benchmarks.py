@@ -19,7 +19,7 @@ CASES = {
                               "--updates", "2"], "x num_envs=1"),
     "bench_query_round.py": (["--rounds", "3", "--transitions", "5000", "--candidates", "10"], "share"),
     "bench_online_loop.py": (["--frames", "2200", "--budget", "2", "--updates", "2", "--blocks", "1"],
-                             "x the plain update"),
+                             "ratio: update"),
     "bench_reward_update.py": (["--segments", "20", "--direct", "30", "--steps", "2"], "x the baseline"),
     "bench_model_side.py": (["--episodes", "3", "--labels", "20", "--repeats", "1"], "ratio to plain"),
 }
