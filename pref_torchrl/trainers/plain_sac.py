@@ -1,20 +1,21 @@
-"""SAC's losses in plain tensor operations on the parameters of a TorchRL SAC loss module.
+"""SAC's update path in plain tensor operations on the parameters of TorchRL's SAC modules (``agent.update=plain``).
 
 TorchRL's :class:`~torchrl.objectives.DiscreteSACLoss` / :class:`~torchrl.objectives.SACLoss` spend most of
-an update in their plumbing, not in arithmetic: on the online presets' 2 x 64 networks and batch 256 on
-these 2-core machines, the module's forward takes 9.5 ms (CartPole) and 13 ms (Pendulum) where its
-matrix products take about 1 (``torch.vmap`` over the two critics, ``to_module`` parameter swaps and
-TensorDicts built per call: ``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the
-same three losses from the same parameter tensors (the loss module's actor, its two stacked critics
-and their targets, ``log_alpha``) with the actor's own ``nn`` module, one batched matrix product per
-critic layer for both critics, and the actor's own distribution class. The optimizer, the target
-updater and the checkpoint stay TorchRL's, so the two are interchangeable (``agent.update``); the
-losses and gradients agree to float precision (``tests/trainers/test_plain_sac.py`` states the
-tolerance).
+an update in their plumbing, not in arithmetic (``torch.vmap`` over the two critics, ``to_module``
+parameter swaps, TensorDicts and distribution objects built per call): with them the trainer's update ran
+at 0.45-0.58x a plain-PyTorch SAC update on the online presets' 2 x 64 networks on these 2 cores, 0.72x
+on drawer-close's 2 x 256 (``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the same
+three losses from the same parameter tensors (the loss module's actor, its two stacked critics and their
+targets, ``log_alpha``) with the actor's own ``nn`` module, one batched matrix product per critic layer
+for both critics, and TanhNormal's sample and log-probability written out in its own order:
+1.02-1.08x the plain update. :class:`PlainActor` is the actor's call in the collector and the
+evaluation, :func:`foreach_soft_update` the target update. The optimizer, the target updater's state
+and the checkpoint stay TorchRL's, and on CPU the numbers are the same bits (losses, gradients, whole
+runs: ``tests/trainers/test_plain_sac.py``), so either path may run a run (``agent.update``).
 
-It is written by hand because TorchRL has no such path: its ``torch.compile`` option removes part of
-the overhead at a one-off compilation per loss module, :class:`~tensordict.nn.CudaGraphModule` needs
-a GPU.
+Written by hand because TorchRL has no such path: its ``torch.compile`` option removes part of the
+overhead at a one-off compilation per loss module (and other last bits), and
+:class:`~tensordict.nn.CudaGraphModule` needs a GPU.
 """
 from __future__ import annotations
 
@@ -102,8 +103,9 @@ class PlainSACLoss:
 
     def _rsample(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The continuous actor's reparameterised action and its log-probability: TorchRL's
-        ``TanhNormal.rsample_and_log_prob`` written out (its distribution and transform objects, built per
-        call, cost 0.7 ms of a 4.6 ms update here), the same operations in the same order."""
+        ``TanhNormal.rsample_and_log_prob`` written out, the same operations in the same order (building its
+        distribution and transform objects twice per update held Pendulum's update at 0.73x the plain one;
+        written out, 1.02x)."""
         loc, scale = self.actor_net(observation)
         noise = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()  # Normal.rsample's draw
         preimage = loc + noise * scale
