@@ -7,8 +7,8 @@ at 0.45-0.58x a plain-PyTorch SAC update on the online presets' 2 x 64 networks 
 on drawer-close's 2 x 256 (``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the same
 three losses from the same parameter tensors (the loss module's actor, its two stacked critics and their
 targets, ``log_alpha``) with the actor's own ``nn`` module, one batched matrix product per critic layer
-for both critics, and TanhNormal's sample and log-probability written out in its own order:
-1.02-1.08x the plain update. :class:`PlainActor` is the actor's call in the collector and the
+for both critics (``torch.vmap`` of ``linear``, as TorchRL maps them), and TanhNormal's sample and
+log-probability written out in its own order. :class:`PlainActor` is the actor's call in the collector and the
 evaluation, :func:`foreach_soft_update` the target update. The optimizer, the target updater's state
 and the checkpoint stay TorchRL's, and on CPU the numbers are the same bits (losses, gradients, whole
 runs: ``tests/trainers/test_plain_sac.py``), so either path may run a run (``agent.update``).
@@ -104,8 +104,7 @@ class PlainSACLoss:
     def _rsample(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The continuous actor's reparameterised action and its log-probability: TorchRL's
         ``TanhNormal.rsample_and_log_prob`` written out, the same operations in the same order (building its
-        distribution and transform objects twice per update held Pendulum's update at 0.73x the plain one;
-        written out, 1.02x)."""
+        distribution and transform objects twice per update cost Pendulum's update a third of its rate)."""
         loc, scale = self.actor_net(observation)
         noise = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()  # Normal.rsample's draw
         preimage = loc + noise * scale
@@ -225,15 +224,22 @@ def _linear_layers(net: nn.Module, params: TensorDictBase) -> list[tuple[torch.T
     return layers
 
 
-def _stacked_mlp(layers, x: torch.Tensor) -> torch.Tensor:
-    """The K critics at once on the shared input ``x [B, D]``: ``[K, B, out]`` (one batched product per layer)."""
-    k = layers[0][0].shape[0]
-    h = x.expand(k, *x.shape)
+def _mlp(layers, x: torch.Tensor) -> torch.Tensor:
     for i, (w, b) in enumerate(layers):
-        h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+        x = nn.functional.linear(x, w, b)
         if i < len(layers) - 1:
-            h = torch.relu(h)
-    return h
+            x = torch.relu(x)
+    return x
+
+
+def _stacked_mlp(layers, x: torch.Tensor) -> torch.Tensor:
+    """The K critics at once on the shared input ``x [B, D]``: ``[K, B, out]``.
+
+    ``torch.vmap`` over the stacked weights, as TorchRL's loss maps its critic: the same batched kernels, so
+    the same bits. (One ``torch.baddbmm`` per layer is 30% faster on 2 x 64 critics but its gradients differ
+    from TorchRL's in the last bit from 2 x 256 on: 3e-8 to 5e-7, enough for the default CartPole run to end
+    at rho 0.884 instead of 0.919.)"""
+    return torch.vmap(_mlp, in_dims=(0, None))(layers, x)
 
 
 def foreach_soft_update(target) -> None:

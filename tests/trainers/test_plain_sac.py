@@ -30,8 +30,8 @@ CASES = [
 ]
 
 
-def _setup(dims, spec, seed=0, log_alpha=-0.7):
-    cfg = AgentConfig(hidden=(32, 32))
+def _setup(dims, spec, seed=0, log_alpha=-0.7, hidden=(32, 32)):
+    cfg = AgentConfig(hidden=hidden)
     torch.manual_seed(seed)
     loss, target = make_loss(cfg, make_agent(cfg, spec, dims), make_qvalue(cfg, dims), dims, reward_key="reward")
     with torch.no_grad():
@@ -54,10 +54,13 @@ def _batch(dims, spec, n=64, seed=1):
                                 "terminated": terminated}}, [n])
 
 
+@pytest.mark.parametrize("hidden", [(32, 32), (256, 256)], ids=["2x32", "2x256"])
 @pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
-def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec):
-    _, loss, _ = _setup(dims, spec)
-    batch = _batch(dims, spec)
+def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec, hidden):
+    """2 x 256 too (the default agent's and drawer-close's): one batched product per critic layer gave the same
+    losses there but gradients off by up to 5e-7, and the default CartPole run ended at rho 0.884, not 0.919."""
+    _, loss, _ = _setup(dims, spec, hidden=hidden)
+    batch = _batch(dims, spec, n=256)
     params = [p for p in loss.parameters() if p.requires_grad]
     results = []
     for forward in (loss, PlainSACLoss(loss)):
