@@ -177,7 +177,7 @@ class AgentConfig(_Group):
             the same losses from the same parameters in plain tensor operations) or ``torchrl`` (TorchRL's
             ``DiscreteSACLoss`` / ``SACLoss`` module, which every run made before this setting used). On CPU both
             give the same bits, losses, gradients and whole runs alike, so it is not a setting of the results;
-            ``plain`` is the faster (``benchmarks/bench_online_loop.py``; docs/performance.md). A network it does
+            ``plain`` is the faster (``benchmarks/bench_online_loop.py``; docs/online.md). A network it does
             not compute is refused before the run starts.
         compile: run the SAC loss's forward through ``torch.compile`` (TorchRL's module: 1.9-2.1x the update
             rate of its eager forward for the online presets' 2 x 64 networks on 2 CPU cores,

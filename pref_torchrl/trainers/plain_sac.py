@@ -1,10 +1,10 @@
 """SAC's update path in plain tensor operations on the parameters of TorchRL's SAC modules (``agent.update=plain``).
 
 TorchRL's :class:`~torchrl.objectives.DiscreteSACLoss` / :class:`~torchrl.objectives.SACLoss` spend most of
-an update in their plumbing, not in arithmetic (``torch.vmap`` over the two critics, ``to_module``
-parameter swaps, TensorDicts and distribution objects built per call): with them the trainer's update ran
-at 0.45-0.58x a plain-PyTorch SAC update on the online presets' 2 x 64 networks on these 2 cores, 0.72x
-on drawer-close's 2 x 256 (``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the same
+an update in their plumbing, not in arithmetic (``to_module`` parameter swaps, TensorDicts and
+distribution objects built per call): with them the trainer's update ran at 0.45-0.58x a plain-PyTorch SAC
+update on the online presets' 2 x 64 networks on these 2 cores, with this path at 0.79x on CartPole
+(``benchmarks/bench_online_loop.py``). :class:`PlainSACLoss` computes the same
 three losses from the same parameter tensors (the loss module's actor, its two stacked critics and their
 targets, ``log_alpha``) with the actor's own ``nn`` module, one batched matrix product per critic layer
 for both critics (``torch.vmap`` of ``linear``, as TorchRL maps them), and TanhNormal's sample and
