@@ -90,6 +90,7 @@ class EnsembleTrainer:
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from pref_torchrl.reward import RewardEnsemble, EnsembleTrainer
+        >>> _ = torch.manual_seed(0)  # the data's draw (unseeded, the accuracy depended on the tests run before)
         >>> obs = torch.randn(20, 5, 2)
         >>> segs = TensorDict({"observation": obs, "action": torch.zeros(20, 5, 1),
         ...                    "segment_id": torch.arange(20)[:, None].expand(20, 5)}, [20, 5])
