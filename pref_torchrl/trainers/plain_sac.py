@@ -120,9 +120,8 @@ class PlainSACLoss:
         return action, normal - ladj.sum(-1)
 
     def _dist(self, observation: torch.Tensor):
-        out = self.actor_net(observation)
-        return self.dist_class(logits=out, **self.dist_kwargs) if self.discrete else \
-            self.dist_class(*out, **self.dist_kwargs)
+        """The discrete actor's distribution (the continuous one is sampled by :meth:`_rsample`)."""
+        return self.dist_class(logits=self.actor_net(observation), **self.dist_kwargs)
 
     def __call__(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         obs, next_obs = batch.get(self.obs_key), batch.get(("next", self.obs_key))
