@@ -119,15 +119,17 @@ class PlainSAC:
             torch._foreach_lerp_(list(self.targets.parameters()), list(self.qs.parameters()), self.tau)
 
 
-def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = False, update: str | None = None):
-    """The trainer's update step (``rb.sample`` + ``_sac_update``) on a filled buffer, its losses computed as
-    ``update`` says (``agent.update``: ``plain``, the default, or ``torchrl``); ``compile_loss``: that forward
-    through ``torch.compile``."""
+def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = False, update: str | None = None,
+          critics: str | None = None):
+    """The trainer's update step (``sample_sac_batch`` + ``_sac_update``) on a filled buffer, its losses computed
+    as ``update`` and ``critics`` say (``agent.update``: ``plain``, the default, or ``torchrl``;
+    ``agent.critics``: ``separate``, the default, or ``batched``); ``compile_loss``: that forward through
+    ``torch.compile``."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from pref_torchrl.envs import env_dims, make_env
     from pref_torchrl.trainers.agent import make_agent, make_loss, make_optimizers, make_qvalue
-    from pref_torchrl.trainers.pbrl import _compiler, _sac_update
+    from pref_torchrl.trainers.pbrl import _compiler, _sac_update, sample_sac_batch
     from pref_torchrl.trainers.throughput import _random_transitions
 
     env = make_env(env_cfg, seed=0)
@@ -141,8 +143,8 @@ def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = Fa
             group["fused"], group["foreach"] = True, False
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20_000), batch_size=agent_cfg.batch_size)
     rb.extend(_random_transitions(20_000, dims["observation_dim"], env.action_spec))
-    step = _compiler(compile_loss, update or agent_cfg.update)(loss)
-    return lambda: _sac_update(step, optimizer, target, rb.sample()), dims
+    step = _compiler(compile_loss, update or agent_cfg.update, critics or agent_cfg.critics)(loss)
+    return lambda: _sac_update(step, optimizer, target, sample_sac_batch(rb, agent_cfg.batch_size)), dims
 
 
 @contextlib.contextmanager
@@ -226,13 +228,16 @@ def main(argv=None) -> None:
     discrete = dims["discrete"]
     make = lambda **kw: PlainSAC(dims["observation_dim"], dims["action_dim"], discrete, agent_cfg.hidden,  # noqa: E731
                                  agent_cfg.batch_size, **kw).update
-    default = f"our trainer's update (agent.update={agent_cfg.update}, the default)"
+    default = f"our trainer's update (the default: {agent_cfg.update}, critics {agent_cfg.critics})"
     loops = {"plain PyTorch SAC update (Adam foreach)": make(),
              "plain PyTorch SAC update (Adam fused)": make(adam="fused"),
              "plain PyTorch SAC update (Adam for-loop)": make(adam="loop"),
              default: ours,
+             "our trainer's update, agent.critics=batched (TorchRL's bits)": _ours(env_cfg, agent_cfg,
+                                                                                  critics="batched")[0],
              "our trainer's update, agent.update=torchrl (TorchRL's loss)": _ours(env_cfg, agent_cfg,
-                                                                                 update="torchrl")[0],
+                                                                                 update="torchrl",
+                                                                                 critics="batched")[0],
              "our trainer's update, Adam fused": _ours(env_cfg, agent_cfg, fused=True)[0]}
     if args.compile:
         loops["plain PyTorch SAC update, torch.compile'd loss"] = make(compile_loss=True)

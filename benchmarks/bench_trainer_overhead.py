@@ -32,8 +32,9 @@ def build(env, dims, reward_key: str, seed: int = 0):
     cfg = AgentConfig()
     actor = make_agent(cfg, env.action_spec, dims)
     loss, target = make_loss(cfg, actor, make_qvalue(cfg, dims), dims, reward_key=reward_key)
-    # ours: what the trainer's update calls by default (agent.update=plain); the baseline: TorchRL's module
-    forward = _compiler(False, cfg.update)(loss) if reward_key == "pref_reward" else loss
+    # ours: what the trainer's update calls by default (agent.update=plain, agent.critics=separate); the
+    # baseline: TorchRL's module
+    forward = _compiler(False, cfg.update, cfg.critics)(loss) if reward_key == "pref_reward" else loss
     return forward, make_optimizers(cfg, loss), target  # the argument order of _sac_update
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from pref_torchrl.evaluation.records import RECORD_NAME, unpack_runs
 
 # the scales and their experiments (launch/scales.py), which the report tables from the same list
-from scales import PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
+from scales import ONLINE_RECORDED_WITH, PENDULUM, SCALE_OVERRIDES, SCALES, Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
@@ -53,7 +53,8 @@ def multirun_command(runs_dir: Path, exp: Experiment, seeds: list[int], extra: l
              f"hydra.sweep.dir={runs_dir}"]
     if exp.online:  # the reward-benchmark --override settings do not apply to SAC runs
         return [sys.executable, "-m", "pref_torchrl", "-m", f"env={exp.pool}", *sweep,
-                "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true", *exp.overrides,
+                "hydra.sweep.subdir=${method.name}/seed${seed}", "progress=false", "resume=true",
+                *ONLINE_RECORDED_WITH, *exp.overrides,
                 *online_extra, *launcher]
     return [BENCHMARK, "-m", f"pool={exp.pool}", *sweep,
             *(o.format(pools=runs_dir.parent / "pools") for o in exp.overrides), *extra, *launcher]

@@ -155,6 +155,10 @@ STABILITY = {"lr": "reward_model.lr=0.0003", "wd": "reward_model.weight_decay=0.
 # directory, on the best method online (the hybrid: CartPole's highest normalized IQM of the learners, 0.97 at 5
 # seeds when chosen, 0.89 at 10) and on the strongest baseline (PEBBLE disagreement; offline the strongest, online
 # at 5 seeds 0.86); bald_pairs, chosen offline, had the lowest normalized AUC of the learners online (5 seeds)
+# the agent settings every online table's runs were made with, where today's default differs: the critics as one
+# batched product (TorchRL's bits; the default is now each critic on its own, 1.1-1.3x faster but not the same bits),
+# so a rerun with resume / skip_done continues those runs instead of starting runs of other settings
+ONLINE_RECORDED_WITH = ("agent.critics=batched",)
 ONLINE_METHODS = ["true_reward", "no_feedback", "pebble_uniform", "pebble_disagreement", "bald_pairs", "hybrid"]
 ONLINE_QPA_METHODS = ["hybrid", "pebble_disagreement"]
 # MetaWorld (12-18 min a run here, two at a time): the issue's four (the bounds, the strongest baseline, the benchmark's

@@ -95,6 +95,7 @@ ADDED_SETTINGS = {
     "feedback.recent_episodes": None,  # QPA's option: candidates came from the whole buffer before
     "agent.recent_share": 0.0,  # QPA's option: uniform SAC batches before
     "agent.compile": False,  # the SAC loss ran eagerly before
+    "agent.critics": "batched",  # the critics were one batched (vmap) product per layer before: TorchRL's bits
 }
 
 

@@ -209,7 +209,8 @@ def test_a_setting_added_later_compares_as_the_value_older_runs_ran_with():
     from pref_torchrl.run_settings import ADDED_SETTINGS, settings_diff
 
     assert ADDED_SETTINGS == {"reward_model.weight_decay": 0.0, "eval.episodes": 1, "eval.heldout_episodes": 12,
-                              "feedback.recent_episodes": None, "agent.recent_share": 0.0, "agent.compile": False}
+                              "feedback.recent_episodes": None, "agent.recent_share": 0.0, "agent.compile": False,
+                              "agent.critics": "batched"}
     old = {"budget": 100, "reward_model": {"lr": 0.001}}
     new = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.0}}
     decayed = {"budget": 100, "reward_model": {"lr": 0.001, "weight_decay": 0.001}}

@@ -68,6 +68,8 @@ MAX_CANDIDATES = 5000
 RELABEL_MODES = ("eager", "lazy")
 #: how the SAC losses are computed (``agent.update``): plain tensor operations, or TorchRL's loss module
 SAC_UPDATES = ("plain", "torchrl")
+#: how the plain update computes the two critics (``agent.critics``; PlainSACLoss's ``critics``)
+SAC_CRITICS = ("separate", "batched")
 
 _LOGGERS = ("", "csv", "tensorboard", "wandb", "mlflow")
 
@@ -179,6 +181,11 @@ class AgentConfig(_Group):
             give the same bits, losses, gradients and whole runs alike, so it is not a setting of the results;
             ``plain`` is the faster (``benchmarks/bench_online_loop.py``; docs/online.md). A network it does
             not compute is refused before the run starts.
+        critics: how ``plain`` computes the two critics: ``separate`` (each its own ``addmm`` per layer, as
+            ``nn.Linear`` does; the default) or ``batched`` (one batched product per layer for both, as TorchRL's
+            ``vmap`` does: TorchRL's bits, what every run made before this setting used). ``separate`` is
+            1.1-1.3x faster on 2 x 64 critics here, its losses and gradients within 4e-7 (relative) of TorchRL's, but
+            not equal, so whole runs differ (chaos): a setting of the results. ``update=torchrl`` is ``batched``.
         compile: run the SAC loss's forward through ``torch.compile`` (TorchRL's module: 1.9-2.1x the update
             rate of its eager forward for the online presets' 2 x 64 networks on 2 CPU cores,
             ``benchmarks/bench_online_loop.py``; a one-off compilation of about half a minute per loss); its
@@ -207,6 +214,7 @@ class AgentConfig(_Group):
     utd_ratio: float = 1.0
     recent_share: float = 0.0
     update: str = "plain"
+    critics: str = "separate"
     compile: bool = False
 
     def __post_init__(self) -> None:
@@ -225,6 +233,10 @@ class AgentConfig(_Group):
         require(0 <= number(g, "recent_share", w) < 1, f"{w}recent_share", self.recent_share,
                  "must be in [0, 1) (QPA's hybrid experience replay uses 0.5)")
         require(self.update in SAC_UPDATES, f"{w}update", self.update, f"one of {list(SAC_UPDATES)}")
+        require(self.critics in SAC_CRITICS, f"{w}critics", self.critics, f"one of {list(SAC_CRITICS)}")
+        require(self.update == "plain" or self.critics == "batched", f"{w}critics", self.critics,
+                "agent.update=torchrl computes the critics batched (TorchRL's vmap): set agent.critics=batched "
+                "with it")
         is_bool(g, "compile", w)
 
     def validate(self) -> None:

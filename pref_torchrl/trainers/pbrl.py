@@ -35,9 +35,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase, is_tensor_collection
+from tensordict.nn.utils import _set_dispatch_td_nn_modules
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer, TensorStorage
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..collectors import STEP_ID_KEY, BufferSegmentSampler, PreferenceCollector, StepIds, query_and_update
@@ -151,7 +152,7 @@ def sample_sac_batch(rb: TensorDictReplayBuffer, batch_size: int, recent_share: 
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer, TensorStorage
         >>> from pref_torchrl.trainers.pbrl import sample_sac_batch
         >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=8)
         >>> _ = rb.extend(TensorDict({"x": torch.arange(100)}, [100]))
@@ -160,17 +161,54 @@ def sample_sac_batch(rb: TensorDictReplayBuffer, batch_size: int, recent_share: 
         (torch.Size([8]), True)
     """
     if recent_share <= 0 or recent is None or not len(recent):
-        return rb.sample(batch_size)
-    k = int(round(recent_share * batch_size))
-    # with replacement, as torchrl's RandomSampler draws the uniform batches
-    index = torch.cat([torch.randint(len(rb), (batch_size - k,)), recent[torch.randint(len(recent), (k,))]])
-    return rb[index]
+        if type(rb.sampler) is not RandomSampler or not isinstance(rb.storage, TensorStorage) or \
+                rb.storage.ndim != 1:
+            return rb.sample(batch_size)
+        index = rb.storage._rand_given_ndim(batch_size)  # RandomSampler's draw, from the storage's generator
+    else:
+        k = int(round(recent_share * batch_size))
+        # with replacement, as torchrl's RandomSampler draws the uniform batches
+        index = torch.cat([torch.randint(len(rb), (batch_size - k,)), recent[torch.randint(len(recent), (k,))]])
+    return _rows(rb, index)
 
 
-def _compiler(enabled: bool, update: str = "torchrl"):
+def _rows(rb: TensorDictReplayBuffer, index: torch.Tensor) -> TensorDictBase:
+    """``rb.sample``'s batch for the storage positions ``index`` (each < ``len(rb)``): the rows, their
+    ``"index"``, then the buffer's transforms. Written out because the buffer's locks, info dict and storage
+    view cost more than the rows themselves: 0.6-0.8 ms against 0.11 ms for a 256-row batch of the trainer's
+    entries here (TensorDict's own indexing: 0.18 ms)."""
+    storage = rb.storage._storage if isinstance(rb.storage, TensorStorage) else None
+    rows = _gathered(storage, index) if is_tensor_collection(storage) else None
+    if rows is None:
+        return rb[index]
+    rows["index"] = index
+    data = TensorDict(rows, batch_size=index.shape, device=storage.device)
+    if rb.transform is not None and len(rb.transform):
+        with data.unlock_(), _set_dispatch_td_nn_modules(True):  # as rb.sample calls them
+            data = rb.transform(data)
+    return data
+
+
+def _gathered(td: TensorDictBase, index: torch.Tensor) -> dict | None:
+    """The rows ``index`` of every entry of ``td`` as nested dicts of tensors; None if an entry is not a tensor
+    (then TensorDict's own indexing is the one that knows it)."""
+    rows = {}
+    for key, value in td.items():
+        if isinstance(value, torch.Tensor):
+            rows[key] = value[index]
+        elif is_tensor_collection(value) and type(value) is TensorDict:
+            rows[key] = _gathered(value, index)
+            if rows[key] is None:
+                return None
+        else:
+            return None
+    return rows
+
+
+def _compiler(enabled: bool, update: str = "torchrl", critics: str = "batched"):
     """``loss -> what SAC's update calls``: the TorchRL module itself (``agent.update=torchrl``) or its
-    :class:`PlainSACLoss` (``plain``), or (``agent.compile``) the ``torch.compile`` of either, made once per
-    loss module (they share its parameters)."""
+    :class:`PlainSACLoss` (``plain``, its critics as ``critics`` says), or (``agent.compile``) the
+    ``torch.compile`` of either, made once per loss module (they share its parameters)."""
     if not enabled and update == "torchrl":
         return lambda loss: loss
     made: dict[int, Any] = {}
@@ -178,7 +216,7 @@ def _compiler(enabled: bool, update: str = "torchrl"):
     def compiled(loss):
         if id(loss) not in made:
             made.clear()  # the warm-up's loss is gone once the critic is reset
-            forward = PlainSACLoss(loss) if update == "plain" else loss
+            forward = PlainSACLoss(loss, critics) if update == "plain" else loss
             # (a PlainSACLoss is not a module: its __call__ is what dynamo traces)
             made[id(loss)] = (torch.compile(forward if update == "torchrl" else forward.__call__) if enabled
                               else forward)
@@ -274,9 +312,9 @@ def make_sac(c: TrainConfig, device: torch.device) -> tuple:
     loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims,
                              reward_key="intrinsic_reward")
     if agent_cfg.update == "plain":  # refused here, before any frame, if the networks are not what it computes
-        PlainSACLoss(loss), PlainActor(actor)
+        PlainSACLoss(loss, agent_cfg.critics), PlainActor(actor)
     return env, eval_env, dims, agent_cfg, actor, loss, target, make_optimizers(agent_cfg, loss), \
-        _compiler(agent_cfg.compile, agent_cfg.update)
+        _compiler(agent_cfg.compile, agent_cfg.update, agent_cfg.critics)
 
 
 def make_reward_model(c: TrainConfig, dims: dict, device: torch.device,
@@ -429,7 +467,8 @@ def _train_step(c: TrainConfig, run: _Run, state: dict, n: int) -> dict:
     if frames <= c.random_steps + c.warmup_steps:
         # Phase 1: SAC on the kNN state entropy of the buffer (written by entropy_reward at sample time)
         for _ in range(num_updates):
-            update_info = _sac_update(run.compiled(run.loss), run.optimizer, run.target, run.rb.sample())
+            update_info = _sac_update(run.compiled(run.loss), run.optimizer, run.target,
+                                      sample_sac_batch(run.rb, run.agent_cfg.batch_size))
         return update_info
     if not state["critic_reset"]:  # PEBBLE: reset the critic after the warm-up
         run.reset_critic()

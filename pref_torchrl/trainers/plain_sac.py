@@ -29,6 +29,8 @@ from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules.distributions.utils import safetanh_noeps
 from torchrl.objectives import DiscreteSACLoss, SACLoss
 
+from ..config.schema import SAC_CRITICS
+
 __all__ = ["PlainActor", "PlainSACLoss", "foreach_soft_update"]
 
 
@@ -48,6 +50,13 @@ class PlainSACLoss:
 
     Args:
         loss (DiscreteSACLoss | SACLoss): the TorchRL loss module whose parameters are used.
+        critics (str): how the two critics are computed (``agent.critics``): ``"batched"``, one batched
+            matrix product per layer for both (``torch.vmap``, as TorchRL maps them: TorchRL's bits), or
+            ``"separate"``, each critic's layers as ``nn.Linear`` computes them (one ``addmm`` each, bias
+            fused). ``separate`` ran the update 1.1-1.3x faster on 2 x 64 critics on these 2 cores, and its
+            losses and gradients agree with TorchRL's to 4e-7 of their largest entry
+            (``tests/trainers/test_plain_sac.py``), but not to the bit, so whole runs differ: it is a setting
+            of the results.
 
     Examples:
         >>> import torch
@@ -67,7 +76,10 @@ class PlainSACLoss:
         True
     """
 
-    def __init__(self, loss: DiscreteSACLoss | SACLoss) -> None:
+    def __init__(self, loss: DiscreteSACLoss | SACLoss, critics: str = "batched") -> None:
+        if critics not in SAC_CRITICS:
+            raise ValueError(f"critics={critics!r} is not allowed: one of {list(SAC_CRITICS)}")
+        self.critics = _stacked_mlp if critics == "batched" else _separate_mlp
         self.discrete = isinstance(loss, DiscreteSACLoss)
         if not self.discrete and not isinstance(loss, SACLoss):
             raise TypeError(f"PlainSACLoss computes DiscreteSACLoss or SACLoss, got {type(loss).__name__}")
@@ -135,10 +147,10 @@ class PlainSACLoss:
             with torch.no_grad():  # the target: the exact expectation over the actions
                 next_prob = self._dist(next_obs).probs
                 next_log_prob = torch.log(torch.where(next_prob == 0, 1e-8, next_prob))
-                next_q = _stacked_mlp(self.target_critic, next_obs)  # [2, B, A]
+                next_q = self.critics(self.target_critic, next_obs)  # [2, B, A]
                 next_value = (next_prob * (next_q.min(0)[0] - alpha * next_log_prob)).sum(-1).unsqueeze(-1)
                 target = (reward + gamma * not_terminated * next_value).squeeze(-1)
-            q = _stacked_mlp(self.critic, obs)  # [2, B, A]
+            q = self.critics(self.critic, obs)  # [2, B, A]
             chosen = (q * action.to(torch.float)).sum(-1)
             loss_qvalue = nn.functional.mse_loss(chosen, target.expand_as(chosen), reduction="none").sum(0).mean()
             dist = self._dist(obs)
@@ -149,14 +161,14 @@ class PlainSACLoss:
         else:
             with torch.no_grad():
                 next_action, next_log_prob = self._rsample(next_obs)
-                next_q = _stacked_mlp(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
+                next_q = self.critics(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
                 next_value = (next_q - alpha * next_log_prob.unsqueeze(-1)).min(0)[0]
                 target = (reward + gamma * not_terminated * next_value).squeeze(-1)
-            q = _stacked_mlp(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
+            q = self.critics(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
             loss_qvalue = nn.functional.mse_loss(q, target.expand_as(q), reduction="none").sum(0).mean()
             new_action, log_prob = self._rsample(obs)
             detached = [(w.detach(), b.detach()) for w, b in self.critic]
-            q_pi = _stacked_mlp(detached, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
+            q_pi = self.critics(detached, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
             loss_actor = (alpha * log_prob - q_pi).mean()
             entropy_term = log_prob.detach()
         target_entropy = loss.target_entropy
@@ -239,6 +251,17 @@ def _stacked_mlp(layers, x: torch.Tensor) -> torch.Tensor:
     from TorchRL's in the last bit from 2 x 256 on: 3e-8 to 5e-7, enough for the default CartPole run to end
     at rho 0.884 instead of 0.919.)"""
     return torch.vmap(_mlp, in_dims=(0, None))(layers, x)
+
+
+def _separate_mlp(layers, x: torch.Tensor) -> torch.Tensor:
+    """The K critics one after the other, each layer one ``addmm`` as ``nn.Linear`` computes it: ``[K, B, out]``.
+
+    Faster than :func:`_stacked_mlp` on small critics on CPU (a batched product and a separate broadcast bias
+    add cost more than K fused ``addmm``s: 10-30% of a 2 x 64 update here), but the bias enters the product's
+    accumulation, so the last bits differ from TorchRL's."""
+    # unbind, not w[k]: one backward (a stack) per parameter instead of a zero-filled copy per critic
+    per_critic = zip(*[tuple(zip(w.unbind(0), b.unbind(0), strict=True)) for w, b in layers], strict=True)
+    return torch.stack([_mlp(critic, x) for critic in per_critic])
 
 
 def foreach_soft_update(target) -> None:

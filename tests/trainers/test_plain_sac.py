@@ -1,11 +1,15 @@
-"""agent.update=plain: SAC's losses in plain tensor operations are TorchRL's, to the bit, on the trainer's networks.
+"""agent.update=plain: SAC's losses in plain tensor operations are TorchRL's on the trainer's networks.
 
-The tolerance is zero: on the networks make_agent / make_qvalue build, PlainSACLoss performs the same
-operations on the same tensors in the same order as TorchRL's DiscreteSACLoss / SACLoss (the critics' two
-matrix products as one batched product, which on these CPU kernels gives the same bits), so the losses,
-their gradients and a run of updates are asserted equal, not close.
+With ``agent.critics=batched`` the tolerance is zero: on the networks make_agent / make_qvalue build,
+PlainSACLoss performs the same operations on the same tensors in the same order as TorchRL's DiscreteSACLoss /
+SACLoss (the critics' two matrix products as one batched product, which on these CPU kernels gives the same
+bits), so the losses, their gradients and a run of updates are asserted equal, not close. With
+``agent.critics=separate`` (the default: each critic its own fused ``addmm``) the bias enters the product's
+accumulation, so the bits differ: the losses and gradients are asserted within ``SEPARATE_TOLERANCE``.
 """
 from __future__ import annotations
+
+import functools
 
 import pytest
 import torch
@@ -17,10 +21,14 @@ from torchrl.modules import MLP, ValueOperator
 from pref_torchrl.config import AgentConfig
 from pref_torchrl.run_settings import settings_diff
 from pref_torchrl.trainers.agent import make_agent, make_loss, make_optimizers, make_qvalue
-from pref_torchrl.trainers.pbrl import _compiler, _sac_update, train
+from pref_torchrl.trainers.pbrl import _compiler, _sac_update, sample_sac_batch, train
 from pref_torchrl.trainers.plain_sac import PlainActor, PlainSACLoss, foreach_soft_update
 
 from conftest import train_cfg
+
+#: how close agent.critics=separate's losses and gradients are to TorchRL's (relative to each tensor's largest
+#: entry; measured: at most 3.8e-7 on these cases, 2 x 32 and 2 x 256 critics alike: float32's last bits)
+SEPARATE_TOLERANCE = 1e-5
 
 #: (name, dims, action spec): CartPole's discrete SAC, Pendulum's box [-2, 2], and a MetaWorld-like [-1, 1]^4
 CASES = [
@@ -63,7 +71,7 @@ def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec, hidden):
     batch = _batch(dims, spec, n=256)
     params = [p for p in loss.parameters() if p.requires_grad]
     results = []
-    for forward in (loss, PlainSACLoss(loss)):
+    for forward in (loss, PlainSACLoss(loss, critics="batched")):
         torch.manual_seed(5)  # the continuous actor samples: the same noise for both
         out = forward(batch.clone())
         grads = torch.autograd.grad(out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"], params)
@@ -75,6 +83,26 @@ def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec, hidden):
     assert len(our_grads) == len(their_grads) == len(params)
     for mine, ref in zip(our_grads, their_grads, strict=True):
         assert torch.equal(mine, ref) and ref.abs().sum() > 0
+
+
+@pytest.mark.parametrize("hidden", [(32, 32), (256, 256)], ids=["2x32", "2x256"])
+@pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
+def test_separate_critics_give_torchrls_losses_and_gradients_within_the_tolerance(name, dims, spec, hidden):
+    _, loss, _ = _setup(dims, spec, hidden=hidden)
+    batch = _batch(dims, spec, n=256)
+    params = [p for p in loss.parameters() if p.requires_grad]
+    results = []
+    for forward in (loss, PlainSACLoss(loss, critics="separate")):
+        torch.manual_seed(5)
+        out = forward(batch.clone())
+        grads = torch.autograd.grad(out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"], params)
+        results.append(([out[k].detach() for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")], grads))
+    (theirs, their_grads), (ours, our_grads) = results
+    for mine, ref in zip([*ours, *our_grads], [*theirs, *their_grads], strict=True):
+        scale = ref.abs().max().clamp_min(1e-12)
+        assert (mine - ref).abs().max() <= SEPARATE_TOLERANCE * scale and ref.abs().sum() > 0
+    # not the same bits (else it would not be a setting of the results)
+    assert not all(torch.equal(a, b) for a, b in zip(our_grads, their_grads, strict=True))
 
 
 @pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
@@ -152,9 +180,55 @@ def test_the_setting_is_checked_and_is_not_a_setting_of_the_results():
     with pytest.raises(ValueError, match=r"agent.update='fast' is not allowed: one of \['plain', 'torchrl'\]"):
         AgentConfig(update="fast")
     # the same bits either way: a run made with TorchRL's module (every run before the setting) compares and
-    # resumes with a plain one
-    old, new = {"agent": {"lr": 3e-4}}, {"agent": {"lr": 3e-4, "update": "plain"}}
-    assert settings_diff(old, new) == [] and settings_diff(new, {"agent": {"lr": 3e-4, "update": "torchrl"}}) == []
+    # resumes with a plain one of batched critics
+    old, new = {"agent": {"lr": 3e-4}}, {"agent": {"lr": 3e-4, "update": "plain", "critics": "batched"}}
+    assert settings_diff(old, new) == []
+    assert settings_diff(new, {"agent": {"lr": 3e-4, "update": "torchrl", "critics": "batched"}}) == []
+
+
+def test_the_critics_setting_is_checked_and_is_a_setting_of_the_results():
+    assert AgentConfig().critics == "separate"
+    with pytest.raises(ValueError, match=r"agent.critics='vmap' is not allowed: one of \['separate', 'batched'\]"):
+        AgentConfig(critics="vmap")
+    with pytest.raises(ValueError, match=r"agent.critics='separate' is not allowed: agent.update=torchrl computes "
+                                         r"the critics batched .*set agent.critics=batched"):
+        AgentConfig(update="torchrl")
+    assert AgentConfig(update="torchrl", critics="batched").critics == "batched"
+    with pytest.raises(ValueError, match=r"critics='vmap' is not allowed"):
+        PlainSACLoss(_setup(CASES[0][1], CASES[0][2])[1], critics="vmap")
+    # a run recorded before the setting ran batched critics: it compares equal to batched, not to separate
+    old = {"agent": {"lr": 3e-4}}
+    assert settings_diff(old, {"agent": {"lr": 3e-4, "critics": "batched"}}) == []
+    assert settings_diff(old, {"agent": {"lr": 3e-4, "critics": "separate"}}) == [
+        "agent.critics: 'batched' -> 'separate'"]
+
+
+def test_the_sac_batch_is_the_replay_buffers_sample():
+    """The trainer's batch (its rows gathered by hand) is ``rb.sample``'s: the same draw, rows, entries and
+    transforms, and the generator left in the same state."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    from torchrl.envs import Transform
+
+    class Doubled(Transform):  # a buffer transform (the trainer's are the preference and entropy rewards)
+        def _call(self, td):
+            return td.set("doubled", td.get(("next", "reward")) * 2)
+
+        forward = _call
+
+    dims, spec = CASES[1][1], CASES[1][2]
+    for transform in (None, Doubled()):
+        rb = TensorDictReplayBuffer(storage=LazyTensorStorage(500), batch_size=32, transform=transform)
+        rb.extend(_batch(dims, spec, n=300))
+        outs = []
+        for sample in (rb.sample, functools.partial(sample_sac_batch, rb, 32)):
+            torch.manual_seed(4)
+            outs.append((sample(), torch.rand(1)))
+        (theirs, after_theirs), (ours, after_ours) = outs
+        assert set(ours.keys(True, True)) == set(theirs.keys(True, True)) and ours.batch_size == theirs.batch_size
+        assert ("doubled" in ours.keys()) == (transform is not None)
+        for key in theirs.keys(True, True):
+            assert torch.equal(ours[key], theirs[key]) and ours[key].dtype == theirs[key].dtype, key
+        assert torch.equal(after_ours, after_theirs)
 
 
 @pytest.mark.parametrize("env", [None, pytest.param({"name": "pendulum", "horizon": 50}, marks=pytest.mark.slow)],
@@ -165,7 +239,7 @@ def test_a_whole_run_is_the_same_with_either_update(env, tmp_path):
     summaries = []
     for update in ("torchrl", "plain"):
         # a cheap method: the agent is what differs (the 40-update test above checks the updates one by one)
-        cfg = train_cfg(tmp_path / update, agent={"update": update}, total_frames=600,
+        cfg = train_cfg(tmp_path / update, agent={"update": update, "critics": "batched"}, total_frames=600,
                         method={"name": "pebble_disagreement", "num_members": 2}, feedback={"budget": 6})
         cfg["env"] = env or cfg["env"]
         summaries.append({k: train(cfg)[k] for k in keys})
