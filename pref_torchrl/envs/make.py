@@ -121,7 +121,8 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
         device: Torch device of the env's tensors.
 
     Returns:
-        ``torchrl.envs.TransformedEnv``: ``GymWrapper`` + ``InitTracker``, ``StepCounter``,
+        ``torchrl.envs.TransformedEnv`` (:class:`~pref_torchrl.envs.plain_loop.PlainStepEnv`, whose step
+        computes the transforms' entries on plain tensors): ``GymWrapper`` + ``InitTracker``, ``StepCounter``,
         ``DoubleToFloat``, ``RewardSum``, ``FiniteCheck`` (a NaN or inf observation or reward
         stops the run where it enters). Discrete CartPole actions are one-hot.
 
@@ -147,7 +148,6 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
         InitTracker,
         RewardSum,
         StepCounter,
-        TransformedEnv,
     )
 
     if params["name"] == "cartpole":
@@ -173,8 +173,9 @@ def make_env(cfg: Any, *, seed: int = 0, device: Any = "cpu"):
         size = int(sim_state_of(gym_env.unwrapped).size) if params["record_sim_state"] else None
         base.set_info_dict_reader(success_info_reader(size))
     from ..transforms.finite_check import FiniteCheck
+    from .plain_loop import PlainStepEnv
 
-    env = TransformedEnv(base)
+    env = PlainStepEnv(base)  # a TransformedEnv whose step skips the per-step TensorDict plumbing (same bits)
     for t in (InitTracker(), StepCounter(), DoubleToFloat(), RewardSum(), FiniteCheck()):
         env.append_transform(t)
     env.set_seed(seed)

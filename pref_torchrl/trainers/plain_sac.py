@@ -26,7 +26,6 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
-from torchrl.modules.distributions.utils import safetanh_noeps
 from torchrl.objectives import DiscreteSACLoss, SACLoss
 
 from ..config.schema import SAC_CRITICS
@@ -79,7 +78,7 @@ class PlainSACLoss:
     def __init__(self, loss: DiscreteSACLoss | SACLoss, critics: str = "batched") -> None:
         if critics not in SAC_CRITICS:
             raise ValueError(f"critics={critics!r} is not allowed: one of {list(SAC_CRITICS)}")
-        self.critics = _stacked_mlp if critics == "batched" else _separate_mlp
+        self.batched = critics == "batched"
         self.discrete = isinstance(loss, DiscreteSACLoss)
         if not self.discrete and not isinstance(loss, SACLoss):
             raise TypeError(f"PlainSACLoss computes DiscreteSACLoss or SACLoss, got {type(loss).__name__}")
@@ -87,6 +86,7 @@ class PlainSACLoss:
         self.loss = loss
         actor = loss.actor_network
         self.actor_net = actor.module[0].module  # the nn module behind the actor's TensorDictModule
+        self.actor_forward = _written_out(self.actor_net)
         self.dist_class, self.dist_kwargs = actor.module[-1].distribution_class, actor.module[-1].distribution_kwargs
         keys = loss.tensor_keys
         self.reward_key, self.terminated_key, self.action_key = ("next", keys.reward), ("next", keys.terminated), \
@@ -100,6 +100,11 @@ class PlainSACLoss:
         # the critics' layers in order: (weight, bias) of each Linear, stacked over the two critics [2, ...]
         self.critic = _linear_layers(loss.qvalue_network.module, loss.qvalue_network_params)
         self.target_critic = _linear_layers(loss.qvalue_network.module, loss.target_qvalue_network_params)
+        self.detached_critic = [(w.detach(), b.detach()) for w, b in self.critic]  # (views: they follow Adam)
+        # separate: the per-critic views of the tensors no gradient reaches, made once (the critic's own are
+        # unbound per call, for autograd)
+        self._views = {} if self.batched else {id(self.target_critic): _per_critic(self.target_critic),
+                                               id(self.detached_critic): _per_critic(self.detached_critic)}
 
     @property
     def tensor_keys(self):
@@ -117,12 +122,12 @@ class PlainSACLoss:
         """The continuous actor's reparameterised action and its log-probability: TorchRL's
         ``TanhNormal.rsample_and_log_prob`` written out, the same operations in the same order (building its
         distribution and transform objects twice per update cost Pendulum's update a third of its rate)."""
-        loc, scale = self.actor_net(observation)
+        loc, scale = self.actor_forward(observation)
         noise = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()  # Normal.rsample's draw
         preimage = loc + noise * scale
         # in TanhNormal's order (the order autograd sums the preimage's gradients in): the action, the Normal's
         # log-density, then TanhTransform's log|det J| plus (bounds other than [-1, 1]) the affine part's
-        squashed = safetanh_noeps(preimage)
+        squashed = _SafeTanh.apply(preimage)
         action = squashed if self.affine is None else self.affine[0] + self.affine[1] * squashed
         normal = -((preimage - loc) ** 2) / (2 * scale**2) - scale.log() - math.log(math.sqrt(2 * math.pi))
         normal = normal.sum(-1)
@@ -131,9 +136,17 @@ class PlainSACLoss:
             ladj = ladj + torch.abs(self.affine[1]).log().expand(preimage.shape)
         return action, normal - ladj.sum(-1)
 
+    def _critics(self, layers, x: torch.Tensor) -> torch.Tensor:
+        """The two critics of ``layers`` (the critic's, its detached views or the target's) on ``x``:
+        ``[2, B, out]``."""
+        if self.batched:
+            return _stacked_mlp(layers, x)
+        per_critic = self._views.get(id(layers))
+        return _separate_mlp(_per_critic(layers) if per_critic is None else per_critic, x)
+
     def _dist(self, observation: torch.Tensor):
         """The discrete actor's distribution (the continuous one is sampled by :meth:`_rsample`)."""
-        return self.dist_class(logits=self.actor_net(observation), **self.dist_kwargs)
+        return self.dist_class(logits=self.actor_forward(observation), **self.dist_kwargs)
 
     def __call__(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         obs, next_obs = batch.get(self.obs_key), batch.get(("next", self.obs_key))
@@ -147,33 +160,91 @@ class PlainSACLoss:
             with torch.no_grad():  # the target: the exact expectation over the actions
                 next_prob = self._dist(next_obs).probs
                 next_log_prob = torch.log(torch.where(next_prob == 0, 1e-8, next_prob))
-                next_q = self.critics(self.target_critic, next_obs)  # [2, B, A]
-                next_value = (next_prob * (next_q.min(0)[0] - alpha * next_log_prob)).sum(-1).unsqueeze(-1)
+                next_q = self._critics(self.target_critic, next_obs)  # [2, B, A]
+                next_value = (next_prob * (_min2(next_q) - alpha * next_log_prob)).sum(-1).unsqueeze(-1)
                 target = (reward + gamma * not_terminated * next_value).squeeze(-1)
-            q = self.critics(self.critic, obs)  # [2, B, A]
+            q = self._critics(self.critic, obs)  # [2, B, A]
             chosen = (q * action.to(torch.float)).sum(-1)
             loss_qvalue = nn.functional.mse_loss(chosen, target.expand_as(chosen), reduction="none").sum(0).mean()
             dist = self._dist(obs)
             prob, log_prob = dist.probs, dist.logits
             # the actor's critic is detached (TorchRL: detached parameters, the same values)
-            loss_actor = (prob * (alpha * log_prob - q.detach().min(0)[0])).sum(-1).mean()
+            loss_actor = (prob * (alpha * log_prob - _min2(q.detach()))).sum(-1).mean()
             entropy_term = (log_prob * prob).sum(-1).detach()
         else:
             with torch.no_grad():
                 next_action, next_log_prob = self._rsample(next_obs)
-                next_q = self.critics(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
-                next_value = (next_q - alpha * next_log_prob.unsqueeze(-1)).min(0)[0]
+                next_q = self._critics(self.target_critic, torch.cat([next_obs, next_action], -1))  # [2, B, 1]
+                next_value = _min2(next_q - alpha * next_log_prob.unsqueeze(-1))
                 target = (reward + gamma * not_terminated * next_value).squeeze(-1)
-            q = self.critics(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
+            q = self._critics(self.critic, torch.cat([obs, action], -1)).squeeze(-1)  # [2, B]
             loss_qvalue = nn.functional.mse_loss(q, target.expand_as(q), reduction="none").sum(0).mean()
             new_action, log_prob = self._rsample(obs)
-            detached = [(w.detach(), b.detach()) for w, b in self.critic]
-            q_pi = self.critics(detached, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
+            q_pi = self._critics(self.detached_critic, torch.cat([obs, new_action], -1)).min(0)[0].squeeze(-1)
             loss_actor = (alpha * log_prob - q_pi).mean()
             entropy_term = log_prob.detach()
         target_entropy = loss.target_entropy
         loss_alpha = (-loss.log_alpha * (entropy_term + target_entropy)).mean()
         return {"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, "loss_alpha": loss_alpha, "alpha": alpha}
+
+
+def _written_out(net: nn.Module):
+    """``net``'s forward as plain ops where it is make_agent's (an MLP of ``Linear`` and ``ReLU``, then, for a
+    continuous actor, ``NormalParamExtractor`` with its default ``biased_softplus_1.0``): the same operations
+    without the module calls (about 10 per actor pass, each some microseconds of Python); else ``net`` itself."""
+    from tensordict.nn import NormalParamExtractor
+    from tensordict.nn.utils import biased_softplus
+    from torchrl.modules import MLP
+
+    original, extractor = net, None
+    if isinstance(net, nn.Sequential) and not isinstance(net, MLP) and len(net) == 2 and \
+            isinstance(net[1], NormalParamExtractor):
+        net, extractor = net[0], net[1]
+    if type(net) is not MLP or getattr(net, "squeeze_output", False):
+        return original
+    layers = list(net)
+    if not layers or not all(isinstance(m, (nn.Linear, nn.ReLU)) for m in layers) or \
+            not isinstance(layers[-1], nn.Linear) or any(m.bias is None for m in layers if isinstance(m, nn.Linear)):
+        return original
+    if extractor is not None and type(extractor.scale_mapping) is not biased_softplus:
+        return original
+
+    def forward(x: torch.Tensor):
+        for m in layers:
+            x = nn.functional.linear(x, m.weight, m.bias) if isinstance(m, nn.Linear) else torch.relu(x)
+        if extractor is None:
+            return x
+        loc, scale = x.chunk(2, -1)  # NormalParamExtractor's forward, its biased softplus inlined
+        mapping = extractor.scale_mapping
+        scale = (nn.functional.softplus(scale + mapping.bias) + mapping.min_val).clamp_min(extractor.scale_lb)
+        return loc, scale
+
+    return forward
+
+
+class _SafeTanh(torch.autograd.Function):
+    """TorchRL's ``safetanh_noeps`` (tanh clamped inside (-1, 1); the gradient ``1 - output^2`` of the clamped
+    output), the same arithmetic forward and backward, as a ``forward(ctx, ...)`` Function: TorchRL's
+    ``setup_context`` form makes every call bind its arguments through ``inspect.signature`` (its two calls were
+    3% of a Pendulum update under cProfile)."""
+
+    @staticmethod
+    def forward(ctx, preimage: torch.Tensor) -> torch.Tensor:
+        lim = 1.0 - torch.finfo(preimage.dtype).resolution
+        output = preimage.tanh().clamp(-lim, lim)
+        ctx.save_for_backward(output)
+        return output
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (output,) = ctx.saved_tensors
+        return grad * (1 - output.pow(2))
+
+
+def _min2(q: torch.Tensor) -> torch.Tensor:
+    """``q.min(0)[0]`` of two stacked critics' values where no gradient flows through it: the same values
+    (a minimum is exact) without the indices ``min(dim)`` also computes."""
+    return torch.minimum(q[0], q[1])
 
 
 def _check_supported(loss, discrete: bool) -> None:
@@ -254,14 +325,19 @@ def _stacked_mlp(layers, x: torch.Tensor) -> torch.Tensor:
 
 
 def _separate_mlp(layers, x: torch.Tensor) -> torch.Tensor:
-    """The K critics one after the other, each layer one ``addmm`` as ``nn.Linear`` computes it: ``[K, B, out]``.
+    """The K critics (``layers``: :func:`_per_critic`'s lists) one after the other, each layer one ``addmm``
+    as ``nn.Linear`` computes it: ``[K, B, out]``.
 
     Faster than :func:`_stacked_mlp` on small critics on CPU (a batched product and a separate broadcast bias
     add cost more than K fused ``addmm``s: 10-30% of a 2 x 64 update here), but the bias enters the product's
     accumulation, so the last bits differ from TorchRL's."""
-    # unbind, not w[k]: one backward (a stack) per parameter instead of a zero-filled copy per critic
-    per_critic = zip(*[tuple(zip(w.unbind(0), b.unbind(0), strict=True)) for w, b in layers], strict=True)
-    return torch.stack([_mlp(critic, x) for critic in per_critic])
+    return torch.stack([_mlp(critic, x) for critic in layers])
+
+
+def _per_critic(layers) -> list:
+    """``[[(weight, bias) of each layer] of each critic]``: views of the stacked ``[(weight [K, ...], bias
+    [K, ...])]`` (unbind, not ``w[k]``: one backward, a stack, per parameter, not a zero-filled copy per critic)."""
+    return list(zip(*[tuple(zip(w.unbind(0), b.unbind(0), strict=True)) for w, b in layers], strict=True))
 
 
 def foreach_soft_update(target) -> None:
@@ -321,10 +397,20 @@ class PlainActor(TensorDictModuleBase):
         self.default_interaction = probabilistic.default_interaction_type
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        out = self.actor.module[0].module(tensordict.get(self.in_keys[0]))
-        out = out if isinstance(out, tuple) else (out,)
+        out, action = self._call(tensordict.get(self.in_keys[0]))
         for key, value in zip(self.param_keys, out, strict=True):
             tensordict.set(key, value)
+        tensordict.set(self.action_key, action)
+        return tensordict
+
+    def act(self, observation: torch.Tensor) -> torch.Tensor:
+        """The action alone (what :class:`~pref_torchrl.envs.plain_loop.PlainEnvLoop` steps with): the same
+        draw as :meth:`forward`'s, without a TensorDict."""
+        return self._call(observation)[1]
+
+    def _call(self, observation: torch.Tensor) -> tuple[tuple, torch.Tensor]:
+        out = self.actor.module[0].module(observation)
+        out = out if isinstance(out, tuple) else (out,)
         dist = self.dist_class(**dict(zip(self.dist_keys, out, strict=True)), **self.dist_kwargs)
         kind = exploration_type() or self.default_interaction
         if kind is ExplorationType.DETERMINISTIC:
@@ -333,5 +419,4 @@ class PlainActor(TensorDictModuleBase):
             action = dist.rsample() if dist.has_rsample else dist.sample()
         else:
             raise ValueError(f"PlainActor draws RANDOM or DETERMINISTIC actions, not {kind}")
-        tensordict.set(self.action_key, action)
-        return tensordict
+        return out, action

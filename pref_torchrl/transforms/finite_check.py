@@ -39,12 +39,16 @@ class FiniteCheck(Transform):
         self.frames = 0  # env steps seen through this transform
 
     def _check(self, tensordict: TensorDictBase, when: str) -> None:
-        for key in self.in_keys:
-            value = tensordict.get(key, None)
+        step_count = tensordict.get("step_count") if "step_count" in tensordict.keys() else None
+        self.check({key: tensordict.get(key, None) for key in self.in_keys}, when, step_count)
+
+    def check(self, entries: dict, when: str, step_count: torch.Tensor | None = None) -> None:
+        """Raises on the first entry (``{key: tensor or None}``) that holds a NaN or inf; ``when`` and the
+        episode's ``step_count`` name where (what a step without a TensorDict calls:
+        :class:`~pref_torchrl.envs.PlainEnvLoop`)."""
+        for key, value in entries.items():
             if value is not None and torch.is_floating_point(value) and not torch.isfinite(value).all():
-                where = when
-                if "step_count" in tensordict.keys():
-                    where += f" (step {int(tensordict.get('step_count').max())} of the episode)"
+                where = when if step_count is None else f"{when} (step {int(step_count.max())} of the episode)"
                 raise ValueError(f"FiniteCheck: the env returned NaN or inf in {key!r} at {where}; "
                                  "check the env or its observation transforms")
 
