@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.envs import GymLikeEnv, TransformedEnv
+from torchrl.envs import Compose, GymLikeEnv, TransformedEnv
 
 __all__ = ["PlainEnvLoop", "PlainStepEnv"]
 
@@ -77,7 +77,7 @@ class PlainEnvLoop:
             return f"type {type(env).__name__} (a TransformedEnv over a GymWrapper is stepped)"
         if env.batch_size != torch.Size([]):
             return f"batch size {tuple(env.batch_size)} (unbatched envs are stepped)"
-        names = tuple(type(t).__name__ for t in env.transform)
+        names = tuple(type(t).__name__ for t in _transforms(env))
         if names != _MAKE_ENV_TRANSFORMS:
             return f"transforms {list(names)} ({list(_MAKE_ENV_TRANSFORMS)} are stepped)"
         if env.transform[1].max_steps is not None:
@@ -146,6 +146,11 @@ class PlainEnvLoop:
 
 
 
+def _transforms(env) -> tuple:
+    """A TransformedEnv's transforms in order (its ``transform`` is a ``Compose``, or one transform)."""
+    return tuple(env.transform) if isinstance(env.transform, Compose) else (env.transform,)
+
+
 class PlainStepEnv(TransformedEnv):
     """The ``TransformedEnv`` :func:`~pref_torchrl.envs.make_env` returns: its step computes the five
     transforms' entries on plain tensors (:meth:`PlainEnvLoop.step`) instead of building and transforming the
@@ -166,7 +171,7 @@ class PlainStepEnv(TransformedEnv):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         loop = self.__dict__.get("_plain_loop")
-        transforms = tuple(self.transform)
+        transforms = _transforms(self)
         if loop is None or self.__dict__.get("_plain_transforms") != transforms:
             loop = PlainEnvLoop(self) if PlainEnvLoop.supports(self) else False
             self.__dict__["_plain_loop"], self.__dict__["_plain_transforms"] = loop, transforms

@@ -106,6 +106,12 @@ def test_an_env_it_does_not_step_is_named_and_falls_back_to_torchrl():
     capped.transform[1].max_steps = 5
     with pytest.raises(ValueError, match=r"a StepCounter with max_steps"):
         PlainEnvLoop(capped)
+    from torchrl.envs import DoubleToFloat, GymEnv
+
+    one_transform = TransformedEnv(GymEnv("Pendulum-v1"), DoubleToFloat())  # graded Pendulum pools' env
+    assert not PlainEnvLoop.supports(one_transform)
+    with pytest.raises(ValueError, match=r"transforms \['DoubleToFloat'\]"):
+        PlainEnvLoop(one_transform)
     bare = env.base_env
     assert not PlainEnvLoop.supports(bare)
     with pytest.raises(ValueError, match=r"type GymWrapper \(a TransformedEnv over a GymWrapper is stepped\)"):
