@@ -66,7 +66,8 @@ def _batch(dims, spec, n=64, seed=1):
 @pytest.mark.parametrize("name, dims, spec", CASES, ids=[c[0] for c in CASES])
 def test_the_plain_losses_and_gradients_are_torchrls(name, dims, spec, hidden):
     """2 x 256 too (the default agent's and drawer-close's): one batched product per critic layer gave the same
-    losses there but gradients off by up to 5e-7, and the default CartPole run ended at rho 0.884, not 0.919."""
+    losses there but gradients off by up to 5e-7, and the default CartPole run ended at rho 0.884, not 0.919 (with
+    batched critics)."""
     _, loss, _ = _setup(dims, spec, hidden=hidden)
     batch = _batch(dims, spec, n=256)
     params = [p for p in loss.parameters() if p.requires_grad]
