@@ -12,8 +12,9 @@ widths, batch, observation and action dims): tensors preallocated and index-samp
 and two critics as ``nn.Sequential``, one ``torch.optim.Adam`` over everything, a Polyak target
 update by ``torch._foreach_lerp_``; discrete SAC for CartPole, tanh-Gaussian SAC otherwise. Its
 rate is what one update per frame (``agent.utd_ratio=1``) could cost at best here. It runs in
-alternating blocks with the trainer's own update step (``rb.sample`` + ``_sac_update`` on a
-filled buffer) so that machine noise hits both, with Adam's three implementations (``foreach``,
+alternating blocks with the trainer's own update step (``sample_sac_batch`` + ``_sac_update`` on a
+filled buffer; the defaults, ``agent.critics=batched`` and ``agent.update=torchrl``) so that machine noise
+hits both, with Adam's three implementations (``foreach``,
 the default; ``fused``; the plain for-loop) and, with ``--compile``, ``torch.compile`` of the
 plain update's loss.
 """
