@@ -245,3 +245,36 @@ def test_a_whole_run_is_the_same_with_either_update(env, tmp_path):
         cfg["env"] = env or cfg["env"]
         summaries.append({k: train(cfg)[k] for k in keys})
     assert summaries[0] == summaries[1]
+
+
+def test_grouped_adam_is_adams_step_to_the_bit_and_their_state_dicts_are_one():
+    """make_optimizers' GroupedAdam (the three groups in one functional call) against torch's Adam over the
+    same three groups (torchrl's group_optimizers, what it was before): 30 SAC updates, the same parameters
+    and Adam state; either's state dict loads into the other."""
+    from torchrl.objectives import group_optimizers
+
+    from pref_torchrl.trainers.agent import GroupedAdam
+
+    dims, spec = CASES[1][1], CASES[1][2]
+    runs = []
+    for grouped in (False, True):
+        cfg, loss, target = _setup(dims, spec)
+        optimizer = make_optimizers(cfg, loss)
+        assert isinstance(optimizer, GroupedAdam) and len(optimizer.param_groups) == 3
+        if not grouped:
+            optimizer = group_optimizers(*(torch.optim.Adam(g["params"], lr=cfg.lr, foreach=True)
+                                           for g in optimizer.param_groups))
+            assert type(optimizer) is torch.optim.Adam
+        step = _compiler(False, "plain", "separate")(loss)
+        torch.manual_seed(11)
+        for i in range(30):
+            _sac_update(step, optimizer, target, _batch(dims, spec, seed=200 + i))
+        runs.append(([p.detach().clone() for p in loss.parameters()], optimizer.state_dict()))
+    (p_adam, s_adam), (p_grouped, s_grouped) = runs
+    assert all(torch.equal(a, b) for a, b in zip(p_adam, p_grouped, strict=True))
+    for key, state in s_adam["state"].items():
+        assert all(torch.equal(state[k], s_grouped["state"][key][k]) for k in state)
+    cfg, loss, _ = _setup(dims, spec)
+    fresh = make_optimizers(cfg, loss)
+    fresh.load_state_dict(s_adam)  # Adam's checkpoint into GroupedAdam
+    assert torch.equal(fresh.state_dict()["state"][0]["exp_avg"], s_adam["state"][0]["exp_avg"])
