@@ -3,6 +3,7 @@ against a minimal plain-PyTorch SAC update on the same networks and batch.
 
     python benchmarks/bench_online_loop.py                       # CartPole, preset cartpole_online; ~3 min
     python benchmarks/bench_online_loop.py --preset pendulum_online
+    python benchmarks/bench_online_loop.py --device cuda                   # on a GPU (not run here: none lent)
 
 Ours: ``pref_torchrl.trainers.pbrl.train`` on the preset (its agent, reward model and schedule) for
 ``--frames`` frames with ``--budget`` queries, the trainer's parts timed where they are called
@@ -44,7 +45,7 @@ class PlainSAC:
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, hidden: tuple[int, ...], batch: int,
                  buffer: int = 20_000, adam: str = "foreach", compile_loss: bool = False, gamma: float = 0.99,
-                 tau: float = 0.005) -> None:
+                 tau: float = 0.005, device: str = "cpu") -> None:
         g = torch.Generator().manual_seed(0)
         self.discrete, self.batch, self.gamma, self.tau = discrete, batch, gamma, tau
         self.obs = torch.randn(buffer, obs_dim, generator=g)
@@ -62,7 +63,10 @@ class PlainSAC:
         self.qs = nn.ModuleList([_mlp(q_in, q_out, hidden) for _ in range(2)])
         self.targets = nn.ModuleList([_mlp(q_in, q_out, hidden) for _ in range(2)])
         self.targets.load_state_dict(self.qs.state_dict())
-        self.log_alpha = nn.Parameter(torch.zeros(()))
+        for name in ("obs", "next_obs", "reward", "done", "action"):
+            setattr(self, name, getattr(self, name).to(device))
+        self.actor, self.qs, self.targets = self.actor.to(device), self.qs.to(device), self.targets.to(device)
+        self.log_alpha = nn.Parameter(torch.zeros((), device=device))
         self.target_entropy = 0.2 * torch.log(torch.tensor(float(act_dim))) if discrete else -float(act_dim)
         params = [*self.actor.parameters(), *self.qs.parameters(), self.log_alpha]
         kwargs = {"foreach": {"foreach": True}, "fused": {"fused": True}, "loop": {"foreach": False}}[adam]
@@ -111,7 +115,7 @@ class PlainSAC:
         return loss_actor + loss_q + loss_alpha
 
     def update(self) -> None:
-        idx = torch.randint(len(self.obs), (self.batch,))
+        idx = torch.randint(len(self.obs), (self.batch,), device=self.obs.device)
         loss = self.loss(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.done[idx])
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -121,7 +125,7 @@ class PlainSAC:
 
 
 def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = False, update: str | None = None,
-          critics: str | None = None):
+          critics: str | None = None, device: str = "cpu"):
     """The trainer's update step (``sample_sac_batch`` + ``_sac_update``) on a filled buffer, its losses computed
     as ``update`` and ``critics`` say (``agent.update``: ``plain``, the default, or ``torchrl``;
     ``agent.critics``: ``separate``, the default, or ``batched``); ``compile_loss``: that forward through
@@ -136,14 +140,14 @@ def _ours(env_cfg: dict, agent_cfg, fused: bool = False, compile_loss: bool = Fa
     env = make_env(env_cfg, seed=0)
     dims = env_dims(env)
     torch.manual_seed(0)
-    actor = make_agent(agent_cfg, env.action_spec, dims)
-    loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims), dims, reward_key="reward")
+    actor = make_agent(agent_cfg, env.action_spec, dims, device=device)
+    loss, target = make_loss(agent_cfg, actor, make_qvalue(agent_cfg, dims, device), dims, reward_key="reward")
     optimizer = make_optimizers(agent_cfg, loss)
     if fused:
         for group in optimizer.param_groups:
             group["fused"], group["foreach"] = True, False
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20_000), batch_size=agent_cfg.batch_size)
-    rb.extend(_random_transitions(20_000, dims["observation_dim"], env.action_spec))
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20_000, device=device), batch_size=agent_cfg.batch_size)
+    rb.extend(_random_transitions(20_000, dims["observation_dim"], env.action_spec).to(device))
     step = _compiler(compile_loss, update or agent_cfg.update, critics or agent_cfg.critics)(loss)
     return lambda: _sac_update(step, optimizer, target, sample_sac_batch(rb, agent_cfg.batch_size)), dims
 
@@ -167,7 +171,7 @@ def _timed(obj, name: str, totals: dict, key: str):
         setattr(obj, name, original)
 
 
-def whole_loop(preset: str, frames: int, budget: int) -> tuple[float, dict, int]:
+def whole_loop(preset: str, frames: int, budget: int, device: str = "cpu") -> tuple[float, dict, int]:
     """(frames per second, seconds per part, frames) of one ``train`` run of the preset, shortened."""
     from hydra import compose, initialize_config_dir
     from torchrl.data import TensorDictReplayBuffer
@@ -181,7 +185,7 @@ def whole_loop(preset: str, frames: int, budget: int) -> tuple[float, dict, int]
             cfg = compose(config_name="config", overrides=[
                 f"preset={preset}", "method=pebble_disagreement", f"total_frames={frames}", "random_steps=1000",
                 "warmup_steps=1000", f"feedback.budget={budget}", f"run_dir={run_dir}", "progress=false",
-                "logger=", "device=cpu"])
+                "logger=", f"device={device}"])
         totals = dict.fromkeys(["SAC batch sampling", "SAC update (loss, backward, Adam, target)",
                                 "query sessions (acquisition, teacher, reward update)", "relabel",
                                 "buffer writes (eager labelling)", "evaluation (5 episodes, rho)"], 0.0)
@@ -221,42 +225,53 @@ def main(argv=None) -> None:
     p.add_argument("--updates", type=int, default=300, help="updates per update loop per block")
     p.add_argument("--blocks", type=int, default=3)
     p.add_argument("--compile", action="store_true", help="also time torch.compile of the plain update's loss")
+    p.add_argument("--device", default="cpu", help="where the networks, batches and buffers live (cuda: a GPU)")
     args = p.parse_args(argv)
+    device = torch.device(args.device)  # a bad name fails here, before any run
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise SystemExit(f"--device {args.device}: no CUDA device here (torch.cuda.is_available() is False)")
+    # a GPU runs its kernels asynchronously: each timed block ends by waiting for them
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     env_cfg, agent_cfg = preset_settings(args.preset)
-    fps, parts, frames = whole_loop(args.preset, args.frames, args.budget)
-    ours, dims = _ours(env_cfg, agent_cfg)
+    fps, parts, frames = whole_loop(args.preset, args.frames, args.budget, args.device)
+    ours, dims = _ours(env_cfg, agent_cfg, device=args.device)
     discrete = dims["discrete"]
     make = lambda **kw: PlainSAC(dims["observation_dim"], dims["action_dim"], discrete, agent_cfg.hidden,  # noqa: E731
-                                 agent_cfg.batch_size, **kw).update
+                                 agent_cfg.batch_size, device=args.device, **kw).update
     default = f"our trainer's update (the default: {agent_cfg.update}, critics {agent_cfg.critics})"
     loops = {"plain PyTorch SAC update (Adam foreach)": make(),
              "plain PyTorch SAC update (Adam fused)": make(adam="fused"),
              "plain PyTorch SAC update (Adam for-loop)": make(adam="loop"),
              default: ours,
              "our trainer's update, agent.critics=batched (TorchRL's bits)": _ours(env_cfg, agent_cfg,
-                                                                                  critics="batched")[0],
+                                                                                  critics="batched",
+                                                                                  device=args.device)[0],
              "our trainer's update, agent.update=torchrl (TorchRL's loss)": _ours(env_cfg, agent_cfg,
                                                                                  update="torchrl",
-                                                                                 critics="batched")[0],
-             "our trainer's update, Adam fused": _ours(env_cfg, agent_cfg, fused=True)[0]}
+                                                                                 critics="batched",
+                                                                                 device=args.device)[0],
+             "our trainer's update, Adam fused": _ours(env_cfg, agent_cfg, fused=True, device=args.device)[0]}
     if args.compile:
         loops["plain PyTorch SAC update, torch.compile'd loss"] = make(compile_loss=True)
-        loops["our trainer's update, torch.compile'd loss"] = _ours(env_cfg, agent_cfg, compile_loss=True)[0]
+        loops["our trainer's update, torch.compile'd loss"] = _ours(env_cfg, agent_cfg, compile_loss=True,
+                                                                    device=args.device)[0]
     for step in loops.values():  # warm-up (and compilation)
         for _ in range(10):
             step()
     seconds = dict.fromkeys(loops, 0.0)
     for _ in range(args.blocks):
         for name, step in loops.items():
+            sync()
             start = time.perf_counter()
             for _ in range(args.updates):
                 step()
+            sync()
             seconds[name] += time.perf_counter() - start
     n = args.updates * args.blocks
     base = n / seconds["plain PyTorch SAC update (Adam foreach)"]
     widths = " x ".join(map(str, agent_cfg.hidden))
-    print(f"{args.preset}: {'discrete' if discrete else 'continuous'} SAC, {widths} networks, batch "
+    print(f"{args.preset} on {args.device}: {'discrete' if discrete else 'continuous'} SAC, {widths} networks, batch "
           f"{agent_cfg.batch_size}; update loops: {n} updates each in {args.blocks} alternating blocks")
     for name, s in seconds.items():
         print(f"  {name:52s} {n / s:7.1f} updates/s = {n / s / base:.2f}x the plain update")

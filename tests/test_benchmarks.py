@@ -37,3 +37,11 @@ def test_benchmark_runs_and_prints_its_ratio(script):
 
 def test_every_benchmark_has_a_case():
     assert {p.name for p in BENCH.glob("bench_*.py")} == set(CASES)
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="a CUDA device is here: nothing to refuse")
+def test_the_online_loop_benchmark_refuses_cuda_without_a_gpu_before_any_run():
+    out = subprocess.run([sys.executable, str(BENCH / "bench_online_loop.py"), "--device", "cuda"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode != 0 and "--device cuda: no CUDA device here" in out.stderr, out.stderr[-2000:]
+    assert "whole loop" not in out.stdout
