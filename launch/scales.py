@@ -117,9 +117,9 @@ def _e(pool, teacher, methods, seeds, threshold, what, overrides=(), online=Fals
 # the references run on every pool of the benchmark suite, compared by pref-torchrl-suite
 SUITE_METHODS = ["pebble_uniform", "pebble_disagreement", "hybrid", "ranked_insertion"]
 # the best of the screened leads (results/suite/README.md), run on every suite pool beside the references: round
-# two's best two, and round three's best model side (the spread pseudo-labels; reed, informed_oracle and surf
-# follow once their 10 seeds on every pool are in)
-SUITE_LEADS = ["bald_pairs", "epig_pairs", "spread_pseudo_labels"]
+# two's best two, round three's best model side (the spread pseudo-labels), the two model-side baselines (REED,
+# SURF) and the informed-selection reference (it reads the true returns: a row to read the others against)
+SUITE_LEADS = ["bald_pairs", "epig_pairs", "spread_pseudo_labels", "reed", "surf", "informed_oracle"]
 #: the candidate pools of the suite (conf/pool/graded_*.yaml); pref-torchrl-screen decides which enter it
 #: (results/suite/screen.json), the others are tabled apart as "easy"
 SUITE_POOLS = ["graded_cartpole", "graded_pendulum", "graded_door_open", "graded_drawer_open", "graded_button_press",
