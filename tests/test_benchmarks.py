@@ -39,9 +39,16 @@ def test_every_benchmark_has_a_case():
     assert {p.name for p in BENCH.glob("bench_*.py")} == set(CASES)
 
 
-@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="a CUDA device is here: nothing to refuse")
-def test_the_online_loop_benchmark_refuses_cuda_without_a_gpu_before_any_run():
-    out = subprocess.run([sys.executable, str(BENCH / "bench_online_loop.py"), "--device", "cuda"],
-                         capture_output=True, text=True, timeout=600)
-    assert out.returncode != 0 and "--device cuda: no CUDA device here" in out.stderr, out.stderr[-2000:]
-    assert "whole loop" not in out.stdout
+def test_the_online_loop_benchmark_refuses_cuda_without_a_gpu_before_any_run(monkeypatch, capsys):
+    """Run in-process with CUDA reported absent (on a GPU machine too): refused before the whole-loop run."""
+    import torch
+
+    sys.path.insert(0, str(BENCH))
+    try:
+        import bench_online_loop
+    finally:
+        sys.path.remove(str(BENCH))
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(bench_online_loop, "whole_loop", lambda *a, **k: pytest.fail("ran before refusing"))
+    with pytest.raises(SystemExit, match=r"--device cuda: no CUDA device here"):
+        bench_online_loop.main(["--device", "cuda"])

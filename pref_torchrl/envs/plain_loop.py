@@ -19,7 +19,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import Compose, GymLikeEnv, TransformedEnv
 
-__all__ = ["PlainEnvLoop", "PlainStepEnv"]
+__all__ = ["PlainEnvLoop", "PlainStepEnv", "rollout_of"]
 
 #: the transforms make_env appends, in order (InitTracker, StepCounter, DoubleToFloat, RewardSum, FiniteCheck)
 _MAKE_ENV_TRANSFORMS = ("InitTracker", "StepCounter", "DoubleToFloat", "RewardSum", "FiniteCheck")
@@ -144,6 +144,12 @@ class PlainEnvLoop:
         stacked["next"] = {key: torch.stack(values) for key, values in nexts.items()}
         return TensorDict(stacked, batch_size=[n])
 
+
+
+def rollout_of(env) -> Callable:
+    """``env.rollout``'s stand-in for ``env``: :meth:`PlainEnvLoop.rollout` where the loop steps it (make_env's
+    envs: the same episodes, a quarter of the seconds on CartPole), else ``env.rollout`` itself."""
+    return PlainEnvLoop(env).rollout if PlainEnvLoop.supports(env) else env.rollout
 
 
 def _transforms(env) -> tuple:

@@ -31,10 +31,9 @@ def rollout_segments(env, policies, *, max_steps: int, segment_length: int, stri
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
     pieces, episode, start_step = [], [], []
-    from ..envs.plain_loop import PlainEnvLoop
+    from ..envs.plain_loop import rollout_of
 
-    # make_env's envs without a TensorDict per step: the same episodes (PlainEnvLoop), a fraction of the seconds
-    rollout_fn = PlainEnvLoop(env).rollout if PlainEnvLoop.supports(env) else env.rollout
+    rollout_fn = rollout_of(env)
     for e, policy in enumerate(policies):
         rollout = rollout_fn(max_steps, policy, break_when_any_done=False)
         starts = torch.arange(0, rollout.batch_size[0] - segment_length + 1, stride)

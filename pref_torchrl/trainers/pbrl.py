@@ -53,7 +53,7 @@ from ..config import (
     parse_config,
 )
 from ..envs import env_dims, make_env, make_parallel_env
-from ..envs.plain_loop import PlainEnvLoop
+from ..envs.plain_loop import rollout_of
 from ..graph import check_finite
 from ..metrics import spearman_rho, strict_json
 from ..metrics.ground_truth import GroundTruthEvaluator
@@ -153,7 +153,7 @@ def sample_sac_batch(rb: TensorDictReplayBuffer, batch_size: int, recent_share: 
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer, TensorStorage
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         >>> from pref_torchrl.trainers.pbrl import sample_sac_batch
         >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=8)
         >>> _ = rb.extend(TensorDict({"x": torch.arange(100)}, [100]))
@@ -609,9 +609,7 @@ def evaluate_policy(env, actor, episodes: int, max_steps: int, seed: int) -> tup
     """
     env.set_seed(seed)
     returns, successes = [], []
-    # make_env's envs are stepped without a TensorDict per step (PlainEnvLoop: the same episodes, 4x fewer
-    # seconds on CartPole); others, as TorchRL rolls them out
-    rollout_fn = PlainEnvLoop(env).rollout if PlainEnvLoop.supports(env) else env.rollout
+    rollout_fn = rollout_of(env)
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         for _ in range(episodes):
             rollout = rollout_fn(max_steps, actor, break_when_any_done=True)

@@ -85,8 +85,7 @@ class PlainSACLoss:
         _check_supported(loss, self.discrete)
         self.loss = loss
         actor = loss.actor_network
-        self.actor_net = actor.module[0].module  # the nn module behind the actor's TensorDictModule
-        self.actor_forward = _written_out(self.actor_net)
+        self.actor_forward = _written_out(actor.module[0].module)  # the nn module behind the TensorDictModule
         self.dist_class, self.dist_kwargs = actor.module[-1].distribution_class, actor.module[-1].distribution_kwargs
         keys = loss.tensor_keys
         self.reward_key, self.terminated_key, self.action_key = ("next", keys.reward), ("next", keys.terminated), \
