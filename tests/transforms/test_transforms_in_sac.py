@@ -4,9 +4,9 @@ The loop below is the stock recipe (Pendulum-v1 via ``GymEnv``, ``torchrl.collec
 ``TensorDictReplayBuffer(LazyTensorStorage)``, ``SACLoss``, ``SoftUpdate``); the only PbRL parts
 are the buffer's ``transform=PreferenceReward(ens)`` and ``loss.set_keys(reward="pref_reward")``.
 The same example is in the docstring of ``pref_torchrl.transforms`` ("Using the transforms in
-your own TorchRL SAC loop"). The README's own-loop example (the whole PbRL loop: step ids,
+your own TorchRL SAC loop"). docs/transforms.md's own-loop example (the whole PbRL loop: step ids,
 buffer segments, the collector and teacher, ``query_and_update``, relabel, SAC) is run here as
-the README writes it, with tiny sizes.
+the page writes it, with tiny sizes.
 """
 from __future__ import annotations
 
@@ -104,30 +104,29 @@ def test_preference_reward_in_plain_torchrl_sac_loop():
         torch.testing.assert_close(v, ens_before[k])
 
 
-# --------------------------------------------------------------------------- the README's own loop
-README = Path(__file__).resolve().parents[2] / "README.md"
+# --------------------------------------------------------------------------- docs/transforms.md's own loop
+LOOP_DOC = Path(__file__).resolve().parents[2] / "docs" / "transforms.md"
 _SIZES = "FRAMES, RANDOM, BUDGET, PER_SESSION, UPDATES = 20_000, 1_000, 100, 10, 200"
 
 
 def _readme_loop() -> str:
-    """The python block of the README section "Using the transforms in your own TorchRL loop"."""
-    text = README.read_text()
-    section = text[text.index("## Using the transforms in your own TorchRL loop"):]
-    section = section[: section.index("\n## ", 1)]
-    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
-    assert len(blocks) == 1, "the section holds one python block"
+    """The python block of docs/transforms.md ("Using the transforms in your own TorchRL loop")."""
+    text = LOOP_DOC.read_text()
+    assert text.startswith("# Using the transforms in your own TorchRL loop")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1, "the page holds one python block"
     return blocks[0]
 
 
 def test_readme_own_loop_runs_the_whole_pbrl_loop_on_a_tiny_budget():
-    """The README's example, run as it is written, with only its sizes made tiny."""
+    """docs/transforms.md's example, run as it is written, with only its sizes made tiny."""
     code = _readme_loop()
-    assert code.count(_SIZES) == 1, "the README block's sizes line changed: update _SIZES here"
+    assert code.count(_SIZES) == 1, "the page's block's sizes line changed: update _SIZES here"
     assert len(code.splitlines()) <= 70
     code = code.replace(_SIZES, "FRAMES, RANDOM, BUDGET, PER_SESSION, UPDATES = 600, 200, 4, 2, 5")
     torch.manual_seed(0)
     ns: dict = {}
-    exec(compile(code, str(README), "exec"), ns)
+    exec(compile(code, str(LOOP_DOC), "exec"), ns)
 
     prefs, ens, rb, session = ns["prefs"], ns["ens"], ns["rb"], ns["session"]
     assert prefs.counters.queries == 4 and prefs.ensemble_updates == 2  # two sessions of two queries
